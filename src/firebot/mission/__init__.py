@@ -1,0 +1,1 @@
+"""The mission: walk into the building, look, report how many survivors and where."""

@@ -1,0 +1,1 @@
+"""The simulated hexapod: MuJoCo model (MJCF in ``assets/``), physics accessors, Gymnasium envs."""

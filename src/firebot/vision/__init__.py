@@ -1,0 +1,1 @@
+"""Seeing survivors: visible + thermal Kalman fusion and the CNN face detector."""
