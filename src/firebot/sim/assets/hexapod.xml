@@ -68,13 +68,15 @@
       <freejoint name="root"/>
       <geom name="torso" type="box" size="0.15 0.08 0.025" mass="1.2" material="body"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
+      <!-- camera housing: visual only (no mass, no collisions), shows which way is forward -->
+      <geom name="camera_housing" type="box" pos="0.145 0.0125 0.015" size="0.01 0.03 0.012" mass="0" contype="0" conaffinity="0" material="foot"/>
       <!-- camera sites: frame = torso frame, so +x is straight ahead -->
       <site name="front_camera_site" pos="0.15 0 0.015" size="0.008"/>
       <site name="thermal_camera_site" pos="0.15 0.025 0.015" size="0.008"/>
       <!-- MuJoCo cameras look along their -z axis with +y up: xyaxes below make them look along +x -->
       <camera name="front_camera" pos="0.152 0 0.015" xyaxes="0 -1 0 0 0 1" fovy="70"/>
       <camera name="thermal_camera" pos="0.152 0.025 0.015" xyaxes="0 -1 0 0 0 1" fovy="50"/>
-      <camera name="side_camera" mode="trackcom" pos="0.35 -0.75 0.35" xyaxes="0.906 0.423 0 -0.14 0.3 0.944" fovy="45"/>
+      <camera name="side_camera" mode="trackcom" pos="0.448 -0.672 0.364" xyaxes="0.832 0.555 0 -0.228 0.342 0.912" fovy="45"/>
       <body name="L1_coxa" pos="0.12 0.06 0" euler="0 0 0.785398">
         <joint name="L1_coxa" class="coxa" axis="0 0 -1"/>
         <geom name="L1_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
