@@ -10,8 +10,6 @@ Frames: *world* is z-up with the floor at z = 0 and the robot starting at the or
 
 from __future__ import annotations
 
-import os
-
 import mujoco
 import numpy as np
 
@@ -237,7 +235,6 @@ class HexapodPhysics:
             raise ValueError(f"the hexapod model has no camera named {camera!r}")
         key = (int(height), int(width))
         if key not in self._renderers:
-            os.environ.setdefault("MUJOCO_GL", "egl")
             try:
                 self._renderers[key] = mujoco.Renderer(self.model, height=key[0], width=key[1])
             except Exception as error:  # GL back-ends fail with several exception types

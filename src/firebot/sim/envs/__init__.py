@@ -1,0 +1,1 @@
+"""Gymnasium environments of the hexapod (registered by :func:`firebot.sim.registration.register_all`)."""
