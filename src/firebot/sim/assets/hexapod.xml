@@ -7,8 +7,9 @@
     coxa  + : the foot swings forward (towards +x of the torso); 0 = neutral direction
     femur + : the femur lifts (knee up);                          0 = femur horizontal
     tibia + : the tibia folds down (knee flexes);                 0 = tibia in line with femur
-  Collision filtering: robot geoms have contype=2 conaffinity=1, so they collide with the floor and
-  any geom with default contype=1 (obstacles), but never with each other.
+  Collision filtering: robot geoms (default class "robot") have contype=2 conaffinity=1, so they
+  collide with the floor and any geom with MuJoCo's default contype=1 (obstacles added through
+  firebot.sim.model.model_xml), but never with each other.
   See docs/hexapod_model.md for the full table.
 -->
 <mujoco model="firebot_hexapod">
@@ -34,28 +35,32 @@
   </asset>
 
   <default>
-    <joint damping="0.3" armature="0.002" frictionloss="0.0"/>
-    <geom contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001" material="link"/>
-    <site group="3" rgba="0.2 0.8 0.2 0.5"/>
-    <position kp="15" forcerange="-2.5 2.5"/>
-    <default class="coxa">
-      <joint range="-1.308997 1.308997"/>
-      <geom type="capsule" size="0.014" mass="0.05"/>
-      <position ctrlrange="-1.308997 1.308997"/>
-    </default>
-    <default class="femur">
-      <joint range="-2.094395 2.094395"/>
-      <geom type="capsule" size="0.011" mass="0.08"/>
-      <position ctrlrange="-2.094395 2.094395"/>
-    </default>
-    <default class="tibia">
-      <joint range="-2.617994 2.617994"/>
-      <geom type="capsule" size="0.008" mass="0.05"/>
-      <position ctrlrange="-2.617994 2.617994"/>
-    </default>
-    <default class="foot">
-      <geom type="sphere" size="0.012" mass="0.01" friction="1.1 0.005 0.0001" condim="3" material="foot"/>
-      <site type="sphere" size="0.014"/>
+    <!-- class "robot" (the torso's childclass) keeps these defaults off terrain geoms added by
+         model_xml(), which get MuJoCo's contype=1 conaffinity=1 and so collide with the robot -->
+    <default class="robot">
+      <joint damping="0.3" armature="0.002" frictionloss="0.0"/>
+      <geom contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001" material="link"/>
+      <site group="3" rgba="0.2 0.8 0.2 0.5"/>
+      <position kp="15" forcerange="-2.5 2.5"/>
+      <default class="coxa">
+        <joint range="-1.308996938995747 1.308996938995747"/>
+        <geom type="capsule" size="0.014" mass="0.05"/>
+        <position ctrlrange="-1.308996938995747 1.308996938995747"/>
+      </default>
+      <default class="femur">
+        <joint range="-2.094395102393195 2.094395102393195"/>
+        <geom type="capsule" size="0.011" mass="0.08"/>
+        <position ctrlrange="-2.094395102393195 2.094395102393195"/>
+      </default>
+      <default class="tibia">
+        <joint range="-2.617993877991494 2.617993877991494"/>
+        <geom type="capsule" size="0.008" mass="0.05"/>
+        <position ctrlrange="-2.617993877991494 2.617993877991494"/>
+      </default>
+      <default class="foot">
+        <geom type="sphere" size="0.012" mass="0.01" friction="1.1 0.005 0.0001" condim="3" material="foot"/>
+        <site type="sphere" size="0.014"/>
+      </default>
     </default>
   </default>
 
@@ -64,7 +69,7 @@
     <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1"
           friction="1.0 0.005 0.0001"/>
     <!-- FIREBOT_EXTRA_WORLDBODY (model_xml() inserts terrain and obstacles here) -->
-      <body name="torso" pos="0 0 0.12">
+    <body name="torso" pos="0 0 0.12" childclass="robot">
       <freejoint name="root"/>
       <geom name="torso" type="box" size="0.15 0.08 0.025" mass="1.2" material="body"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
@@ -77,7 +82,7 @@
       <camera name="front_camera" pos="0.152 0 0.015" xyaxes="0 -1 0 0 0 1" fovy="70"/>
       <camera name="thermal_camera" pos="0.152 0.025 0.015" xyaxes="0 -1 0 0 0 1" fovy="50"/>
       <camera name="side_camera" mode="trackcom" pos="0.448 -0.672 0.364" xyaxes="0.832 0.555 0 -0.228 0.342 0.912" fovy="45"/>
-      <body name="L1_coxa" pos="0.12 0.06 0" euler="0 0 0.785398">
+      <body name="L1_coxa" pos="0.12 0.06 0" euler="0 0 0.785398163397448">
         <joint name="L1_coxa" class="coxa" axis="0 0 -1"/>
         <geom name="L1_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
         <body name="L1_femur" pos="0.045 0 0">
@@ -91,7 +96,7 @@
           </body>
         </body>
       </body>
-      <body name="L2_coxa" pos="0 0.08 0" euler="0 0 1.570796">
+      <body name="L2_coxa" pos="0 0.08 0" euler="0 0 1.570796326794897">
         <joint name="L2_coxa" class="coxa" axis="0 0 -1"/>
         <geom name="L2_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
         <body name="L2_femur" pos="0.045 0 0">
@@ -105,7 +110,7 @@
           </body>
         </body>
       </body>
-      <body name="L3_coxa" pos="-0.12 0.06 0" euler="0 0 2.356194">
+      <body name="L3_coxa" pos="-0.12 0.06 0" euler="0 0 2.356194490192345">
         <joint name="L3_coxa" class="coxa" axis="0 0 -1"/>
         <geom name="L3_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
         <body name="L3_femur" pos="0.045 0 0">
@@ -119,7 +124,7 @@
           </body>
         </body>
       </body>
-      <body name="R1_coxa" pos="0.12 -0.06 0" euler="0 0 -0.785398">
+      <body name="R1_coxa" pos="0.12 -0.06 0" euler="0 0 -0.785398163397448">
         <joint name="R1_coxa" class="coxa" axis="0 0 1"/>
         <geom name="R1_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
         <body name="R1_femur" pos="0.045 0 0">
@@ -133,7 +138,7 @@
           </body>
         </body>
       </body>
-      <body name="R2_coxa" pos="0 -0.08 0" euler="0 0 -1.570796">
+      <body name="R2_coxa" pos="0 -0.08 0" euler="0 0 -1.570796326794897">
         <joint name="R2_coxa" class="coxa" axis="0 0 1"/>
         <geom name="R2_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
         <body name="R2_femur" pos="0.045 0 0">
@@ -147,7 +152,7 @@
           </body>
         </body>
       </body>
-      <body name="R3_coxa" pos="-0.12 -0.06 0" euler="0 0 -2.356194">
+      <body name="R3_coxa" pos="-0.12 -0.06 0" euler="0 0 -2.356194490192345">
         <joint name="R3_coxa" class="coxa" axis="0 0 1"/>
         <geom name="R3_coxa" class="coxa" fromto="0 0 0 0.045 0 0"/>
         <body name="R3_femur" pos="0.045 0 0">
