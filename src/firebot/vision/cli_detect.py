@@ -1,0 +1,151 @@
+"""``firebot detect`` and ``firebot detector train`` (evaluate / noise come from cli_eval)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+from pathlib import Path
+
+IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    det = subparsers.add_parser(
+        "detect",
+        help="find faces in a visible and/or thermal image (or folders of them)",
+        description="Detect faces. Both images -> Kalman-fused first; either alone works. "
+        "Single mode writes DIR/detections.json and DIR/overlay.png; folder mode writes "
+        "DIR/<stem>.json per image (pairs matched by file stem).",
+    )
+    det.add_argument("--visible", help="visible image file")
+    det.add_argument("--thermal", help="thermal image file (same size as --visible)")
+    det.add_argument("--visible-dir", help="folder of visible images (batch mode)")
+    det.add_argument("--thermal-dir", help="folder of thermal images (batch mode)")
+    det.add_argument("--out", required=True, help="output folder")
+    det.add_argument("--weights", help="weights file (default: the shipped model)")
+    det.add_argument("--min-face", type=float, default=40.0, help="smallest face width, px (40)")
+    det.add_argument(
+        "--threshold", type=float, default=None, help="score threshold (default: the model's, 0.5)"
+    )
+    det.set_defaults(func=run_detect)
+
+    group = subparsers.add_parser("detector", help="train and evaluate the face detector")
+    sub = group.add_subparsers(dest="detector_command", metavar="COMMAND", required=True)
+    tr = sub.add_parser("train", help="train the face/non-face CNN on the real data")
+    tr.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    tr.add_argument("--out", required=True, help="output folder (checkpoints, cache, weights)")
+    tr.add_argument(
+        "--arch",
+        choices=["deep", "paper"],
+        default="deep",
+        help="network: deep (default detector) or paper (the paper's exactly)",
+    )
+    tr.add_argument("--epochs", type=int, default=None, help="epochs (default 8)")
+    tr.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
+    tr.add_argument("--n-negatives", type=int, default=None, help="random scene negatives")
+    tr.add_argument("--lfw-limit", type=int, default=None, help="faces_lfw photos used")
+    tr.add_argument("--web-limit", type=int, default=None, help="faces_web crops used")
+    tr.add_argument("--hard-negatives", type=int, default=None, help="most hard negatives")
+    tr.add_argument(
+        "--mine-after-epoch",
+        type=int,
+        default=None,
+        help="mine hard negatives after this epoch (0 = never)",
+    )
+    tr.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
+    tr.set_defaults(func=run_train)
+    if importlib.util.find_spec("firebot.vision.cli_eval") is not None:
+        cli_eval = importlib.import_module("firebot.vision.cli_eval")
+        if hasattr(cli_eval, "register_detector_commands"):
+            cli_eval.register_detector_commands(sub)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from firebot.vision.train import TrainConfig, train_detector
+
+    overrides = {
+        "arch": args.arch,
+        "epochs": args.epochs,
+        "n_negatives": args.n_negatives,
+        "lfw_limit": args.lfw_limit,
+        "web_limit": args.web_limit,
+        "hard_negatives": args.hard_negatives,
+        "mine_after_epoch": args.mine_after_epoch,
+    }
+    config = TrainConfig(**{k: v for k, v in overrides.items() if v is not None})
+    if config.arch == "paper" and args.mine_after_epoch is None:
+        config.mine_min_face = 80.0  # the paper net upscales the frame for small faces: slow
+    _model, card = train_detector(
+        config, args.out, seed=args.seed, data_root=args.data, resume=not args.no_resume
+    )
+    val = card.metrics["val"]
+    noisy = next(v for k, v in val.items() if k.startswith("salt_pepper"))
+    print(
+        f"wrote {Path(args.out) / 'detector.safetensors'}: val accuracy clean "
+        f"{val['clean']['accuracy']:.4f}, salt-and-pepper {noisy['accuracy']:.4f}"
+    )
+    return 0
+
+
+def _images_by_stem(folder: str | None) -> dict[str, Path]:
+    if folder is None:
+        return {}
+    path = Path(folder)
+    if not path.is_dir():
+        raise FileNotFoundError(f"image folder {folder!r} does not exist")
+    return {p.stem: p for p in sorted(path.iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES}
+
+
+def _write_detections(path: Path, detections) -> None:
+    from firebot._io import write_json
+
+    write_json(path, {"detections": [d.to_dict() for d in detections]})
+
+
+def run_detect(args: argparse.Namespace) -> int:
+    from firebot._io import prepare_out_dir
+    from firebot.vision.detect import DetectConfig, Detector, draw_detections, prepare_frame
+    from firebot.vision.imageio import load_image, save_png
+
+    single = args.visible is not None or args.thermal is not None
+    batch = args.visible_dir is not None or args.thermal_dir is not None
+    if single == batch:
+        raise ValueError(
+            "give --visible and/or --thermal (one image) or --visible-dir and/or --thermal-dir "
+            "(folders), not both and not neither"
+        )
+    config = DetectConfig(min_face=args.min_face, score_threshold=args.threshold)
+    detector = Detector.load(args.weights, config)  # loaded once for every image
+    out = prepare_out_dir(args.out)
+    if single:
+        vis = load_image(args.visible) if args.visible else None
+        th = load_image(args.thermal) if args.thermal else None
+        frame = prepare_frame(vis, th)
+        dets = detector.detect_frame(frame)
+        _write_detections(out / "detections.json", dets)
+        save_png(out / "overlay.png", draw_detections(frame, dets))
+        print(f"{len(dets)} face(s) -> {out / 'detections.json'}, {out / 'overlay.png'}")
+        return 0
+    vis_files, th_files = _images_by_stem(args.visible_dir), _images_by_stem(args.thermal_dir)
+    if vis_files and th_files:
+        stems = sorted(set(vis_files) & set(th_files))
+        unmatched = sorted(set(vis_files) ^ set(th_files))
+        if unmatched:
+            raise ValueError(
+                f"{len(unmatched)} image(s) have no partner of the same file stem in the other "
+                f"folder, e.g. {unmatched[:3]}"
+            )
+    else:
+        stems = sorted(vis_files or th_files)
+    if not stems:
+        raise ValueError("no images (.png/.jpg/...) found in the given folder(s)")
+    total = 0
+    for stem in stems:
+        vis = load_image(vis_files[stem]) if stem in vis_files else None
+        th = load_image(th_files[stem]) if stem in th_files else None
+        dets = detector.detect(vis, th)
+        _write_detections(out / f"{stem}.json", dets)
+        total += len(dets)
+    print(f"{len(stems)} image(s), {total} face(s) -> {out}")
+    return 0

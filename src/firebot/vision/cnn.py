@@ -1,0 +1,249 @@
+"""The face/non-face CNNs: the paper's network exactly, and a deeper fully-convolutional variant.
+
+Both take a grey window of 150 rows × 130 columns in [0, 1] (the paper's window: 130 wide, 150
+high) and return two logits (non-face, face); ``face_probability`` applies the softmax.
+
+- ``PaperCNN`` is the paper's seven-layer network: input 1×150×130 → convolution with 20 kernels
+  of 5×5 → ReLU → 2×2 max pooling → fully connected to 2 → softmax → threshold.
+- ``DeepCNN`` (the default detector) first averages 5×5 blocks (the window becomes 30×26, which is
+  what lets the pyramid find 40 px faces without upscaling the frame), then three 3×3
+  convolution + ReLU stages with two 2×2 max poolings and a final convolution whose kernel covers
+  the whole remaining map (a fully connected layer written as a convolution), so the same module
+  runs on a whole frame and returns a score map.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from firebot.config import from_dict, to_dict
+
+WINDOW_ROWS = 150
+"""Window height in pixels (paper: 150)."""
+WINDOW_COLS = 130
+"""Window width in pixels (paper: 130)."""
+
+
+@dataclass
+class PaperCNNConfig:
+    """The paper's network (its layer list: input, convolution, ReLU, pooling, FC, softmax, output)."""
+
+    window_rows: int = WINDOW_ROWS
+    """Input window height (paper: 150 rows)."""
+    window_cols: int = WINDOW_COLS
+    """Input window width (paper: 130 columns)."""
+    n_kernels: int = 20
+    """Convolution kernels (paper: 20)."""
+    kernel_size: int = 5
+    """Convolution kernel side (paper: 5×5), no padding."""
+    pool: int = 2
+    """Max-pooling side and stride (paper: 2×2)."""
+    threshold: float = 0.5
+    """Face when softmax face probability ≥ threshold (paper: a classification threshold)."""
+
+    def pooled_shape(self) -> tuple[int, int]:
+        rows = (self.window_rows - self.kernel_size + 1) // self.pool
+        cols = (self.window_cols - self.kernel_size + 1) // self.pool
+        return rows, cols
+
+
+@dataclass
+class DeepCNNConfig:
+    """The stronger, fully-convolutional variant (not in the paper)."""
+
+    window_rows: int = WINDOW_ROWS
+    """Input window height (same window as the paper's: 150 rows)."""
+    window_cols: int = WINDOW_COLS
+    """Input window width (same window as the paper's: 130 columns)."""
+    stem_pool: int = 5
+    """Average-pool the window by this factor first (150×130 → 30×26)."""
+    channels: tuple[int, int, int] = (24, 48, 96)
+    """Channels of the three 3×3 convolution stages."""
+    dropout: float = 0.2
+    """Dropout before the final (fully connected as convolution) layer, training only."""
+    threshold: float = 0.5
+    """Face when softmax face probability ≥ threshold."""
+
+    def head_kernel(self) -> tuple[int, int]:
+        """Spatial size of the last feature map = kernel of the FC-as-convolution layer."""
+        rows = self.window_rows // self.stem_pool
+        cols = self.window_cols // self.stem_pool
+        rows, cols = (rows - 2) // 2, (cols - 2) // 2
+        rows, cols = (rows - 2) // 2, (cols - 2) // 2
+        return rows - 2, cols - 2
+
+    @property
+    def map_stride(self) -> int:
+        """Stride of the score map in window pixels (stem × two poolings)."""
+        return self.stem_pool * 4
+
+
+class PaperCNN(nn.Module):
+    """The paper's network; ``forward`` takes (B, 1, 150, 130) and returns logits (B, 2)."""
+
+    arch = "paper"
+
+    def __init__(self, config: PaperCNNConfig | None = None):
+        super().__init__()
+        self.config = config = config or PaperCNNConfig()
+        pr, pc = config.pooled_shape()
+        self.conv = nn.Conv2d(1, config.n_kernels, config.kernel_size)
+        self.fc = nn.Linear(config.n_kernels * pr * pc, 2)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """Convolution + ReLU (before pooling); works on any frame size."""
+        return F.relu(self.conv(x))  # (B, 20, H-4, W-4)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = self.features(x)  # (B, 20, 146, 126)
+        x = F.max_pool2d(x, self.config.pool)  # (B, 20, 73, 63)
+        return self.fc(x.flatten(1))  # (B, 2)
+
+    def fc_as_conv_weight(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The FC layer reshaped to a convolution over the pooled map: (2, 20, 73, 63), (2,)."""
+        pr, pc = self.config.pooled_shape()
+        return self.fc.weight.view(2, self.config.n_kernels, pr, pc), self.fc.bias
+
+
+class DeepCNN(nn.Module):
+    """The deeper variant; ``forward`` takes (B, 1, 150, 130) and returns logits (B, 2).
+
+    ``score_map`` runs the same layers on a frame that is already average-pooled by ``stem_pool``
+    and returns logits at every window position on a grid of ``map_stride`` pixels.
+    """
+
+    arch = "deep"
+
+    def __init__(self, config: DeepCNNConfig | None = None):
+        super().__init__()
+        self.config = config = config or DeepCNNConfig()
+        c1, c2, c3 = config.channels
+        self.conv1 = nn.Conv2d(1, c1, 3)
+        self.conv2 = nn.Conv2d(c1, c2, 3)
+        self.conv3 = nn.Conv2d(c2, c3, 3)
+        self.dropout = nn.Dropout(config.dropout)
+        self.head = nn.Conv2d(c3, 2, config.head_kernel())
+
+    def score_map(self, pooled: torch.Tensor) -> torch.Tensor:
+        """(B, 1, h, w) stem-pooled frame → logits (B, 2, h', w') on the map grid."""
+        x = F.max_pool2d(F.relu(self.conv1(pooled)), 2)  # (B, c1, 14, 12) for a window
+        x = F.max_pool2d(F.relu(self.conv2(x)), 2)  # (B, c2, 6, 5)
+        x = F.relu(self.conv3(x))  # (B, c3, 4, 3)
+        return self.head(self.dropout(x))  # (B, 2, 1, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = F.avg_pool2d(x, self.config.stem_pool)  # (B, 1, 30, 26)
+        return self.score_map(x).flatten(1)  # (B, 2)
+
+
+ARCHITECTURES: dict[str, tuple[type, type]] = {
+    "paper": (PaperCNN, PaperCNNConfig),
+    "deep": (DeepCNN, DeepCNNConfig),
+}
+
+
+def build_model(arch: str, config: dict | None = None) -> nn.Module:
+    """A fresh model of architecture ``arch`` ("paper" or "deep") from a config dict."""
+    if arch not in ARCHITECTURES:
+        raise ValueError(f"unknown architecture {arch!r}; choose one of {sorted(ARCHITECTURES)}")
+    model_cls, config_cls = ARCHITECTURES[arch]
+    return model_cls(from_dict(config_cls, config or {}))
+
+
+@torch.no_grad()
+def face_probability(model: nn.Module, windows: torch.Tensor, batch: int = 256) -> torch.Tensor:
+    """Softmax face probability for (N, 1, 150, 130) windows, in batches (eval mode)."""
+    model.eval()
+    out = [
+        F.softmax(model(windows[i : i + batch]), dim=1)[:, 1] for i in range(0, len(windows), batch)
+    ]
+    return torch.cat(out) if out else torch.zeros(0)
+
+
+# --- saving and loading: safetensors + a JSON card -------------------------------------------
+
+
+@dataclass
+class ModelCard:
+    """The JSON sidecar of a weights file."""
+
+    arch: str
+    config: dict
+    seed: int | None = None
+    data: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    training: dict = field(default_factory=dict)
+    weights_sha256: str = ""
+
+
+def card_path(weights_path: str | Path) -> Path:
+    return Path(weights_path).with_suffix(".json")
+
+
+def save_model(model: nn.Module, path: str | Path, card: ModelCard) -> Path:
+    """Write ``path`` (safetensors) atomically and its card ``path.with_suffix('.json')``."""
+    from safetensors.torch import save
+
+    from firebot._io import atomic_write_bytes, write_json
+
+    state = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
+    blob = save(state, metadata={"arch": card.arch, "config": json.dumps(card.config)})
+    atomic_write_bytes(path, blob)
+    card = dataclasses.replace(card, weights_sha256=hashlib.sha256(blob).hexdigest())
+    write_json(card_path(path), dataclasses.asdict(card))
+    return Path(path)
+
+
+def load_model(path: str | Path) -> tuple[nn.Module, ModelCard]:
+    """Load a weights file and its card; clear errors for missing, corrupt or mismatched files."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"weights file {str(path)!r} does not exist")
+    cpath = card_path(path)
+    if not cpath.is_file():
+        raise FileNotFoundError(
+            f"model card {str(cpath)!r} (the JSON beside the weights) does not exist"
+        )
+    try:
+        card_dict = json.loads(cpath.read_text())
+        card = from_dict(ModelCard, card_dict)
+    except (json.JSONDecodeError, TypeError, ValueError) as error:
+        raise ValueError(f"model card {str(cpath)!r} is not a valid card: {error}") from None
+    blob = path.read_bytes()
+    try:
+        state = load(blob)
+    except (SafetensorError, ValueError, RuntimeError, OSError) as error:
+        raise ValueError(
+            f"weights file {str(path)!r} is corrupt or not a safetensors file: {error}"
+        ) from None
+    model = build_model(card.arch, card.config)
+    expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
+    got = {k: tuple(v.shape) for k, v in state.items()}
+    if expected != got:
+        diff = sorted(
+            f"{k}: file {got.get(k)} vs config {expected.get(k)}"
+            for k in set(expected) | set(got)
+            if expected.get(k) != got.get(k)
+        )
+        raise ValueError(
+            f"weights file {str(path)!r} does not match its {card.arch} configuration "
+            f"{card.config}: {'; '.join(diff[:4])}"
+        )
+    model.load_state_dict(state)
+    model.eval()
+    return model, card
+
+
+def model_config_dict(model: nn.Module) -> dict:
+    return to_dict(model.config)

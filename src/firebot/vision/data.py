@@ -1,0 +1,576 @@
+"""Training and validation windows for the face detector, from the real data in ../shared/data.
+
+Every window is grey float32 in [0, 1], 150 rows × 130 columns, and a face window is the face
+box (the head, forehead to chin, ear to ear) stretched to the whole window. Positives:
+
+- ``faces_rgbt``: visible + thermal pairs of the Tufts face database, fused with
+  ``kalman_fuse`` (the detector runs on fused frames), plus each camera alone (so ``detect``
+  works with either image alone). Split by subject (the number before the first '-').
+- ``thermal_faces_boxes``: thermal faces cut from the YOLO boxes of participants 1–4.
+- ``faces_lfw`` (the middle 110 px of each photo), ``faces_web`` (near-square tight crops),
+  scikit-image's ``lfw_subset`` faces.
+
+Negatives: random crops at every scale of scenes without faces — VIFB (visible, infrared, fused),
+the TNO fire sequence (visible, thermal, fused), scikit-image's sample images (the astronaut's
+face region and the cameraman are left out) and ``lfw_subset``'s non-faces — plus hard
+negatives mined from false detections during training (see ``train.py``).
+
+The split rules below are constants that the evaluation code imports, so a validation subject
+or a held-out participant never reaches training.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from firebot.vision.cnn import WINDOW_COLS, WINDOW_ROWS
+
+# ----------------------------------------------------------------------------- split rules
+
+RGBT_VAL_MODULUS = 5
+"""faces_rgbt subjects with ``subject % RGBT_VAL_MODULUS == 0`` are validation subjects."""
+THERMAL_TRAIN_PARTICIPANTS = (1, 2, 3, 4)
+"""thermal_faces_boxes participants used for training."""
+THERMAL_HELDOUT_PARTICIPANTS = (5, 6)
+"""thermal_faces_boxes participants held out (with every ``group1_*`` shot) for evaluation."""
+VIFB_VAL_SCENES = ("fight", "labMan", "manCall", "snow", "walking")
+"""VIFB scene pairs held out from training (validation negatives, composite backgrounds)."""
+TNO_VAL_PARTS = ("part_2",)
+"""TNO fire sequence parts held out from training."""
+LFW_VAL_MODULUS = 10
+"""faces_lfw photos whose sorted index % LFW_VAL_MODULUS == 0 are held out."""
+
+
+def rgbt_subject(name: str) -> int:
+    """Subject id of a faces_rgbt file name (the number before the first '-')."""
+    stem = Path(name).name
+    head = stem.split("-", 1)[0]
+    if not head.isdigit():
+        raise ValueError(f"faces_rgbt file name {name!r} does not start with '<subject>-'")
+    return int(head)
+
+
+def is_rgbt_val_subject(subject: int) -> bool:
+    return subject % RGBT_VAL_MODULUS == 0
+
+
+def thermal_participant(name: str) -> str:
+    """'1'..'6' or 'group1' from a thermal_faces_boxes file name ``P_N``."""
+    return Path(name).stem.rsplit("_", 1)[0]
+
+
+def is_thermal_train_file(name: str) -> bool:
+    part = thermal_participant(name)
+    return part.isdigit() and int(part) in THERMAL_TRAIN_PARTICIPANTS
+
+
+def default_data_root() -> Path:
+    """../shared/data beside the project root, or $FIREBOT_SHARED_DATA."""
+    env = os.environ.get("FIREBOT_SHARED_DATA")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[3].parent / "shared" / "data"
+
+
+def _root(root: str | os.PathLike | None) -> Path:
+    root = Path(root) if root is not None else default_data_root()
+    if not root.is_dir():
+        raise FileNotFoundError(
+            f"shared data folder {str(root)!r} not found; pass its path or set FIREBOT_SHARED_DATA"
+        )
+    return root
+
+
+# ----------------------------------------------------------------------------- YOLO boxes
+
+# One YOLO box: class, cx, cy, w, h. The malformed lines of thermal_faces_boxes run the class
+# into the next number ("00.162500 ...") or two boxes into one line, so match the numbers
+# (each normalised value has a "0." or "1." integer part) instead of splitting on whitespace.
+_YOLO_BOX = re.compile(r"(\d+?)\s*([01]\.\d+)\s+([01]\.\d+)\s+([01]\.\d+)\s+([01]\.\d+)")
+
+
+def parse_yolo_boxes(text: str) -> np.ndarray:
+    """YOLO label text → (K, 4) float (cx, cy, w, h) normalised; malformed runs are recovered.
+
+    Raises ValueError when some non-space text is left that is not part of a box.
+    """
+    boxes = []
+    leftover = _YOLO_BOX.sub(lambda m: boxes.append(m.groups()) or " ", text)
+    if leftover.strip():
+        raise ValueError(f"YOLO label text has unparsed content {leftover.strip()[:60]!r}")
+    out = np.array([[float(v) for v in b[1:]] for b in boxes], dtype=np.float64).reshape(-1, 4)
+    return out
+
+
+def yolo_to_pixel_boxes(boxes: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(K, 4) normalised cx cy w h → (K, 4) pixel x0 y0 x1 y1."""
+    cx, cy, w, h = (boxes[:, i] for i in range(4))
+    return np.stack(
+        [(cx - w / 2) * width, (cy - h / 2) * height, (cx + w / 2) * width, (cy + h / 2) * height],
+        axis=1,
+    )
+
+
+def load_thermal_boxes(root: str | os.PathLike | None = None) -> dict[str, np.ndarray]:
+    """Every thermal_faces_boxes label file: stem → (K, 4) normalised (cx, cy, w, h)."""
+    folder = _root(root) / "thermal_faces_boxes" / "boxes_yolo"
+    return {p.stem: parse_yolo_boxes(p.read_text()) for p in sorted(folder.glob("*.txt"))}
+
+
+# ----------------------------------------------------------------------------- noise
+
+
+def salt_and_pepper(img: np.ndarray, density: float, rng=None) -> np.ndarray:
+    """Return a copy with a fraction ``density`` of pixels set to 0 or 1 (half each).
+
+    Works on any shape of float image in [0, 1] (a frame, or a stack of windows).
+    """
+    if not 0.0 <= float(density) <= 1.0:
+        raise ValueError(f"salt-and-pepper density must be in [0, 1], got {density}")
+    rng = np.random.default_rng(rng)
+    img = np.asarray(img)
+    out = np.array(
+        img, dtype=np.float32 if not np.issubdtype(img.dtype, np.floating) else img.dtype
+    )
+    u = rng.random(img.shape)
+    out[u < density / 2] = 0.0
+    out[(u >= density / 2) & (u < density)] = 1.0
+    return out
+
+
+# ----------------------------------------------------------------------------- cropping
+
+
+def crop_to_window(grey: np.ndarray, box, out_shape=(WINDOW_ROWS, WINDOW_COLS)) -> np.ndarray:
+    """Crop box (x0, y0, x1, y1) pixels (may run past the edges: replicated) and resize to
+    ``out_shape`` (rows × columns) with area/linear interpolation; float32 [0, 1]."""
+    import cv2
+
+    x0, y0, x1, y1 = (float(v) for v in box)
+    rows, cols = out_shape
+    # An affine map box → window keeps sub-pixel placement and handles borders in one call.
+    sx, sy = cols / max(x1 - x0, 1e-6), rows / max(y1 - y0, 1e-6)
+    M = np.array([[sx, 0, -x0 * sx], [0, sy, -y0 * sy]], dtype=np.float64)
+    shrink = sx < 1 and sy < 1
+    src = np.asarray(grey, np.float32)
+    if shrink and min(sx, sy) < 0.7:
+        # Pre-blur by area resize so downsampling does not alias (warpAffine has no INTER_AREA).
+        f = min(sx, sy) * 1.25
+        small = cv2.resize(src, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
+        M[:, :2] /= f
+        src = small
+    out = cv2.warpAffine(
+        src, M, (cols, rows), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
+    return np.clip(out, 0.0, 1.0)
+
+
+def random_scene_boxes(
+    shape: tuple[int, int], n: int, rng, min_width: float = 24.0, exclude=None
+) -> np.ndarray:
+    """``n`` random window-shaped boxes (x0, y0, x1, y1) inside a frame of ``shape``, widths
+    log-uniform from ``min_width`` to the largest that fits; none overlapping ``exclude``."""
+    rows, cols = shape
+    max_w = min(cols, rows * WINDOW_COLS / WINDOW_ROWS)
+    if max_w < min_width:
+        return np.zeros((0, 4))
+    out = []
+    tries = 0
+    while len(out) < n and tries < n * 20:
+        tries += 1
+        w = float(np.exp(rng.uniform(np.log(min_width), np.log(max_w))))
+        h = w * WINDOW_ROWS / WINDOW_COLS
+        x0 = rng.uniform(0, cols - w)
+        y0 = rng.uniform(0, rows - h)
+        box = (x0, y0, x0 + w, y0 + h)
+        if exclude is not None:
+            ex0, ey0, ex1, ey1 = exclude
+            if box[0] < ex1 and box[2] > ex0 and box[1] < ey1 and box[3] > ey0:
+                continue
+        out.append(box)
+    return np.array(out).reshape(-1, 4)
+
+
+# ----------------------------------------------------------------------------- sources
+
+
+def _grey(path: Path) -> np.ndarray:
+    from firebot.vision.imageio import load_image, to_grey_float
+
+    return to_grey_float(load_image(path), name=str(path))
+
+
+def _fuse(visible: np.ndarray, thermal: np.ndarray) -> np.ndarray:
+    from firebot.vision.fusion import kalman_fuse
+
+    return kalman_fuse(visible, thermal)
+
+
+def rgbt_pairs(root=None, split: str = "train") -> list[tuple[Path, Path]]:
+    """(visible, thermal) paths of faces_rgbt pairs whose subject is in ``split``."""
+    _check_split(split)
+    base = _root(root) / "faces_rgbt"
+    pairs = []
+    for vis in sorted((base / "visible").glob("*.jpg")):
+        th = base / "thermal" / vis.name
+        if not th.exists():
+            continue
+        if is_rgbt_val_subject(rgbt_subject(vis.name)) == (split == "val"):
+            pairs.append((vis, th))
+    return pairs
+
+
+def _check_split(split: str) -> None:
+    if split not in ("train", "val"):
+        raise ValueError(f"split must be 'train' or 'val', got {split!r}")
+
+
+def rgbt_face_windows(root=None, split: str = "train", modes=("fused", "visible", "thermal")):
+    """faces_rgbt windows (whole crop = face box) for ``split``; list of (window, source)."""
+    from firebot.vision.imageio import load_image, to_grey_float
+
+    out = []
+    for vis_path, th_path in rgbt_pairs(root, split):
+        vis, th = load_image(vis_path), load_image(th_path)
+        h, w = vis.shape[:2]
+        if th.shape[:2] != (h, w):
+            continue
+        box = (0, 0, w, h)
+        if "fused" in modes:
+            out.append((crop_to_window(_fuse(vis, th), box), "rgbt_fused"))
+        if "visible" in modes:
+            out.append((crop_to_window(to_grey_float(vis), box), "rgbt_visible"))
+        if "thermal" in modes:
+            out.append((crop_to_window(to_grey_float(th), box), "rgbt_thermal"))
+    return out
+
+
+THERMAL_BOX_CONTEXT = 1.25
+"""thermal_faces_boxes face boxes are widened by this factor to cover the whole head."""
+
+
+def thermal_box_face_windows(root=None, split: str = "train", min_size: float = 6.0):
+    """Thermal faces cut from thermal_faces_boxes (train: participants 1–4; val: 5–6)."""
+    _check_split(split)
+    base = _root(root) / "thermal_faces_boxes"
+    labels = load_thermal_boxes(root)
+    out = []
+    for stem, boxes in labels.items():
+        train_file = is_thermal_train_file(stem)
+        part = thermal_participant(stem)
+        if split == "train" and not train_file:
+            continue
+        if split == "val" and (not part.isdigit() or int(part) not in THERMAL_HELDOUT_PARTICIPANTS):
+            continue
+        img_path = base / "images" / f"{stem}.jpeg"
+        if not img_path.exists() or len(boxes) == 0:
+            continue
+        grey = _grey(img_path)
+        px = yolo_to_pixel_boxes(boxes, grey.shape[1], grey.shape[0])
+        for x0, y0, x1, y1 in px:
+            if min(x1 - x0, y1 - y0) < min_size:
+                continue
+            # The YOLO boxes hug the skin; the window convention is the whole head (as in the
+            # faces_rgbt crops), so widen each box by THERMAL_BOX_CONTEXT about its centre.
+            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+            hw, hh = (x1 - x0) / 2 * THERMAL_BOX_CONTEXT, (y1 - y0) / 2 * THERMAL_BOX_CONTEXT
+            out.append(
+                (crop_to_window(grey, (cx - hw, cy - hh, cx + hw, cy + hh)), "thermal_boxes")
+            )
+    return out
+
+
+def lfw_face_windows(root=None, split: str = "train", limit: int | None = None):
+    """faces_lfw: the middle 110 px (the face) of each 180×180 photo."""
+    _check_split(split)
+    files = sorted((_root(root) / "faces_lfw").glob("*.jpg"))
+    files = [f for i, f in enumerate(files) if (i % LFW_VAL_MODULUS == 0) == (split == "val")]
+    if limit is not None:
+        files = files[:limit]
+    out = []
+    for f in files:
+        g = _grey(f)
+        c_r, c_c = g.shape[0] / 2 + 4, g.shape[1] / 2  # the face sits a little below centre
+        half = 55 * g.shape[1] / 180
+        out.append(
+            (
+                crop_to_window(g, (c_c - half, c_r - half * 1.1, c_c + half, c_r + half * 1.05)),
+                "lfw",
+            )
+        )
+    return out
+
+
+def web_face_windows(root=None, limit: int | None = None):
+    """faces_web: near-square images only (tight face crops; the full-body ones are tall)."""
+    from PIL import Image
+
+    files = sorted((_root(root) / "faces_web").glob("*.jpg"))
+    out = []
+    for f in files:
+        with Image.open(f) as im:
+            w, h = im.size
+        if not 0.8 <= w / h <= 1.2 or min(w, h) < 48:
+            continue
+        g = _grey(f)
+        out.append((crop_to_window(g, (0, 0, g.shape[1], g.shape[0])), "web"))
+        if limit is not None and len(out) >= limit:
+            break
+    return out
+
+
+def skimage_lfw_subset():
+    """scikit-image's lfw_subset: (faces, non-faces) 25×25 upscaled to windows."""
+    from skimage import data as skdata
+
+    arr = skdata.lfw_subset().astype(np.float32)  # (200, 25, 25): 100 faces then 100 non-faces
+    wins = [crop_to_window(a, (0, 0, 25, 25)) for a in arr]
+    return wins[:100], wins[100:]
+
+
+# skimage sample images without human faces; the astronaut's face box is cut out.
+_SKIMAGE_SCENES = (
+    "astronaut",
+    "brick",
+    "coffee",
+    "chelsea",
+    "coins",
+    "grass",
+    "gravel",
+    "horse",
+    "hubble_deep_field",
+    "immunohistochemistry",
+    "moon",
+    "page",
+    "rocket",
+    "text",
+    "clock",
+    "retina",
+    "colorwheel",
+    "logo",
+    "cell",
+    "microaneurysms",
+    "checkerboard",
+)
+_ASTRONAUT_FACE = (150, 0, 340, 270)  # x0, y0, x1, y1 of her head (512×512 image)
+
+
+def scene_images(root=None, split: str = "train") -> list[tuple[np.ndarray, str, tuple | None]]:
+    """Face-free scenes (grey float32) for negatives: (image, name, exclusion box or None)."""
+    from skimage import data as skdata
+
+    from firebot.vision.imageio import load_image, to_grey_float
+
+    _check_split(split)
+    base = _root(root)
+    out = []
+    for vis in sorted((base / "vifb" / "visible").glob("*.jpg")):
+        if (vis.stem in VIFB_VAL_SCENES) != (split == "val"):
+            continue
+        ir = base / "vifb" / "infrared" / vis.name
+        v, t = load_image(vis), load_image(ir)
+        out.append((to_grey_float(v), f"vifb/{vis.stem}/visible", None))
+        out.append((to_grey_float(t), f"vifb/{vis.stem}/infrared", None))
+        if v.shape[:2] == t.shape[:2]:
+            out.append((_fuse(v, t), f"vifb/{vis.stem}/fused", None))
+    for part in sorted((base / "tno_fire_sequence").glob("part_*")):
+        if (part.name in TNO_VAL_PARTS) != (split == "val"):
+            continue
+        vis_files = sorted((part / "visible").glob("*.png"))
+        th_files = sorted((part / "thermal").glob("*.png"))
+        # Consecutive frames are near duplicates: every 3rd frame is enough.
+        for vf, tf in list(zip(vis_files, th_files, strict=False))[::3]:
+            v, t = load_image(vf), load_image(tf)
+            out.append((to_grey_float(v), f"tno/{part.name}/{vf.stem}", None))
+            out.append((to_grey_float(t), f"tno/{part.name}/{tf.stem}", None))
+            if v.shape[:2] == t.shape[:2]:
+                out.append((_fuse(v, t), f"tno/{part.name}/{vf.stem}/fused", None))
+    if split == "train":
+        for name in _SKIMAGE_SCENES:
+            try:
+                img = getattr(skdata, name)()
+            except Exception:  # noqa: BLE001 - an image that needs a download is simply skipped
+                continue
+            img = np.asarray(img)
+            if img.ndim == 3 and img.shape[2] == 4:
+                img = img[:, :, :3]
+            if img.dtype == np.bool_:
+                img = img.astype(np.uint8) * 255
+            if np.issubdtype(img.dtype, np.floating):
+                img = np.clip(img, 0, 1)
+            exclude = _ASTRONAUT_FACE if name == "astronaut" else None
+            out.append((to_grey_float(img), f"skimage/{name}", exclude))
+    return out
+
+
+def negative_windows(root=None, split: str = "train", n: int = 4000, rng=None, min_width=24.0):
+    """``n`` random window crops from the face-free scenes of ``split`` (every scale)."""
+    rng = np.random.default_rng(rng)
+    scenes = scene_images(root, split)
+    per = int(np.ceil(n / max(len(scenes), 1)))
+    out = []
+    for img, name, exclude in scenes:
+        for box in random_scene_boxes(img.shape, per, rng, min_width=min_width, exclude=exclude):
+            out.append((crop_to_window(img, box), name.split("/")[0]))
+    order = rng.permutation(len(out))[:n]
+    return [out[i] for i in order]
+
+
+# ----------------------------------------------------------------------------- window sets
+
+
+@dataclass
+class WindowSet:
+    """Windows (N, 150, 130) uint8 (to keep memory low; /255 gives the float window), labels."""
+
+    windows: np.ndarray
+    labels: np.ndarray
+    sources: np.ndarray
+
+    def float_windows(self) -> np.ndarray:
+        return self.windows.astype(np.float32) / np.float32(255.0)
+
+
+def _to_u8(w: np.ndarray) -> np.ndarray:
+    return np.clip(np.rint(w * 255.0), 0, 255).astype(np.uint8)
+
+
+def build_window_set(
+    split: str = "train",
+    root=None,
+    n_negatives: int | None = None,
+    lfw_limit: int | None = None,
+    web_limit: int | None = None,
+    seed: int = 0,
+    rgbt_modes=("fused", "visible", "thermal"),
+    include_extra_faces: bool | None = None,
+) -> WindowSet:
+    """The positives and negatives of ``split`` (see the module doc) as a WindowSet.
+
+    Validation (``split="val"``) positives are the validation subjects' faces_rgbt windows only
+    (fused, visible and thermal), negatives the held-out scenes' crops, as many as positives,
+    unless ``n_negatives`` is given.
+    """
+    _check_split(split)
+    rng = np.random.default_rng(seed)
+    extra = (split == "train") if include_extra_faces is None else include_extra_faces
+    pos = rgbt_face_windows(root, split, rgbt_modes)
+    if extra:
+        pos += thermal_box_face_windows(root, split)
+        pos += lfw_face_windows(root, split, limit=lfw_limit)
+        if split == "train":
+            pos += web_face_windows(root, limit=web_limit)
+            faces, _ = skimage_lfw_subset()
+            pos += [(w, "skimage_lfw") for w in faces]
+    if n_negatives is None:
+        n_negatives = len(pos) if split == "val" else 2 * len(pos)
+    neg = negative_windows(root, split, n_negatives, rng)
+    if split == "train":
+        _, nonfaces = skimage_lfw_subset()
+        neg += [(w, "skimage_lfw_nonface") for w in nonfaces]
+    windows = (
+        np.stack([_to_u8(w) for w, _ in pos + neg])
+        if pos or neg
+        else np.zeros((0, WINDOW_ROWS, WINDOW_COLS), np.uint8)
+    )
+    labels = np.array([1] * len(pos) + [0] * len(neg), dtype=np.int64)
+    sources = np.array([s for _, s in pos + neg])
+    return WindowSet(windows, labels, sources)
+
+
+def load_face_windows(
+    split: str = "val",
+    root=None,
+    n_negatives: int | None = None,
+    noise_density: float = 0.0,
+    seed: int = 0,
+    **kwargs,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(windows (N, 150, 130) float32 [0, 1], labels (N,) int64: 1 = face) of ``split``.
+
+    ``noise_density`` > 0 adds salt-and-pepper noise (seeded by ``seed``). Other keywords go to
+    ``build_window_set`` (e.g. ``lfw_limit``, ``rgbt_modes``).
+    """
+    ws = build_window_set(split, root, n_negatives=n_negatives, seed=seed, **kwargs)
+    windows = ws.float_windows()
+    if noise_density > 0:
+        windows = salt_and_pepper(windows, noise_density, np.random.default_rng(seed + 1))
+    return windows, ws.labels
+
+
+# ----------------------------------------------------------------------------- augmentation
+
+
+@dataclass
+class AugmentConfig:
+    """Training-time augmentation of windows (all seeded by the trainer's rng)."""
+
+    flip: float = 0.5
+    """Probability of a left-right flip."""
+    max_shift: float = 0.06
+    """Largest shift, as a fraction of the window side."""
+    scale_range: tuple[float, float] = (0.92, 1.08)
+    """Zoom factor range."""
+    contrast_range: tuple[float, float] = (0.6, 1.4)
+    """Contrast gain range (about the window mean)."""
+    brightness: float = 0.15
+    """Largest brightness offset."""
+    invert: float = 0.1
+    """Probability of inverting grey levels (thermal palettes: white-hot / black-hot)."""
+    sensor_noise_std: float = 0.04
+    """Largest Gaussian sensor noise standard deviation."""
+    salt_pepper_prob: float = 0.5
+    """Probability that a window gets salt-and-pepper noise."""
+    salt_pepper_max: float = 0.45
+    """Largest salt-and-pepper density (uniform from 0)."""
+
+
+def augment_windows(windows_u8: np.ndarray, rng, config: AugmentConfig | None = None) -> np.ndarray:
+    """Random flips, shifts, zoom, contrast, brightness, inversion, Gaussian and
+    salt-and-pepper noise on a batch of uint8 windows → float32 [0, 1]."""
+    import cv2
+
+    cfg = config or AugmentConfig()
+    n, rows, cols = windows_u8.shape
+    out = np.empty((n, rows, cols), np.float32)
+    scale = rng.uniform(*cfg.scale_range, n)
+    shift = rng.uniform(-cfg.max_shift, cfg.max_shift, (n, 2)) * (cols, rows)
+    flip = rng.random(n) < cfg.flip
+    for i in range(n):
+        s = scale[i]
+        sx = -s if flip[i] else s
+        # Zoom about the centre, flip, then shift.
+        M = np.array(
+            [
+                [sx, 0, cols / 2 - sx * cols / 2 + shift[i, 0]],
+                [0, s, rows / 2 - s * rows / 2 + shift[i, 1]],
+            ]
+        )
+        out[i] = cv2.warpAffine(
+            windows_u8[i], M, (cols, rows), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+    out /= 255.0
+    mean = out.mean(axis=(1, 2), keepdims=True)
+    gain = rng.uniform(*cfg.contrast_range, (n, 1, 1)).astype(np.float32)
+    offset = rng.uniform(-cfg.brightness, cfg.brightness, (n, 1, 1)).astype(np.float32)
+    out = (out - mean) * gain + mean + offset
+    inv = rng.random(n) < cfg.invert
+    out[inv] = 1.0 - out[inv]
+    noise_std = rng.uniform(0, cfg.sensor_noise_std, (n, 1, 1)).astype(np.float32)
+    out += noise_std * rng.standard_normal(out.shape, dtype=np.float32)
+    np.clip(out, 0.0, 1.0, out=out)
+    sp = np.flatnonzero(rng.random(n) < cfg.salt_pepper_prob)
+    if len(sp):
+        dens = rng.uniform(0, cfg.salt_pepper_max, len(sp))
+        u = rng.random((len(sp), rows, cols), dtype=np.float32)
+        d = dens[:, None, None].astype(np.float32)
+        block = out[sp]
+        block[u < d / 2] = 0.0
+        block[(u >= d / 2) & (u < d)] = 1.0
+        out[sp] = block
+    return out

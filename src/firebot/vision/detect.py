@@ -1,0 +1,299 @@
+"""Face (survivor) detection: fuse, build an image pyramid, score windows, merge by NMS.
+
+``detect(visible=None, thermal=None)`` fuses the pair with ``kalman_fuse`` when both are given
+(sizes must match) or uses either image alone, as grey float32 in [0, 1] — the same
+preprocessing as the training windows. A face of width ``f`` pixels fills the 130×150 window at
+pyramid scale 130/f. The default (deep) network averages 5×5 blocks first, so a level is simply
+the frame resized by 26/f: 40 px faces need no upscaling of the frame. The paper's network needs
+the frame at 130/f (3.25× for 40 px faces) and is much slower on small faces.
+
+Boxes are (x0, y0, x1, y1) pixels in the input image, x = column; a box is the window (face box
+stretched to 130:150, width : height), ``score`` its softmax face probability.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from firebot.vision.cnn import (
+    WINDOW_COLS,
+    WINDOW_ROWS,
+    DeepCNN,
+    PaperCNN,
+    face_probability,
+    load_model,
+)
+from firebot.vision.windows import (
+    PAPER_STRIDE_COLS,
+    PAPER_STRIDE_ROWS,
+    deep_fast_scores,
+    paper_fast_scores,
+)
+
+WEIGHTS_DIR = Path(__file__).with_name("weights")
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.safetensors"
+"""The shipped default model (the deep variant, trained by ``firebot detector train``)."""
+PAPER_WEIGHTS = WEIGHTS_DIR / "paper_cnn.safetensors"
+"""The shipped paper network (same command, ``--arch paper``)."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detected face: box (x0, y0, x1, y1) in input-image pixels (x = column), score."""
+
+    box: tuple[float, float, float, float]
+    score: float
+
+    def to_dict(self) -> dict:
+        return {"box": [round(float(v), 2) for v in self.box], "score": round(float(self.score), 6)}
+
+
+@dataclass
+class DetectConfig:
+    """Pyramid and merging options."""
+
+    min_face: float = 40.0
+    """Smallest face width searched, in input pixels (issue: about 40 px)."""
+    max_face: float | None = None
+    """Largest face width searched; None = the whole frame."""
+    scale_step: float = 1.2
+    """Ratio between the face widths of consecutive pyramid levels."""
+    score_threshold: float | None = None
+    """Keep windows scoring at least this; None = the model's classification threshold."""
+    nms_iou: float = 0.3
+    """Non-maximum suppression: drop a box overlapping a better one by more than this IoU."""
+    max_detections: int = 200
+    """Keep at most this many boxes after NMS (best first)."""
+    paper_stride: tuple[int, int] = (PAPER_STRIDE_ROWS, PAPER_STRIDE_COLS)
+    """Rows, columns per window step for the paper's network (paper: 15, 13)."""
+
+
+def nms(boxes: np.ndarray, scores: np.ndarray, iou: float, limit: int | None = None) -> np.ndarray:
+    """Greedy non-maximum suppression; indices of the kept boxes, best first."""
+    order = np.argsort(-scores, kind="stable")
+    x0, y0, x1, y1 = boxes.T
+    area = (x1 - x0) * (y1 - y0)
+    keep = []
+    while order.size and (limit is None or len(keep) < limit):
+        i = order[0]
+        keep.append(i)
+        rest = order[1:]
+        w = np.clip(np.minimum(x1[i], x1[rest]) - np.maximum(x0[i], x0[rest]), 0, None)
+        h = np.clip(np.minimum(y1[i], y1[rest]) - np.maximum(y0[i], y0[rest]), 0, None)
+        inter = w * h
+        union = area[i] + area[rest] - inter
+        order = rest[inter / np.maximum(union, 1e-12) <= iou]
+    return np.array(keep, dtype=np.int64)
+
+
+def pyramid_face_widths(shape: tuple[int, int], config: DetectConfig) -> list[float]:
+    """Face widths (input pixels) of the pyramid levels, from ``min_face`` to the frame."""
+    rows, cols = shape
+    largest = min(cols, rows * WINDOW_COLS / WINDOW_ROWS)
+    if config.max_face is not None:
+        largest = min(largest, config.max_face)
+    widths = []
+    f = float(config.min_face)
+    while f <= largest + 1e-9:
+        widths.append(f)
+        f *= config.scale_step
+    return widths
+
+
+def _resize(frame: np.ndarray, out_rows: int, out_cols: int) -> np.ndarray:
+    import cv2
+
+    shrink = out_rows < frame.shape[0]
+    interp = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+    return cv2.resize(frame, (out_cols, out_rows), interpolation=interp)
+
+
+def prepare_frame(visible=None, thermal=None) -> np.ndarray:
+    """Grey float32 [0, 1] frame: the Kalman fusion of both images, or either one alone."""
+    from firebot.vision.imageio import check_image, to_grey_float
+
+    if visible is None and thermal is None:
+        raise ValueError("give a visible image, a thermal image, or both")
+    if visible is not None and thermal is not None:
+        from firebot.vision.fusion import kalman_fuse
+
+        v, t = check_image(visible, "visible image"), check_image(thermal, "thermal image")
+        if v.shape[:2] != t.shape[:2]:
+            raise ValueError(
+                f"thermal image size {t.shape[0]}×{t.shape[1]} (rows × columns) does not match "
+                f"visible image size {v.shape[0]}×{v.shape[1]}; register the pair first"
+            )
+        return kalman_fuse(v, t)
+    if visible is not None:
+        return to_grey_float(visible, name="visible image")
+    return to_grey_float(thermal, name="thermal image")
+
+
+class Detector:
+    """A loaded face/non-face network with the pyramid search around it."""
+
+    def __init__(self, model: torch.nn.Module, card=None, config: DetectConfig | None = None):
+        if not isinstance(model, (PaperCNN, DeepCNN)):
+            raise TypeError(f"model must be a PaperCNN or DeepCNN, got {type(model).__name__}")
+        self.model = model.eval()
+        self.card = card
+        self.config = config or DetectConfig()
+
+    @classmethod
+    def load(cls, path=None, config: DetectConfig | None = None) -> Detector:
+        """Load weights (None → the shipped default model); errors name the bad file."""
+        path = DEFAULT_WEIGHTS if path is None else Path(path)
+        model, card = load_model(path)
+        return cls(model, card, config)
+
+    @property
+    def threshold(self) -> float:
+        return float(self.model.config.threshold)
+
+    def classify_windows(self, windows: np.ndarray, batch: int = 256) -> np.ndarray:
+        """Face probabilities (N,) of grey float windows (N, 150, 130) in [0, 1]."""
+        windows = np.asarray(windows)
+        if windows.ndim != 3 or windows.shape[1:] != (WINDOW_ROWS, WINDOW_COLS):
+            raise ValueError(
+                f"windows must be (N, {WINDOW_ROWS}, {WINDOW_COLS}) (rows × columns), got {windows.shape}"
+            )
+        if not np.issubdtype(windows.dtype, np.floating):
+            raise TypeError(f"windows must be float in [0, 1], got dtype {windows.dtype}")
+        x = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))[:, None]
+        return face_probability(self.model, x, batch).numpy()
+
+    def score_levels(self, frame: np.ndarray, config: DetectConfig | None = None):
+        """All scored windows of the pyramid: (boxes (M, 4) input pixels, scores (M,))."""
+        cfg = config or self.config
+        rows, cols = frame.shape
+        min_rows = cfg.min_face * WINDOW_ROWS / WINDOW_COLS
+        if rows < min_rows - 1e-9 or cols < cfg.min_face - 1e-9:
+            raise ValueError(
+                f"image {rows}×{cols} (rows × columns) is smaller than one detection window "
+                f"({min_rows:.0f}×{cfg.min_face:.0f} px at min_face={cfg.min_face:g}); give a "
+                "bigger image or a smaller min_face"
+            )
+        boxes, scores = [], []
+        for face in pyramid_face_widths(frame.shape, cfg):
+            if isinstance(self.model, DeepCNN):
+                b, s = self._deep_level(frame, face)
+            else:
+                b, s = self._paper_level(frame, face, cfg.paper_stride)
+            boxes.append(b)
+            scores.append(s)
+        if not boxes:
+            return np.zeros((0, 4)), np.zeros(0)
+        return np.concatenate(boxes), np.concatenate(scores)
+
+    def _deep_level(self, frame: np.ndarray, face: float):
+        mc = self.model.config
+        k = (WINDOW_COLS / face) / mc.stem_pool  # frame → stem-pooled window resolution
+        win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
+        out_r = max(int(round(frame.shape[0] * k)), win_r)
+        out_c = max(int(round(frame.shape[1] * k)), win_c)
+        level = _resize(frame, out_r, out_c)
+        scores = deep_fast_scores(self.model, level)  # (h', w') on a 4-pixel grid
+        ky, kx = out_r / frame.shape[0], out_c / frame.shape[1]
+        step = mc.map_stride // mc.stem_pool
+        ii, jj = np.meshgrid(np.arange(scores.shape[0]), np.arange(scores.shape[1]), indexing="ij")
+        y0, x0 = ii.ravel() * step / ky, jj.ravel() * step / kx
+        boxes = np.stack([x0, y0, x0 + win_c / kx, y0 + win_r / ky], axis=1)
+        return boxes, scores.ravel()
+
+    def _paper_level(self, frame: np.ndarray, face: float, stride):
+        k = WINDOW_COLS / face
+        out_r = max(int(round(frame.shape[0] * k)), WINDOW_ROWS)
+        out_c = max(int(round(frame.shape[1] * k)), WINDOW_COLS)
+        level = _resize(frame, out_r, out_c)
+        scores, rows, cols = paper_fast_scores(self.model, level, *stride)
+        ky, kx = out_r / frame.shape[0], out_c / frame.shape[1]
+        rr, cc = np.meshgrid(rows, cols, indexing="ij")
+        y0, x0 = rr.ravel() / ky, cc.ravel() / kx
+        boxes = np.stack([x0, y0, x0 + WINDOW_COLS / kx, y0 + WINDOW_ROWS / ky], axis=1)
+        return boxes, scores.ravel()
+
+    def detect_frame(self, frame: np.ndarray, **overrides) -> list[Detection]:
+        """Detections on a grey float32 [0, 1] frame (rows × columns)."""
+        cfg = _override(self.config, overrides)
+        frame = np.asarray(frame, dtype=np.float32)
+        if frame.ndim != 2:
+            raise ValueError(f"frame must be grey rows × columns, got shape {frame.shape}")
+        boxes, scores = self.score_levels(frame, cfg)
+        thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
+        keep = scores >= thr
+        boxes, scores = boxes[keep], scores[keep]
+        idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections)
+        return [Detection(tuple(float(v) for v in boxes[i]), float(scores[i])) for i in idx]
+
+    def detect(self, visible=None, thermal=None, **overrides) -> list[Detection]:
+        """Detections on a visible and/or thermal image (both → Kalman-fused first).
+
+        Keyword overrides are ``DetectConfig`` fields (e.g. ``min_face=24``,
+        ``score_threshold=0.05`` for a precision–recall sweep).
+        """
+        return self.detect_frame(prepare_frame(visible, thermal), **overrides)
+
+
+def _override(config: DetectConfig, overrides: dict) -> DetectConfig:
+    if not overrides:
+        return config
+    import dataclasses
+
+    known = {f.name for f in dataclasses.fields(DetectConfig)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TypeError(f"unknown detection option(s) {unknown}; known: {sorted(known)}")
+    return dataclasses.replace(config, **overrides)
+
+
+@functools.lru_cache(maxsize=1)
+def default_detector() -> Detector:
+    """The shipped default detector, loaded once."""
+    return Detector.load(None)
+
+
+def detect(visible=None, thermal=None, **overrides) -> list[Detection]:
+    """Faces in a visible and/or thermal image with the shipped model (see ``Detector.detect``)."""
+    return default_detector().detect(visible, thermal, **overrides)
+
+
+def draw_detections(frame: np.ndarray, detections: list[Detection]) -> np.ndarray:
+    """RGB uint8 picture of the frame with each box and its score drawn."""
+    import cv2
+
+    from firebot.vision.imageio import to_uint8
+
+    rgb = np.repeat(to_uint8(frame)[:, :, None], 3, axis=2).copy()
+    thick = max(1, int(round(min(frame.shape) / 240)))
+    for d in detections:
+        x0, y0, x1, y1 = (int(round(v)) for v in d.box)
+        cv2.rectangle(rgb, (x0, y0), (x1, y1), (255, 40, 40), thick)
+        cv2.putText(
+            rgb,
+            f"{d.score:.2f}",
+            (x0 + 2, max(y0 - 3, 10)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.4 * thick,
+            (255, 220, 0),
+            1,
+            cv2.LINE_AA,
+        )
+    return rgb
+
+
+__all__ = [
+    "Detection",
+    "DetectConfig",
+    "Detector",
+    "detect",
+    "default_detector",
+    "draw_detections",
+    "nms",
+    "prepare_frame",
+    "pyramid_face_widths",
+]
