@@ -101,8 +101,27 @@ def test_servos_track_targets(physics):
     # the loaded foot's friction resists the swing, so a few degrees of servo error remain
     assert 0.25 < angle < 0.3
     # actuator_force is from the start of the last physics step, hence the small tolerance
-    assert physics.joint_torques()[0] == pytest.approx(GEOMETRY.actuator_kp * (0.3 - angle), rel=1e-3)
+    assert physics.joint_torques()[0] == pytest.approx(
+        GEOMETRY.actuator_kp * (0.3 - angle), rel=1e-3
+    )
     assert np.abs(physics.joint_angles()[3:] - physics.standing[3:]).max() < 0.05
+
+
+def test_open_loop_tripod_walks_forward(physics):
+    """A plain open-loop tripod (+coxa = foot forward in swing) carries the robot forward, upright."""
+    stand = physics.standing.reshape(6, 3)
+    phase = np.array([0, np.pi, 0, np.pi, 0, np.pi])  # tripods (L1, L3, R2) and (L2, R1, R3)
+    frequency, coxa_amplitude, femur_lift = 1.5, 0.35, 0.45  # Hz, rad, rad
+    for _ in range(150):  # 3 s
+        angle = 2 * np.pi * frequency * physics.sim_time + phase
+        targets = stand.copy()
+        targets[:, 0] = -coxa_amplitude * np.cos(angle)  # swings forward while sin(angle) > 0
+        targets[:, 1] += femur_lift * np.clip(np.sin(angle), 0, None)
+        physics.step(targets.ravel(), 10)
+    position = physics.torso_position()
+    assert position[0] > 0.5  # ≈ 0.3 m/s
+    assert abs(position[1]) < 0.2 * position[0]
+    assert physics.torso_upright() > 0.95
 
 
 @pytest.mark.parametrize(
