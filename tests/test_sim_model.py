@@ -226,3 +226,15 @@ def test_model_xml_rejects_bad_friction():
     """A non-positive floor friction is refused with a clear message."""
     with pytest.raises(ValueError, match="floor_friction must be > 0"):
         model_xml(floor_friction=0.0)
+
+
+def test_model_xml_can_remove_the_floor():
+    """floor=False drops the floor plane: with nothing else below it the robot falls through z = 0."""
+    from firebot.sim.physics import HexapodPhysics
+
+    model = load_model_from_string(model_xml(floor=False))
+    assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor") == -1
+    physics = HexapodPhysics(model)
+    for _ in range(50):
+        physics.step(physics.standing, 10)
+    assert physics.torso_height() < -0.5

@@ -17,6 +17,7 @@ extra ``<asset>`` entries (e.g. an ``<hfield>``) inserted; :func:`load_model_fro
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,6 +46,7 @@ THERMAL_CAMERA_SITE = "thermal_camera_site"
 SIDE_CAMERA = "side_camera"
 """A camera that tracks the robot's centre of mass from the front-right side (for pictures)."""
 
+_FLOOR_GEOM = re.compile(r'<geom name="floor"[^>]*/>')
 _EXTRA_WORLDBODY_MARK = (
     "<!-- FIREBOT_EXTRA_WORLDBODY (model_xml() inserts terrain and obstacles here) -->"
 )
@@ -196,6 +198,7 @@ def model_xml(
     extra_worldbody: str = "",
     extra_assets: str = "",
     floor_friction: float | None = None,
+    floor: bool = True,
     xml_path: str | Path | None = None,
 ) -> str:
     """The hexapod's MJCF text, optionally with terrain added.
@@ -205,7 +208,8 @@ def model_xml(
     ``<asset>`` (e.g. ``<hfield name="pits" nrow="64" ncol="64" size="2 2 0.1 0.05"/>``; set the
     heights afterwards through ``model.hfield_data``). Geoms added with the default
     ``contype=1 conaffinity=1`` collide with the robot. ``floor_friction`` replaces the floor's
-    sliding friction. Compile the result with :func:`load_model_from_string`.
+    sliding friction; ``floor=False`` removes the floor plane (the terrain must then carry the
+    robot, e.g. a heightfield with pits below z = 0). Compile the result with :func:`load_model_from_string`.
     """
     path = Path(xml_path) if xml_path is not None else HEXAPOD_XML
     if not path.is_file():
@@ -219,13 +223,21 @@ def model_xml(
         if "</asset>" not in xml:
             raise ValueError(f"{path} has no <asset> section to add {extra_assets[:40]!r}... to")
         xml = xml.replace("</asset>", f"{extra_assets}\n  </asset>", 1)
-    if floor_friction is not None:
-        if not floor_friction > 0:
-            raise ValueError(f"floor_friction must be > 0, got {floor_friction}")
-        old = '<geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1"\n          friction="1.0 0.005 0.0001"/>'
-        if old not in xml:
-            raise ValueError(f"{path}: cannot find the floor geom to change its friction")
-        xml = xml.replace(old, old.replace('friction="1.0 ', f'friction="{floor_friction:g} '))
+    if floor_friction is not None or not floor:
+        match = _FLOOR_GEOM.search(xml)
+        if match is None:
+            raise ValueError(
+                f'{path}: cannot find the one-line floor geom <geom name="floor" .../>'
+            )
+        if not floor:
+            xml = xml[: match.start()] + xml[match.end() :]
+        else:
+            if not floor_friction > 0:
+                raise ValueError(f"floor_friction must be > 0, got {floor_friction}")
+            geom = re.sub(
+                r'friction="[^" ]+', f'friction="{floor_friction:g}', match.group(0), count=1
+            )
+            xml = xml[: match.start()] + geom + xml[match.end() :]
     return xml
 
 

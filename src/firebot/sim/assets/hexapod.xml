@@ -66,8 +66,7 @@
 
   <worldbody>
     <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6" castshadow="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1"
-          friction="1.0 0.005 0.0001"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1" friction="1.0 0.005 0.0001"/>
     <!-- FIREBOT_EXTRA_WORLDBODY (model_xml() inserts terrain and obstacles here) -->
     <body name="torso" pos="0 0 0.12" childclass="robot">
       <freejoint name="root"/>
