@@ -101,7 +101,8 @@ class HexapodEnv(gym.Env):
     ## Arguments
     ``gymnasium.make("firebot/Hexapod-v0", forward_reward_weight=..., ...)`` with the keywords of
     ``__init__`` below; ``render_mode="rgb_array"`` renders ``camera_name`` at ``width × height``.
-    ``extra_worldbody``/``extra_assets`` add terrain MJCF (see :func:`firebot.sim.model.model_xml`).
+    ``extra_worldbody``/``extra_assets`` add terrain MJCF, ``floor_friction`` changes the floor's
+    sliding friction and ``floor=False`` removes it (see :func:`firebot.sim.model.model_xml`).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -122,6 +123,8 @@ class HexapodEnv(gym.Env):
         camera_name: str = SIDE_CAMERA,
         extra_worldbody: str = "",
         extra_assets: str = "",
+        floor_friction: float | None = None,
+        floor: bool = True,
     ) -> None:
         if frame_skip < 1:
             raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
@@ -148,7 +151,12 @@ class HexapodEnv(gym.Env):
         self.width, self.height, self.camera_name = int(width), int(height), camera_name
 
         model = load_model_from_string(
-            model_xml(extra_worldbody=extra_worldbody, extra_assets=extra_assets)
+            model_xml(
+                extra_worldbody=extra_worldbody,
+                extra_assets=extra_assets,
+                floor_friction=floor_friction,
+                floor=floor,
+            )
         )
         self.physics = HexapodPhysics(model)
         low, high = self.physics.ctrl_range.T
