@@ -65,11 +65,14 @@
   </default>
 
   <worldbody>
-    <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6" castshadow="true"/>
+    <!-- a shadowless directional light everywhere, plus a shadow-casting spot light that follows the
+         robot (a directional light's shadow map spread over the infinite floor speckles the horizon) -->
+    <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true" diffuse="0.45 0.45 0.45" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1" friction="1.0 0.005 0.0001"/>
     <!-- FIREBOT_EXTRA_WORLDBODY (model_xml() inserts terrain and obstacles here) -->
     <body name="torso" pos="0 0 0.12" childclass="robot">
       <freejoint name="root"/>
+      <light name="spot" mode="trackcom" pos="0.3 -0.3 1.5" dir="-0.2 0.2 -1" cutoff="35" diffuse="0.5 0.5 0.5" castshadow="true"/>
       <geom name="torso" type="box" size="0.15 0.08 0.025" mass="1.2" material="body"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
       <!-- camera housing: visual only (no mass, no collisions), shows which way is forward -->
