@@ -164,3 +164,18 @@ def test_render_cameras(physics):
     assert front_red.mean() < 0.01
     assert front.std() > 5  # not a blank frame
     physics.close()
+
+
+def test_picture_script(tmp_path, physics):
+    """The README picture script writes a 640×400 PNG and refuses a directory as output."""
+    from PIL import Image
+
+    from firebot.sim import picture
+
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        picture.main([str(tmp_path)])
+    _egl_or_skip(physics)
+    out = tmp_path / "robot.png"
+    assert picture.main([str(out)]) == 0
+    with Image.open(out) as image:
+        assert image.size == (640, 400)
