@@ -55,6 +55,36 @@ def test_standing_readings_are_consistent(physics):
     assert 0.08 < com[2] < STANDING_HEIGHT
 
 
+def _posture_run(changes: dict[str, float]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Torso position, rpy and feet (L1…R3) over 2 s holding the standing pose plus ``changes``."""
+    from firebot.sim.model import JOINT_NAMES
+
+    physics = HexapodPhysics()
+    targets = physics.standing.copy()
+    for joint, delta in changes.items():
+        targets[JOINT_NAMES.index(joint)] += delta
+    trajectory = []
+    for _ in range(100):
+        physics.step(targets, 10)
+        feet = physics.foot_positions()
+        trajectory.append((physics.torso_position(), physics.torso_rpy(), feet))
+    return trajectory
+
+
+def test_mirrored_commands_give_mirrored_motion():
+    """The same joint offsets on the right legs as on the left give the mirror-image motion (y, roll, yaw flip)."""
+    left = _posture_run({"L1_coxa": 0.4, "L2_femur": 0.5, "L3_tibia": -0.3})
+    right = _posture_run({"R1_coxa": 0.4, "R2_femur": 0.5, "R3_tibia": -0.3})
+    mirror = np.array([1.0, -1.0, 1.0])
+    swap_sides = [3, 4, 5, 0, 1, 2]
+    moved = np.abs(left[-1][1]).max()
+    assert moved > 0.02  # the posture change really tilts the body
+    for (pos_l, rpy_l, feet_l), (pos_r, rpy_r, feet_r) in zip(left, right, strict=True):
+        np.testing.assert_allclose(pos_l, pos_r * mirror, atol=1e-5)
+        np.testing.assert_allclose(rpy_l, rpy_r * np.array([-1.0, 1.0, -1.0]), atol=1e-5)
+        np.testing.assert_allclose(feet_l, (feet_r * mirror)[swap_sides], atol=1e-5)
+
+
 def test_feet_leave_contact_in_the_air(physics):
     """Lifting the robot 0.3 m clears every foot contact; putting it back down restores them."""
     physics.set_torso_pose(position=[0.0, 0.0, 0.4])
