@@ -1,0 +1,502 @@
+"""``firebot detector evaluate`` and ``firebot detector noise``: the detector's measured results.
+
+``evaluate --out DIR`` scores every method (our CNN, OpenCV's Haar cascade, scikit-image's LBP
+cascade) on (a) the dlib photos, (b) the held-out thermal scenes, (c) the composite scenes, and
+(c) with 30 % salt-and-pepper noise, without and with a 3×3 median pre-filter. It writes
+``evaluation.csv`` / ``.json``, ``pr_curves.png``, ``report.html`` and ``config.json``.
+
+``noise --out DIR`` runs the paper's noise experiment (see ``noise_experiment``) and writes
+``noise.csv`` (one row per density and filter), ``noise_windows.csv``, ``noise_ap.csv``,
+``noise.json``, ``noise.png``, ``report.html`` and ``config.json``.
+
+Both cache each (dataset, method) result under ``DIR/cache/`` keyed by the run's settings, so
+an interrupted run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write_json
+
+METHODS = ("cnn", "paper_cnn", "haar_cascade", "lbp_cascade")
+EVAL_DATASETS = (
+    "a_dlib",
+    "b_thermal",
+    "c_composite",
+    "c_composite_sp30",
+    "c_composite_sp30_median",
+)
+DATASET_HELP = {
+    "a_dlib": "(a) faces_boxes_dlib photos (visible)",
+    "b_thermal": "(b) thermal_faces_boxes, held-out participants 5, 6 and group shots (×4 upscaled)",
+    "c_composite": "(c) composites: validation faces pasted into held-out VIFB/TNO pairs",
+    "c_composite_sp30": "(c) with 30 % salt-and-pepper noise on both images",
+    "c_composite_sp30_median": "(c) with 30 % noise, 3×3 median pre-filter for every method",
+}
+
+
+def register_detector_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``evaluate`` and ``noise`` under ``firebot detector``."""
+    ev = sub.add_parser("evaluate", help="precision, recall, AP@0.5 vs Haar and LBP cascades")
+    _common(ev)
+    ev.add_argument(
+        "--n-composites", type=int, default=60, help="composite scenes for (c) (default 60)"
+    )
+    ev.add_argument(
+        "--thermal-every",
+        type=int,
+        default=1,
+        help="use every k-th held-out thermal scene for (b) (default 1 = all)",
+    )
+    ev.add_argument(
+        "--methods",
+        default="cnn,paper_cnn,haar_cascade,lbp_cascade",
+        help="comma-separated subset of "
+        + ", ".join(METHODS)
+        + " (paper_cnn is skipped when its weights are not shipped)",
+    )
+    ev.set_defaults(func=run_evaluate)
+
+    no = sub.add_parser("noise", help="the paper's salt-and-pepper experiment, 0–50 %")
+    _common(no)
+    no.add_argument(
+        "--n-composites",
+        type=int,
+        default=30,
+        help="composite scenes for the AP curve (default 30)",
+    )
+    no.add_argument(
+        "--n-negatives",
+        type=int,
+        default=None,
+        help="non-face validation windows (default: as many as faces)",
+    )
+    no.add_argument(
+        "--no-baselines", action="store_true", help="skip the Haar cascade reference curve"
+    )
+    no.set_defaults(func=run_noise)
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--seed", type=int, default=0, help="seeds composites and noise (0)")
+    parser.add_argument(
+        "--data",
+        default=None,
+        help="shared data folder (default ../shared/data or $FIREBOT_SHARED_DATA)",
+    )
+    parser.add_argument(
+        "--weights", default=None, help="detector weights (default: the shipped model)"
+    )
+    parser.add_argument(
+        "--sweep-threshold",
+        type=float,
+        default=0.05,
+        help="CNN score down to which the PR curve is traced (0.05)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+# ----------------------------------------------------------------------------- shared
+
+
+def _config_key(config: dict) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def _file_digest(path: Path | None) -> str | None:
+    if path is None or not Path(path).is_file():
+        return None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def _cached_run(cache_dir: Path, key: str, method, scenes, progress: bool, desc: str):
+    """Predictions of ``method`` on ``scenes``; reuses DIR/cache/<key>.npz when present."""
+    from firebot.vision.eval_methods import run_method
+
+    path = cache_dir / f"{key}.npz"
+    if path.is_file():
+        with np.load(path) as data:
+            counts = data["counts"]
+            splits = np.cumsum(counts)[:-1]
+            boxes = np.split(data["boxes"].reshape(-1, 4), splits)
+            scores = np.split(data["scores"], splits)
+            return list(zip(boxes, scores, strict=True)), float(data["seconds"])
+    predictions, seconds = run_method(method, scenes, progress, desc)
+    counts = np.array([len(s) for _, s in predictions], dtype=np.int64)
+    save_npz(
+        path,
+        boxes=np.concatenate([b for b, _ in predictions]) if predictions else np.zeros((0, 4)),
+        scores=np.concatenate([s for _, s in predictions]) if predictions else np.zeros(0),
+        counts=counts,
+        seconds=np.float64(seconds),
+    )
+    return predictions, seconds
+
+
+def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
+    from firebot.vision.eval_methods import haar_method, lbp_method, load_cnn_method
+
+    methods = []
+    for name in names:
+        if name == "cnn":
+            methods.append(load_cnn_method(weights, sweep_threshold, "cnn"))
+        elif name == "paper_cnn":
+            from firebot.vision.detect import PAPER_WEIGHTS
+
+            if not PAPER_WEIGHTS.is_file():
+                print(f"firebot: paper_cnn skipped: {PAPER_WEIGHTS} not found", file=sys.stderr)
+                continue
+            methods.append(load_cnn_method(PAPER_WEIGHTS, sweep_threshold, "paper_cnn"))
+        elif name == "haar_cascade":
+            methods.append(haar_method())
+        elif name == "lbp_cascade":
+            methods.append(lbp_method())
+        else:
+            raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+    return methods
+
+
+def _weights_path(name: str, weights) -> Path | None:
+    from firebot.vision.detect import DEFAULT_WEIGHTS, PAPER_WEIGHTS
+
+    if name == "cnn":
+        return Path(weights) if weights else DEFAULT_WEIGHTS
+    if name == "paper_cnn":
+        return PAPER_WEIGHTS
+    return None
+
+
+def _composites(args, n_scenes: int):
+    from firebot.vision.composites import (
+        CompositeConfig,
+        load_face_pairs,
+        load_scene_pairs,
+        make_composite_scenes,
+    )
+
+    config = CompositeConfig(n_scenes=n_scenes)
+    scenes = make_composite_scenes(
+        load_face_pairs(args.data), load_scene_pairs(root=args.data), config, seed=args.seed
+    )
+    return scenes, config
+
+
+# ----------------------------------------------------------------------------- evaluate
+
+
+def load_evaluation_datasets(args) -> dict[str, list]:
+    """The five evaluated image sets, by name (see ``DATASET_HELP``)."""
+    from firebot.vision.eval_datasets import load_dlib_scenes, load_thermal_scenes
+    from firebot.vision.noise_experiment import degrade_scenes
+
+    if args.thermal_every < 1:
+        raise ValueError(f"--thermal-every must be >= 1, got {args.thermal_every}")
+    composites, _ = _composites(args, args.n_composites)
+    thermal = load_thermal_scenes(args.data, every=args.thermal_every)
+    return {
+        "a_dlib": load_dlib_scenes(args.data),
+        "b_thermal": thermal,
+        "c_composite": composites,
+        "c_composite_sp30": degrade_scenes(composites, 0.30, args.seed),
+        "c_composite_sp30_median": degrade_scenes(composites, 0.30, args.seed, median_size=3),
+    }
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from firebot.vision.composites import CompositeConfig
+    from firebot.vision.eval_methods import score_predictions
+
+    out = prepare_out_dir(args.out)
+    if args.n_composites < 1:
+        raise ValueError(f"--n-composites must be >= 1, got {args.n_composites}")
+    names = [m.strip() for m in args.methods.split(",") if m.strip()]
+    methods = _build_methods(names, args.weights, args.sweep_threshold)
+    datasets = load_evaluation_datasets(args)
+    config = {
+        "command": "firebot detector evaluate",
+        "seed": args.seed,
+        "n_composites": args.n_composites,
+        "thermal_every": args.thermal_every,
+        "thermal_upscale": 4,
+        "sweep_threshold": args.sweep_threshold,
+        "composite": dataclasses.asdict(CompositeConfig(n_scenes=args.n_composites)),
+        "methods": {
+            m.name: {
+                "operating_threshold": m.operating_threshold,
+                "weights_sha256": _file_digest(_weights_path(m.name, args.weights)),
+            }
+            for m in methods
+        },
+    }
+    write_json(out / "config.json", config)
+    cache = out / "cache"
+    progress = not args.no_progress and sys.stderr.isatty()
+    results = []
+    for dataset, scenes in datasets.items():
+        for method in methods:
+            key_config = {
+                **config,
+                "dataset": dataset,
+                "method": method.name,
+                "methods": None,
+                "method_config": config["methods"][method.name],
+            }
+            key = f"{dataset}__{method.name}__{_config_key(key_config)}"
+            predictions, seconds = _cached_run(
+                cache, key, method, scenes, progress, f"{dataset}/{method.name}"
+            )
+            result = score_predictions(
+                predictions, scenes, dataset, method.name, method.operating_threshold, seconds
+            )
+            results.append(result)
+            print(
+                f"{dataset:>24s} {method.name:>13s}  AP@0.5 {result.metrics.ap:.3f}  "
+                f"P {result.metrics.precision:.3f}  R {result.metrics.recall:.3f}",
+                file=sys.stderr,
+            )
+    write_evaluation_outputs(out, results, datasets, config)
+    return 0
+
+
+def write_evaluation_outputs(out: Path, results, datasets, config) -> None:
+    rows = [r.row() for r in results]
+    header = list(rows[0].keys())
+    write_csv(out / "evaluation.csv", header, [[r[h] for h in header] for r in rows])
+    dropped = [
+        {"scene": s.name, "boxes": s.meta["degenerate_boxes"]}
+        for s in datasets.get("b_thermal", [])
+        if s.meta.get("degenerate_boxes")
+    ]
+    write_json(
+        out / "evaluation.json",
+        {
+            "rows": rows,
+            "datasets": {
+                name: {
+                    "description": DATASET_HELP[name],
+                    "n_images": len(scenes),
+                    "n_faces": int(sum(len(s.boxes) for s in scenes)),
+                }
+                for name, scenes in datasets.items()
+            },
+            "dropped_degenerate_boxes": dropped,
+            "pr_curves": {
+                f"{r.dataset}/{r.method}": {
+                    "recall": r.metrics.recall_curve.round(5).tolist(),
+                    "precision": r.metrics.precision_curve.round(5).tolist(),
+                }
+                for r in results
+            },
+            "config": config,
+        },
+    )
+    save_figure(plot_pr_curves(results), out / "pr_curves.png")
+    _write_evaluation_report(out, rows, datasets)
+
+
+def plot_pr_curves(results):
+    """One panel per dataset, a precision-recall curve per method (AP in the legend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    datasets = list(dict.fromkeys(r.dataset for r in results))
+    fig, axes = plt.subplots(1, len(datasets), figsize=(3.6 * len(datasets), 3.6), squeeze=False)
+    for ax, dataset in zip(axes[0], datasets, strict=True):
+        for r in (r for r in results if r.dataset == dataset):
+            rec, prec = r.metrics.recall_curve, r.metrics.precision_curve
+            ax.step(
+                np.r_[0, rec],
+                np.r_[prec[:1] if len(prec) else [0], prec],
+                where="post",
+                label=f"{r.method} {r.metrics.ap:.2f}",
+            )
+        ax.set_title(dataset, fontsize=9)
+        ax.set_xlabel("recall")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1.02)
+        ax.legend(fontsize=7, loc="lower left", title="AP@0.5", title_fontsize=7)
+    axes[0][0].set_ylabel("precision")
+    fig.tight_layout()
+    return fig
+
+
+def _write_evaluation_report(out: Path, rows, datasets) -> None:
+    from firebot.report import html_table, image, write_report
+
+    header = [
+        "dataset",
+        "method",
+        "precision",
+        "recall",
+        "ap",
+        "ap_iou_0.3",
+        "n_ground_truth",
+        "n_detections",
+        "seconds_per_image",
+    ]
+    described = "".join(
+        f"<li><b>{name}</b>: {DATASET_HELP[name]}, {len(scenes)} images, "
+        f"{sum(len(s.boxes) for s in scenes)} faces</li>"
+        for name, scenes in datasets.items()
+    )
+    write_report(
+        out / "report.html",
+        "Face detector evaluation",
+        [
+            ("Datasets", f"<ul>{described}</ul>"),
+            (
+                "Precision, recall, AP at IoU 0.5",
+                html_table(header, [[r[h] for h in header] for r in rows]),
+            ),
+            ("Precision-recall curves", image("pr_curves.png", "precision-recall curves")),
+            ("Files", "<p>evaluation.csv, evaluation.json (with the curves), config.json</p>"),
+        ],
+    )
+
+
+# ----------------------------------------------------------------------------- noise
+
+
+def run_noise(args: argparse.Namespace) -> int:
+    from firebot.vision.data import load_face_windows
+    from firebot.vision.eval_methods import CNNMethod, haar_method
+    from firebot.vision.noise_experiment import (
+        NoiseExperimentConfig,
+        composite_ap_curve,
+        window_accuracy_curve,
+    )
+
+    out = prepare_out_dir(args.out)
+    from firebot.vision.detect import Detector
+
+    detector = Detector.load(args.weights)
+    exp = NoiseExperimentConfig(
+        n_composites=args.n_composites,
+        n_negative_windows=args.n_negatives,
+        seed=args.seed,
+        baselines=() if args.no_baselines else ("haar_cascade",),
+    )
+    config = {
+        "command": "firebot detector noise",
+        **dataclasses.asdict(exp),
+        "sweep_threshold": args.sweep_threshold,
+        "threshold": detector.threshold,
+        "weights_sha256": _file_digest(_weights_path("cnn", args.weights)),
+    }
+    write_json(out / "config.json", config)
+    progress = not args.no_progress and sys.stderr.isatty()
+
+    windows, labels = load_face_windows(
+        "val", args.data, n_negatives=exp.n_negative_windows, seed=exp.seed
+    )
+    window_rows = window_accuracy_curve(
+        detector.classify_windows,
+        windows,
+        labels,
+        detector.threshold,
+        exp.densities,
+        exp.median_size,
+        exp.seed,
+    )
+    write_csv(
+        out / "noise_windows.csv", list(window_rows[0]), [list(r.values()) for r in window_rows]
+    )
+
+    scenes, _ = _composites(args, exp.n_composites)
+    methods = [CNNMethod(detector, args.sweep_threshold, "cnn")]
+    if "haar_cascade" in exp.baselines:
+        methods.append(haar_method())
+    ap_rows = composite_ap_curve(
+        methods, scenes, exp.densities, exp.median_size, exp.seed, progress
+    )
+    write_csv(out / "noise_ap.csv", list(ap_rows[0]), [list(r.values()) for r in ap_rows])
+
+    wide = noise_table(window_rows, ap_rows)
+    write_csv(out / "noise.csv", list(wide[0]), [list(r.values()) for r in wide])
+    write_json(
+        out / "noise.json", {"table": wide, "windows": window_rows, "ap": ap_rows, "config": config}
+    )
+    save_figure(plot_noise(window_rows, ap_rows), out / "noise.png")
+    from firebot.report import html_table, image, write_report
+
+    write_report(
+        out / "report.html",
+        "Salt-and-pepper noise experiment",
+        [
+            (
+                "Accuracy and AP@0.5 per density",
+                html_table(list(wide[0]), [list(r.values()) for r in wide]),
+            ),
+            ("Plot", image("noise.png", "accuracy and AP vs noise density")),
+            ("Files", "<p>noise.csv, noise_windows.csv, noise_ap.csv, noise.json, config.json</p>"),
+        ],
+    )
+    for row in wide:
+        print(", ".join(f"{k} {v}" for k, v in row.items()), file=sys.stderr)
+    return 0
+
+
+def noise_table(window_rows: list[dict], ap_rows: list[dict]) -> list[dict]:
+    """One row per (density, median filter): window accuracy and each method's AP@0.5."""
+    table = []
+    for w in window_rows:
+        row = {
+            "density": w["density"],
+            "median_filter": w["median_filter"],
+            "window_accuracy": w["accuracy"],
+        }
+        for a in ap_rows:
+            if a["density"] == w["density"] and a["median_filter"] == w["median_filter"]:
+                row[f"ap_{a['method']}"] = a["ap"]
+        table.append(row)
+    return table
+
+
+def plot_noise(window_rows: list[dict], ap_rows: list[dict]):
+    """Left: window accuracy vs density; right: AP@0.5 on composites vs density."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for median, style in ((False, "-o"), (True, "--s")):
+        rows = [r for r in window_rows if r["median_filter"] == median]
+        left.plot(
+            [100 * r["density"] for r in rows],
+            [r["accuracy"] for r in rows],
+            style,
+            ms=3,
+            label="3×3 median first" if median else "no filter",
+        )
+        for method in dict.fromkeys(r["method"] for r in ap_rows):
+            rows = [r for r in ap_rows if r["median_filter"] == median and r["method"] == method]
+            right.plot(
+                [100 * r["density"] for r in rows],
+                [r["ap"] for r in rows],
+                style,
+                ms=3,
+                label=f"{method}{', median' if median else ''}",
+            )
+    left.axhline(0.95, color="grey", lw=0.6, ls=":")
+    left.set_title("window accuracy (validation subjects)", fontsize=9)
+    right.set_title("AP@0.5 on composite scenes (c)", fontsize=9)
+    for ax in (left, right):
+        ax.set_xlabel("salt-and-pepper density (%)")
+        ax.set_ylim(0, 1.02)
+        ax.legend(fontsize=7)
+    left.set_ylabel("accuracy")
+    right.set_ylabel("AP")
+    fig.tight_layout()
+    return fig
