@@ -53,6 +53,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="mine hard negatives after this epoch (0 = never)",
     )
+    tr.add_argument(
+        "--windows-per-epoch",
+        type=int,
+        default=None,
+        help="random subset of windows per epoch (default: all)",
+    )
     tr.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
     tr.set_defaults(func=run_train)
     if importlib.util.find_spec("firebot.vision.cli_eval") is not None:
@@ -72,9 +78,10 @@ def run_train(args: argparse.Namespace) -> int:
         "web_limit": args.web_limit,
         "hard_negatives": args.hard_negatives,
         "mine_after_epoch": args.mine_after_epoch,
+        "windows_per_epoch": args.windows_per_epoch,
     }
     config = TrainConfig(**{k: v for k, v in overrides.items() if v is not None})
-    if config.arch == "paper" and args.mine_after_epoch is None:
+    if config.arch == "paper":
         config.mine_min_face = 80.0  # the paper net upscales the frame for small faces: slow
     _model, card = train_detector(
         config, args.out, seed=args.seed, data_root=args.data, resume=not args.no_resume

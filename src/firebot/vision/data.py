@@ -211,7 +211,9 @@ def _fuse(visible: np.ndarray, thermal: np.ndarray) -> np.ndarray:
     return kalman_fuse(visible, thermal)
 
 
-def rgbt_pairs(root=None, split: str = "train") -> list[tuple[Path, Path]]:
+def rgbt_pairs(
+    root=None, split: str = "train", limit: int | None = None
+) -> list[tuple[Path, Path]]:
     """(visible, thermal) paths of faces_rgbt pairs whose subject is in ``split``."""
     _check_split(split)
     base = _root(root) / "faces_rgbt"
@@ -222,7 +224,7 @@ def rgbt_pairs(root=None, split: str = "train") -> list[tuple[Path, Path]]:
             continue
         if is_rgbt_val_subject(rgbt_subject(vis.name)) == (split == "val"):
             pairs.append((vis, th))
-    return pairs
+    return pairs[:limit] if limit is not None else pairs
 
 
 def _check_split(split: str) -> None:
@@ -230,12 +232,14 @@ def _check_split(split: str) -> None:
         raise ValueError(f"split must be 'train' or 'val', got {split!r}")
 
 
-def rgbt_face_windows(root=None, split: str = "train", modes=("fused", "visible", "thermal")):
+def rgbt_face_windows(
+    root=None, split: str = "train", modes=("fused", "visible", "thermal"), limit: int | None = None
+):
     """faces_rgbt windows (whole crop = face box) for ``split``; list of (window, source)."""
     from firebot.vision.imageio import load_image, to_grey_float
 
     out = []
-    for vis_path, th_path in rgbt_pairs(root, split):
+    for vis_path, th_path in rgbt_pairs(root, split, limit):
         vis, th = load_image(vis_path), load_image(th_path)
         h, w = vis.shape[:2]
         if th.shape[:2] != (h, w):
@@ -360,7 +364,9 @@ _SKIMAGE_SCENES = (
 _ASTRONAUT_FACE = (150, 0, 340, 270)  # x0, y0, x1, y1 of her head (512×512 image)
 
 
-def scene_images(root=None, split: str = "train") -> list[tuple[np.ndarray, str, tuple | None]]:
+def scene_images(
+    root=None, split: str = "train", limit: int | None = None
+) -> list[tuple[np.ndarray, str, tuple | None]]:
     """Face-free scenes (grey float32) for negatives: (image, name, exclusion box or None)."""
     from skimage import data as skdata
 
@@ -372,6 +378,8 @@ def scene_images(root=None, split: str = "train") -> list[tuple[np.ndarray, str,
     for vis in sorted((base / "vifb" / "visible").glob("*.jpg")):
         if (vis.stem in VIFB_VAL_SCENES) != (split == "val"):
             continue
+        if limit is not None and len(out) >= limit:
+            return out[:limit]
         ir = base / "vifb" / "infrared" / vis.name
         v, t = load_image(vis), load_image(ir)
         out.append((to_grey_float(v), f"vifb/{vis.stem}/visible", None))
@@ -385,6 +393,8 @@ def scene_images(root=None, split: str = "train") -> list[tuple[np.ndarray, str,
         th_files = sorted((part / "thermal").glob("*.png"))
         # Consecutive frames are near duplicates: every 3rd frame is enough.
         for vf, tf in list(zip(vis_files, th_files, strict=False))[::3]:
+            if limit is not None and len(out) >= limit:
+                return out[:limit]
             v, t = load_image(vf), load_image(tf)
             out.append((to_grey_float(v), f"tno/{part.name}/{vf.stem}", None))
             out.append((to_grey_float(t), f"tno/{part.name}/{tf.stem}", None))
@@ -392,6 +402,8 @@ def scene_images(root=None, split: str = "train") -> list[tuple[np.ndarray, str,
                 out.append((_fuse(v, t), f"tno/{part.name}/{vf.stem}/fused", None))
     if split == "train":
         for name in _SKIMAGE_SCENES:
+            if limit is not None and len(out) >= limit:
+                return out[:limit]
             try:
                 img = getattr(skdata, name)()
             except Exception:  # noqa: BLE001 - an image that needs a download is simply skipped
@@ -408,10 +420,12 @@ def scene_images(root=None, split: str = "train") -> list[tuple[np.ndarray, str,
     return out
 
 
-def negative_windows(root=None, split: str = "train", n: int = 4000, rng=None, min_width=24.0):
+def negative_windows(
+    root=None, split: str = "train", n: int = 4000, rng=None, min_width=24.0, scene_limit=None
+):
     """``n`` random window crops from the face-free scenes of ``split`` (every scale)."""
     rng = np.random.default_rng(rng)
-    scenes = scene_images(root, split)
+    scenes = scene_images(root, split, scene_limit)
     per = int(np.ceil(n / max(len(scenes), 1)))
     out = []
     for img, name, exclude in scenes:
@@ -449,6 +463,8 @@ def build_window_set(
     seed: int = 0,
     rgbt_modes=("fused", "visible", "thermal"),
     include_extra_faces: bool | None = None,
+    rgbt_limit: int | None = None,
+    scene_limit: int | None = None,
 ) -> WindowSet:
     """The positives and negatives of ``split`` (see the module doc) as a WindowSet.
 
@@ -459,7 +475,7 @@ def build_window_set(
     _check_split(split)
     rng = np.random.default_rng(seed)
     extra = (split == "train") if include_extra_faces is None else include_extra_faces
-    pos = rgbt_face_windows(root, split, rgbt_modes)
+    pos = rgbt_face_windows(root, split, rgbt_modes, limit=rgbt_limit)
     if extra:
         pos += thermal_box_face_windows(root, split)
         pos += lfw_face_windows(root, split, limit=lfw_limit)
@@ -469,7 +485,7 @@ def build_window_set(
             pos += [(w, "skimage_lfw") for w in faces]
     if n_negatives is None:
         n_negatives = len(pos) if split == "val" else 2 * len(pos)
-    neg = negative_windows(root, split, n_negatives, rng)
+    neg = negative_windows(root, split, n_negatives, rng, scene_limit=scene_limit)
     if split == "train":
         _, nonfaces = skimage_lfw_subset()
         neg += [(w, "skimage_lfw_nonface") for w in nonfaces]

@@ -52,6 +52,12 @@ class TrainConfig:
     """faces_lfw training photos used (of about 4600)."""
     web_limit: int = 1000
     """faces_web tight crops used."""
+    rgbt_limit: int | None = None
+    """faces_rgbt training pairs used (None = all); small values are for smoke tests."""
+    scene_limit: int | None = None
+    """Negative scenes used (None = all); small values are for smoke tests."""
+    windows_per_epoch: int | None = None
+    """Train on a random subset of this many windows per epoch (None = all)."""
     mine_after_epoch: int = 3
     """Mine hard negatives after this epoch (1-based; 0 = never)."""
     hard_negatives: int = 3000
@@ -77,6 +83,8 @@ def _data_meta(config: TrainConfig, split: str, seed: int) -> dict:
         "n_negatives": config.n_negatives if split == "train" else None,
         "lfw_limit": config.lfw_limit,
         "web_limit": config.web_limit,
+        "rgbt_limit": config.rgbt_limit,
+        "scene_limit": config.scene_limit,
         "version": 2,
     }
 
@@ -160,7 +168,7 @@ def mine_hard_negatives(model, config: TrainConfig, data_root, seed: int) -> np.
         ),
     )
     found = []
-    for img, _name, exclude in vdata.scene_images(data_root, "train"):
+    for img, _name, exclude in vdata.scene_images(data_root, "train", config.scene_limit):
         if img.shape[0] < config.mine_min_face * 1.16 or img.shape[1] < config.mine_min_face:
             continue
         for d in detector.detect_frame(img):
@@ -260,7 +268,7 @@ def train_detector(
             [len(labels) / (2 * (len(labels) - n_pos)), len(labels) / (2 * n_pos)],
             dtype=torch.float32,
         )
-        order = rng.permutation(len(labels))
+        order = rng.permutation(len(labels))[: config.windows_per_epoch]
         model.train()
         total, correct, seen = 0.0, 0, 0
         bar = tqdm(
@@ -279,7 +287,7 @@ def train_detector(
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += float(loss) * len(idx)
+            total += loss.item() * len(idx)
             correct += int((logits.argmax(1) == y).sum())
             seen += len(idx)
             bar.set_postfix(loss=f"{total / seen:.4f}", acc=f"{correct / seen:.3f}")

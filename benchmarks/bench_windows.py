@@ -1,0 +1,110 @@
+"""Sliding-window speed on a 640×480 frame, every figure against a baseline measured in this run.
+
+1. The paper's network at the paper's stride (13 columns, 15 rows): crop-every-window reference
+   vs the shared-convolution fast path (issue: ≥ 30× faster, equal scores).
+2. A full pyramid detection (faces 40 px to the whole frame) with the default detector vs
+   OpenCV's Haar cascade ``detectMultiScale`` on the same frame (issue: faster), and the peak
+   memory of the process (issue: < 1 GB).
+
+Usage: python benchmarks/bench_windows.py [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import time
+
+import numpy as np
+import torch
+
+
+def _frame() -> np.ndarray:
+    """A real 640×480 grey frame: VIFB's labMan (fused) when ../shared/data exists, else the
+    scikit-image astronaut resized."""
+    import cv2
+
+    from firebot.vision.data import default_data_root
+
+    root = default_data_root()
+    vis = root / "vifb" / "visible" / "labMan.jpg"
+    if vis.exists():
+        from firebot.vision.fusion import kalman_fuse
+        from firebot.vision.imageio import load_image
+
+        frame = kalman_fuse(load_image(vis), load_image(root / "vifb" / "infrared" / "labMan.jpg"))
+        source = "VIFB labMan, Kalman-fused"
+    else:
+        from skimage import data
+
+        frame = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+        source = "scikit-image astronaut"
+    frame = cv2.resize(frame, (640, 480), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(frame, np.float32), source
+
+
+def _time(fn, repeats: int) -> float:
+    fn()  # warm-up (thread pools, allocator)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    import cv2
+
+    from firebot.vision.cnn import load_model
+    from firebot.vision.detect import PAPER_WEIGHTS, Detector
+    from firebot.vision.imageio import to_uint8
+    from firebot.vision.windows import paper_fast_scores, reference_scores
+
+    frame, source = _frame()
+    print(f"frame: 640×480 ({source}); torch threads {args.threads}")
+
+    paper, _ = load_model(PAPER_WEIGHTS)
+    t0 = time.perf_counter()
+    ref, rows, cols = reference_scores(paper, frame)
+    t_ref = time.perf_counter() - t0
+    t_fast = _time(lambda: paper_fast_scores(paper, frame), args.repeats)
+    fast, _, _ = paper_fast_scores(paper, frame)
+    print(f"paper net, paper stride: {len(rows)}×{len(cols)} = {ref.size} windows")
+    print(f"  reference (crop every window): {t_ref * 1000:8.1f} ms")
+    print(f"  fast path (shared conv):       {t_fast * 1000:8.1f} ms")
+    print(f"  speed-up: {t_ref / t_fast:.1f}×   max |Δ score| = {np.max(np.abs(fast - ref)):.2e}")
+
+    detector = Detector.load()
+    t_det = _time(lambda: detector.detect_frame(frame), args.repeats)
+    grey8 = to_uint8(frame)
+    haar = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+    cv2.setNumThreads(args.threads)
+    t_haar40 = _time(lambda: haar.detectMultiScale(grey8, minSize=(40, 40)), args.repeats)
+    t_haar = _time(lambda: haar.detectMultiScale(grey8), args.repeats)
+    paper_det = Detector(paper, config=detector.config)
+    t_paper_det = _time(lambda: paper_det.detect_frame(frame), 1)
+    print("full pyramid, faces 40 px to the whole frame:")
+    print(f"  deep CNN detector (default):          {t_det * 1000:8.1f} ms")
+    print(
+        f"  OpenCV Haar, minSize 40 (same range):  {t_haar40 * 1000:8.1f} ms "
+        f"→ CNN is {t_haar40 / t_det:.2f}× faster"
+    )
+    print(
+        f"  OpenCV Haar, default minSize (24 px):  {t_haar * 1000:8.1f} ms "
+        f"→ CNN is {t_haar / t_det:.2f}× faster"
+    )
+    print(f"  paper CNN through the same pyramid:    {t_paper_det * 1000:8.1f} ms")
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak memory (max RSS of this process): {peak_mb:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,110 @@
+"""Training data: split rules, YOLO parsing, noise, cropping, augmentation, real window sets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from firebot.vision import data as vdata
+
+
+def test_yolo_parser_recovers_run_together_boxes():
+    """A class digit run into cx ("00.16") and a normal line both parse to boxes."""
+    text = "0 0.418750 0.179167 0.100000 0.158333\n00.162500 0.279167 0.050000 0.091667\n"
+    boxes = vdata.parse_yolo_boxes(text)
+    np.testing.assert_allclose(
+        boxes, [[0.41875, 0.179167, 0.1, 0.158333], [0.1625, 0.279167, 0.05, 0.091667]]
+    )
+    two_on_one_line = "0 0.1 0.2 0.3 0.4 0 0.5 0.6 0.7 0.8"
+    assert vdata.parse_yolo_boxes(two_on_one_line).shape == (2, 4)
+
+
+def test_yolo_parser_refuses_garbage():
+    """Text that is not a box is an error, not silently dropped."""
+    with pytest.raises(ValueError, match="unparsed content"):
+        vdata.parse_yolo_boxes("0 0.1 0.2 0.3 0.4\nhello")
+
+
+def test_yolo_to_pixels():
+    """Normalised centre/size boxes map to pixel corners."""
+    px = vdata.yolo_to_pixel_boxes(np.array([[0.5, 0.5, 0.25, 0.5]]), 160, 120)
+    np.testing.assert_allclose(px, [[60, 30, 100, 90]])
+
+
+def test_split_rules():
+    """Subject ids come from the file name; validation subjects and held-out participants."""
+    assert vdata.rgbt_subject("15-TD-A-3.jpg") == 15
+    assert vdata.is_rgbt_val_subject(15) and not vdata.is_rgbt_val_subject(16)
+    assert vdata.is_thermal_train_file("4_100") and not vdata.is_thermal_train_file("5_1")
+    assert not vdata.is_thermal_train_file("group1_3")
+    with pytest.raises(ValueError, match="does not start with"):
+        vdata.rgbt_subject("abc.jpg")
+
+
+def test_salt_and_pepper_density_and_seed():
+    """About `density` of the pixels become 0 or 1, half each; same seed → same noise."""
+    img = np.full((200, 300), 0.5, np.float32)
+    noisy = vdata.salt_and_pepper(img, 0.3, 0)
+    assert abs(np.mean(noisy != 0.5) - 0.3) < 0.01
+    assert abs(np.mean(noisy == 0.0) - np.mean(noisy == 1.0)) < 0.01
+    np.testing.assert_array_equal(noisy, vdata.salt_and_pepper(img, 0.3, 0))
+    assert noisy.dtype == np.float32 and img.min() == 0.5  # input untouched
+    with pytest.raises(ValueError, match="density"):
+        vdata.salt_and_pepper(img, 1.5)
+
+
+def test_crop_to_window_maps_box_to_window():
+    """A box crop is resized to 150×130; a constant region stays constant, borders replicate."""
+    img = np.zeros((100, 100), np.float32)
+    img[20:80, 30:70] = 1.0
+    win = vdata.crop_to_window(img, (30, 20, 70, 80))
+    assert win.shape == (150, 130)
+    assert win[10:-10, 10:-10].min() > 0.99
+    outside = vdata.crop_to_window(img, (-50, -50, 10, 10))  # mostly past the edge
+    assert outside.shape == (150, 130) and outside.max() == 0.0
+
+
+def test_augmentation_is_seeded_and_in_range():
+    """Same rng seed → same augmented batch; values stay in [0, 1] float32."""
+    rng = np.random.default_rng(0)
+    wins = (rng.random((6, 150, 130)) * 255).astype(np.uint8)
+    a = vdata.augment_windows(wins, np.random.default_rng(5))
+    b = vdata.augment_windows(wins, np.random.default_rng(5))
+    np.testing.assert_array_equal(a, b)
+    assert a.dtype == np.float32 and a.min() >= 0 and a.max() <= 1
+    assert not np.allclose(a, wins / 255.0)
+
+
+@pytest.mark.shared_data
+def test_real_splits_never_share_a_subject(shared_data):
+    """faces_rgbt train and validation pairs have disjoint subjects; both are non-empty."""
+    train = {vdata.rgbt_subject(v.name) for v, _ in vdata.rgbt_pairs(shared_data, "train")}
+    val = {vdata.rgbt_subject(v.name) for v, _ in vdata.rgbt_pairs(shared_data, "val")}
+    assert train and val and not (train & val)
+    assert all(s % vdata.RGBT_VAL_MODULUS == 0 for s in val)
+
+
+@pytest.mark.shared_data
+def test_every_thermal_label_file_parses(shared_data):
+    """All thermal_faces_boxes label files parse (malformed lines included) with sane boxes."""
+    labels = vdata.load_thermal_boxes(shared_data)
+    assert len(labels) == 1051
+    boxes = np.concatenate([b for b in labels.values() if len(b)])
+    assert len(boxes) >= 1400
+    assert np.all((boxes >= 0) & (boxes <= 1)) and np.all(boxes[:, 2:] > 0)
+    assert len(labels["group1_16"]) == 6  # the file whose class digits run into cx
+
+
+@pytest.mark.shared_data
+def test_load_face_windows_validation_sample(shared_data):
+    """Validation windows are float32 (N, 150, 130) in [0, 1] with both classes present."""
+    windows, labels = vdata.load_face_windows(
+        "val",
+        shared_data,
+        rgbt_limit=6,
+        scene_limit=3,
+        n_negatives=12,
+        rgbt_modes=("fused",),
+    )
+    assert windows.shape == (18, 150, 130) and windows.dtype == np.float32
+    assert labels.sum() == 6 and 0 <= windows.min() and windows.max() <= 1
