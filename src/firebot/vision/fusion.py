@@ -98,10 +98,14 @@ class KalmanFusionConfig:
     """Box window side (pixels) over which local gradient energy is summed."""
     activity_exponent: float = 2.0
     """γ: weights ∝ activity^γ; larger γ approaches picking the more active camera."""
-    heat_weight: float = 1.0
+    heat_weight: float = 0.1
     """How much thermal saliency (local mean above/below the scene mean) adds to thermal activity."""
     heat_window: int = 15
     """Box window side for the thermal saliency's local mean."""
+    weight_radius: int = 15
+    """Radius of the guided filter that smooths the weight map along edges (0 = off)."""
+    weight_eps: float = 0.1
+    """ε of that guided filter (larger = smoother, less edge-bound)."""
 
     def __post_init__(self) -> None:
         if self.noise_model not in _NOISE_MODELS:
@@ -188,18 +192,45 @@ def activity_weights(
     a_v = _gradient_energy(v, config.activity_window)
     a_t = _gradient_energy(t, config.activity_window)
     if config.heat_weight > 0:
+        # Heat: how far the thermal local mean stands out from the scene's mean, scaled to the
+        # visible camera's mean gradient energy so heat_weight is a unit-free trade-off.
         local = _box_mean(t, config.heat_window)
-        heat = (local - np.float32(t.mean())) ** 2
-        a_t = a_t + np.float32(config.heat_weight) * heat * np.float32(
-            a_v.mean() / max(float(heat.mean()), 1e-12)
-        ) * np.float32(0.1)
+        local -= np.float32(t.mean())
+        heat = local * local
+        a_t = a_t + heat * np.float32(
+            config.heat_weight * float(a_v.mean()) / max(float(heat.mean()), 1e-12)
+        )
     # Scale-free: each activity relative to the scene's mean activity of both cameras.
     scale = np.float32(max(float(a_v.mean() + a_t.mean()) / 2, 1e-12))
     g = np.float32(config.activity_exponent)
     e_v = (a_v / scale + np.float32(1e-6)) ** g
     e_t = (a_t / scale + np.float32(1e-6)) ** g
     total = e_v + e_t
-    return e_v / total, e_t / total
+    w_v = e_v / total
+    if config.weight_radius > 0:
+        # Edge-aware smoothing of the weight map (guided by each camera's own image, as in
+        # Li et al.'s GFF): the weights follow object outlines instead of the box window's square
+        # footprint, so no blocky halos where the two cameras' grey levels differ.
+        g_v = guided_filter(v, w_v, config.weight_radius, config.weight_eps)
+        g_t = guided_filter(t, 1 - w_v, config.weight_radius, config.weight_eps)
+        np.clip(g_v, 0, None, out=g_v)
+        np.clip(g_t, 0, None, out=g_t)
+        total = g_v + g_t
+        total[total < 1e-6] = 1.0  # both vanish only far from any structure: keep the raw split
+        w_v = np.where(total == 1.0, w_v, g_v / total).astype(np.float32)
+    return w_v, 1 - w_v
+
+
+def guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float) -> np.ndarray:
+    """He, Sun & Tang's guided filter (ECCV 2010), grey guide, box windows of side 2r+1."""
+    size = 2 * radius + 1
+    mean_i = _box_mean(guide, size)
+    mean_p = _box_mean(src, size)
+    cov_ip = _box_mean(guide * src, size) - mean_i * mean_p
+    var_i = _box_mean(guide * guide, size) - mean_i * mean_i
+    a = cov_ip / (var_i + np.float32(eps))
+    b = mean_p - a * mean_i
+    return _box_mean(a, size) * guide + _box_mean(b, size)
 
 
 def measurement_noise(

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from firebot.vision.fusion import kalman_update, prepare_pair
+from firebot.vision.fusion import guided_filter, kalman_update, prepare_pair
 
 
 def _clip01(x: np.ndarray) -> np.ndarray:
@@ -127,17 +127,6 @@ def _box(img: np.ndarray, radius: int) -> np.ndarray:
     return ndimage.uniform_filter(img, size=2 * radius + 1, mode="reflect")
 
 
-def guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float) -> np.ndarray:
-    """He, Sun & Tang's guided filter (ECCV 2010), grey guide, box windows of side 2r+1."""
-    mean_i = _box(guide, radius)
-    mean_p = _box(src, radius)
-    cov_ip = _box(guide * src, radius) - mean_i * mean_p
-    var_i = _box(guide * guide, radius) - mean_i * mean_i
-    a = cov_ip / (var_i + np.float32(eps))
-    b = mean_p - a * mean_i
-    return _box(a, radius) * guide + _box(b, radius)
-
-
 @dataclass
 class GFFConfig:
     """Guided-filter fusion; defaults are Li, Kang & Hu 2013, Sec. III."""
@@ -204,27 +193,35 @@ class KalmanPyramidConfig:
 
     levels: int = 5
     """Pyramid levels (the last is the base)."""
-    activity_window: int = 3
+    activity_window: int = 5
     """Box window side for the local energy of detail coefficients."""
     detail_exponent: float = 4.0
     """γ for details: R ∝ energy^−γ, so the more active camera dominates each coefficient."""
-    base_window: int = 7
+    base_window: int = 15
     """Box window side for base-level saliency."""
-    base_exponent: float = 2.0
+    base_exponent: float = 8.0
     """γ for the base: R ∝ saliency^−γ."""
 
 
 def _kalman_level(a: np.ndarray, b: np.ndarray, act_a: np.ndarray, act_b: np.ndarray, gamma: float):
-    """Fuse one level: diffuse prior, then both measurements with R_s ∝ activity_s^−γ."""
-    scale = np.float32(max(float(act_a.mean() + act_b.mean()) / 2, 1e-12))
-    e_a = (act_a / scale + np.float32(1e-9)) ** np.float32(gamma)
-    e_b = (act_b / scale + np.float32(1e-9)) ** np.float32(gamma)
-    R_a = 1.0 / e_a
-    R_b = 1.0 / e_b
-    x = np.zeros_like(a, dtype=np.float64)
-    P = np.full(a.shape, 1e12, dtype=np.float64)
-    x, P = kalman_update(x, P, a.astype(np.float64), R_a.astype(np.float64))
-    x, P = kalman_update(x, P, b.astype(np.float64), R_b.astype(np.float64))
+    """Fuse one level: diffuse prior, then both measurements with R_s ∝ activity_s^−γ.
+
+    R is formed from the normalised weights w_a = act_a^γ / (act_a^γ + act_b^γ) (computed as a
+    logistic of the log ratio, so a large γ cannot overflow): R_a = 1 / w_a, R_b = 1 / w_b.
+    """
+    # uniform_filter's running sums can dip a hair below 0; a flat patch must not give log(0).
+    tiny = np.float32(1e-20)
+    log_ratio = np.log(np.maximum(act_a, tiny)) - np.log(np.maximum(act_b, tiny))
+    log_ratio *= np.float32(gamma)
+    np.clip(log_ratio, -60, 60, out=log_ratio)  # beyond e^±60 the weight is 0 or 1 anyway
+    w_a = 1.0 / (1.0 + np.exp(-log_ratio.astype(np.float64)))
+    w_b = 1.0 - w_a
+    R_a = 1.0 / np.maximum(w_a, 1e-30)
+    R_b = 1.0 / np.maximum(w_b, 1e-30)
+    x = np.zeros(a.shape, dtype=np.float64)  # x₀; P₀ diffuse: only the measurements count
+    P = np.full(a.shape, 1e40, dtype=np.float64)
+    x, P = kalman_update(x, P, a.astype(np.float64), R_a)
+    x, P = kalman_update(x, P, b.astype(np.float64), R_b)
     return x.astype(np.float32)
 
 

@@ -154,3 +154,29 @@ def save_png(path: str | os.PathLike, img: np.ndarray) -> Path:
     buf = io.BytesIO()
     Image.fromarray(img).save(buf, format="PNG")
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def resize_to(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Resize an image to ``shape`` (rows, columns) with bilinear interpolation, dtype kept.
+
+    A crude registration for pairs whose cameras differ only in resolution and share the
+    field of view; real rigs need a calibrated homography.
+    """
+    from PIL import Image
+
+    img = check_image(img, "image to resize")
+    rows, cols = int(shape[0]), int(shape[1])
+    if rows < 1 or cols < 1:
+        raise ValueError(f"target shape {shape} must be positive")
+    if img.dtype == np.uint8:
+        return np.asarray(Image.fromarray(img).resize((cols, rows), Image.BILINEAR))
+    channels = [img] if img.ndim == 2 else [img[:, :, k] for k in range(3)]
+    out = [
+        np.asarray(Image.fromarray(c.astype(np.float32)).resize((cols, rows), Image.BILINEAR))
+        for c in channels
+    ]
+    res = out[0] if img.ndim == 2 else np.stack(out, axis=2)
+    if np.issubdtype(img.dtype, np.integer):
+        info = np.iinfo(img.dtype)
+        res = np.clip(np.rint(res), info.min, info.max)
+    return res.astype(img.dtype)
