@@ -137,17 +137,20 @@ def load_thermal_scenes(
     upscale: int = 4,
     limit: int | None = None,
     every: int = 1,
+    names: Sequence[str] | None = None,
 ) -> list[BoxedScene]:
     """Dataset (b): boxed thermal scenes of ``participants``, upscaled by ``upscale``.
 
-    ``every`` keeps every k-th scene (in name order), ``limit`` at most that many after it.
+    ``every`` keeps every k-th scene (in name order), ``limit`` at most that many after it;
+    ``names`` picks scenes by stem instead.
     """
     if not isinstance(upscale, int) or upscale < 1:
         raise ValueError(f"upscale must be a positive integer, got {upscale!r}")
     folder = shared_data_root(root) / "thermal_faces_boxes"
     if not isinstance(every, int) or every < 1:
         raise ValueError(f"every must be a positive integer, got {every!r}")
-    names = thermal_scene_names(root, participants)[::every]
+    if names is None:
+        names = thermal_scene_names(root, participants)[::every]
     if limit is not None:
         names = names[:limit]
     scenes = []
