@@ -1,0 +1,169 @@
+"""Running gaits on the simulated hexapod: foot targets → leg IK → servo targets → MuJoCo.
+
+:class:`Walker` wraps a :class:`~firebot.sim.physics.HexapodPhysics` and runs either a periodic
+preset (:class:`~firebot.locomotion.gaits.PhaseGaitGenerator`) or one pattern step at a time
+(:class:`~firebot.locomotion.gaits.PatternStepController`), recording a
+:class:`~firebot.locomotion.metrics.GaitTrace` of what the simulation did.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from firebot.locomotion.gaits import GaitParams, PatternStepController, PhaseGaitGenerator
+from firebot.locomotion.kinematics import inverse_kinematics, neutral_foot_positions
+from firebot.locomotion.metrics import (
+    FallCriteria,
+    GaitTrace,
+    support_polygon_margin,
+    tilt_deg,
+)
+from firebot.sim.physics import HexapodPhysics
+
+
+@dataclass(frozen=True)
+class WalkerConfig:
+    """How gaits are executed on the simulated robot."""
+
+    control_substeps: int = 5
+    """Physics steps (2 ms each) per servo-target update: a 100 Hz controller."""
+    stand_height_m: float = 0.10
+    """Torso-centre height the foot targets are planned for, m."""
+    stand_reach_m: float = 0.15
+    """Horizontal hip-to-foot distance of the neutral feet, m."""
+    settle_time_s: float = 0.3
+    """Standing still after a reset before a walk starts, s."""
+
+    def __post_init__(self) -> None:
+        if self.control_substeps < 1:
+            raise ValueError(f"control_substeps must be >= 1, got {self.control_substeps}")
+        if self.settle_time_s < 0:
+            raise ValueError(f"settle_time_s must be >= 0, got {self.settle_time_s}")
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in _TRACE_FIELDS}
+
+    def add(self, physics: HexapodPhysics) -> None:
+        self.rows["time"].append(physics.sim_time)
+        self.rows["torso_position"].append(physics.torso_position())
+        self.rows["torso_rpy"].append(physics.torso_rpy())
+        self.rows["center_of_mass"].append(physics.center_of_mass())
+        self.rows["foot_positions"].append(physics.foot_positions())
+        self.rows["foot_contacts"].append(physics.foot_contacts())
+        self.rows["joint_torques"].append(physics.joint_torques())
+        self.rows["joint_velocities"].append(physics.joint_velocities())
+
+    def trace(self, mass: float) -> GaitTrace:
+        return GaitTrace(**{k: np.asarray(v) for k, v in self.rows.items()}, mass=mass)
+
+
+_TRACE_FIELDS = (
+    "time", "torso_position", "torso_rpy", "center_of_mass", "foot_positions",
+    "foot_contacts", "joint_torques", "joint_velocities",
+)
+
+
+@dataclass
+class StepOutcome:
+    """What one pattern step did in the simulation."""
+
+    progress_m: float
+    """Torso displacement along world +x during the step, m."""
+    min_margin_m: float
+    """Smallest static stability margin sampled during the step, m."""
+    mean_margin_m: float
+    max_tilt_deg: float
+    fell: bool
+    planned_advance: float
+    """Body advance the controller planned, in strides (0…1)."""
+
+
+class Walker:
+    """Executes gaits on one simulated hexapod and records what happened."""
+
+    def __init__(
+        self,
+        physics: HexapodPhysics | None = None,
+        params: GaitParams = GaitParams(),
+        config: WalkerConfig = WalkerConfig(),
+        fall: FallCriteria = FallCriteria(),
+    ):
+        self.physics = physics if physics is not None else HexapodPhysics()
+        self.params = params
+        self.config = config
+        self.fall = fall
+        self.neutral_feet = neutral_foot_positions(config.stand_height_m, config.stand_reach_m)
+        self.mass = float(np.sum(self.physics.model.body_mass))
+        self.control_dt = config.control_substeps * self.physics.timestep
+        self.controller = PatternStepController(params, self.neutral_feet)
+        self.steps_per_pattern = max(1, int(round(params.swing_time_s / self.control_dt)))
+        self.recorder: _Recorder | None = None
+        self.x_start = 0.0
+
+    # ------------------------------------------------------------------ low level
+    def _apply(self, feet: np.ndarray) -> None:
+        self.physics.step(inverse_kinematics(feet), n_substeps=self.config.control_substeps)
+        if self.recorder is not None:
+            self.recorder.add(self.physics)
+
+    def reset(self, record: bool = False) -> None:
+        """Stand at the origin and settle; start recording a trace when ``record``."""
+        self.physics.reset()
+        self.controller.reset()
+        self.recorder = None
+        for _ in range(int(round(self.config.settle_time_s / self.control_dt))):
+            self._apply(self.neutral_feet)
+        self.recorder = _Recorder() if record else None
+        if self.recorder is not None:
+            self.recorder.add(self.physics)
+        self.x_start = float(self.physics.torso_position()[0])
+
+    def trace(self) -> GaitTrace:
+        """The trace recorded since the last ``reset(record=True)``."""
+        if self.recorder is None:
+            raise ValueError("nothing recorded: call reset(record=True) before walking")
+        return self.recorder.trace(self.mass)
+
+    def has_fallen(self) -> bool:
+        return bool(
+            self.physics.torso_height() < self.fall.min_torso_height_m
+            or tilt_deg(self.physics.torso_rpy()) > self.fall.max_tilt_deg
+        )
+
+    def margin_now(self) -> float:
+        feet = self.physics.foot_positions()[:, :2]
+        contacts = self.physics.foot_contacts()
+        return support_polygon_margin(self.physics.center_of_mass()[:2], feet[contacts], feet)
+
+    # ------------------------------------------------------------------ gaits
+    def walk_phase_gait(self, generator: PhaseGaitGenerator, duration_s: float) -> None:
+        """Run a periodic gait for ``duration_s`` seconds (from its phase 0)."""
+        n = int(round(duration_s / self.control_dt))
+        for k in range(1, n + 1):
+            self._apply(generator.foot_targets(k * self.control_dt))
+
+    def pattern_step(self, stance: np.ndarray) -> StepOutcome:
+        """Execute one pattern step (one swing time) with the legs in ``stance`` on the ground."""
+        x0 = float(self.physics.torso_position()[0])
+        advance = self.controller.begin_step(stance)
+        margins, tilts = [], []
+        fell = False
+        n = self.steps_per_pattern
+        for k in range(1, n + 1):
+            self._apply(self.controller.foot_targets(k / n))
+            margins.append(self.margin_now())
+            tilts.append(float(tilt_deg(self.physics.torso_rpy())))
+            fell = fell or self.has_fallen()
+        self.controller.end_step()
+        return StepOutcome(
+            progress_m=float(self.physics.torso_position()[0]) - x0,
+            min_margin_m=float(np.min(margins)),
+            mean_margin_m=float(np.mean(margins)),
+            max_tilt_deg=float(np.max(tilts)),
+            fell=fell,
+            planned_advance=advance,
+        )
