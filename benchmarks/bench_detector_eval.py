@@ -42,10 +42,11 @@ def evaluation_markdown(rows: list[dict]) -> str:
     lines.append("")
     by = {(r["dataset"], r["method"]): float(r["ap"]) for r in rows}
     for dataset in dict.fromkeys(r["dataset"] for r in rows):
-        if (dataset, "cnn") in by and (dataset, "haar_cascade") in by:
-            cnn, haar = by[(dataset, "cnn")], by[(dataset, "haar_cascade")]
-            verdict = "higher than" if cnn > haar else "NOT higher than"
-            lines.append(f"- {dataset}: CNN AP@0.5 {cnn:.3f} is {verdict} Haar's {haar:.3f}")
+        haar = [by[(dataset, m)] for m in ("haar_cascade", "haar_cascade_n1") if (dataset, m) in by]
+        if (dataset, "cnn") in by and haar:
+            cnn, best = by[(dataset, "cnn")], max(haar)
+            verdict = "higher than" if cnn > best else "NOT higher than"
+            lines.append(f"- {dataset}: CNN AP@0.5 {cnn:.3f} is {verdict} Haar's best {best:.3f}")
     return "\n".join(lines)
 
 
@@ -54,8 +55,12 @@ def noise_markdown(rows: list[dict]) -> str:
     header = ["density", "median 3×3", "window accuracy", *(f"AP@0.5 {c[3:]}" for c in ap_columns)]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
-        cells = [f"{100 * float(r['density']):.0f} %", "yes" if r["median_filter"] == "True" else "no",
-                 f"{float(r['window_accuracy']):.4f}", *(f"{float(r[c]):.3f}" for c in ap_columns)]  # fmt: skip
+        cells = [
+            f"{100 * float(r['density']):.0f} %",
+            "yes" if r["median_filter"] == "True" else "no",
+            f"{float(r['window_accuracy']):.4f}",
+            *(f"{float(r[c]):.3f}" for c in ap_columns),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -75,10 +80,12 @@ def main(argv: list[str] | None = None) -> int:
         from firebot.cli import main as firebot
 
         for name, command in (
-            ("evaluate", ["detector", "evaluate", "--out", str(eval_dir), "--seed", str(args.seed),
-                          *extra]),
+            (
+                "evaluate",
+                ["detector", "evaluate", "--out", str(eval_dir), "--seed", str(args.seed), *extra],
+            ),
             ("noise", ["detector", "noise", "--out", str(noise_dir), "--seed", str(args.seed)]),
-        ):  # fmt: skip
+        ):
             start = time.perf_counter()
             if firebot(command) != 0:
                 return 1
@@ -88,8 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     shutil.copyfile(eval_dir / "pr_curves.png", images / "detection_eval_pr_curves.png")
     shutil.copyfile(noise_dir / "noise.png", images / "detection_eval_noise.png")
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"Machine: {platform.machine()}, {platform.python_version()}; peak RSS {peak_mb:.0f} MB;"
-          f" wall time {', '.join(f'{k} {v / 60:.1f} min' for k, v in seconds.items()) or 'n/a'}")  # fmt: skip
+    print(
+        f"Machine: {platform.machine()}, {platform.python_version()}; peak RSS {peak_mb:.0f} MB;"
+        f" wall time {', '.join(f'{k} {v / 60:.1f} min' for k, v in seconds.items()) or 'n/a'}"
+    )
     print()
     print(evaluation_markdown(_read_csv(eval_dir / "evaluation.csv")))
     print()

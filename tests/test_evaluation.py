@@ -255,18 +255,38 @@ def _run_cli(argv: list[str]) -> int:
 @pytest.mark.shared_data
 def test_evaluate_cli_writes_table_curves_and_report(shared_data, tmp_path):
     """``firebot detector evaluate`` (Haar only, tiny sets) writes its five files and resumes."""
-    argv = ["evaluate", "--out", str(tmp_path), "--methods", "haar_cascade",
-            "--n-composites", "2", "--thermal-every", "200", "--data", str(shared_data),
-            "--no-progress"]  # fmt: skip
+    argv = [
+        "evaluate",
+        "--out",
+        str(tmp_path),
+        "--methods",
+        "haar_cascade",
+        "--n-composites",
+        "2",
+        "--thermal-every",
+        "200",
+        "--data",
+        str(shared_data),
+        "--no-progress",
+    ]
     assert _run_cli(argv) == 0
-    for name in ("evaluation.csv", "evaluation.json", "pr_curves.png", "report.html",
-                 "config.json"):  # fmt: skip
+    for name in (
+        "evaluation.csv",
+        "evaluation.json",
+        "pr_curves.png",
+        "report.html",
+        "config.json",
+    ):
         assert (tmp_path / name).stat().st_size > 0
     with open(tmp_path / "evaluation.csv") as f:
         rows = list(csv.DictReader(f))
     assert [r["dataset"] for r in rows] == [
-        "a_dlib", "b_thermal", "c_composite", "c_composite_sp30", "c_composite_sp30_median"
-    ]  # fmt: skip
+        "a_dlib",
+        "b_thermal",
+        "c_composite",
+        "c_composite_sp30",
+        "c_composite_sp30_median",
+    ]
     assert all(0 <= float(r["ap"]) <= 1 for r in rows)
     first = json.loads((tmp_path / "evaluation.json").read_text())["rows"]
     assert _run_cli(argv) == 0  # second run reads the cache and gives the same numbers

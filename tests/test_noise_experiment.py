@@ -105,8 +105,11 @@ def test_composite_ap_curve_with_haar(shared_data):
     scenes = make_composite_scenes(faces, backgrounds, CompositeConfig(n_scenes=3), seed=0)
     rows = composite_ap_curve([haar_method()], scenes, (0.0, 0.5), 3, seed=0)
     assert [(r["density"], r["median_filter"]) for r in rows] == [
-        (0.0, False), (0.0, True), (0.5, False), (0.5, True)
-    ]  # fmt: skip
+        (0.0, False),
+        (0.0, True),
+        (0.5, False),
+        (0.5, True),
+    ]
     clean, noisy = rows[0]["ap"], rows[2]["ap"]
     assert clean > 0.5 and noisy < clean
 
@@ -130,12 +133,31 @@ def test_noise_cli_writes_csv_plot_and_report(shared_data, tmp_path):
     _detector_or_skip()
     parser = argparse.ArgumentParser()
     register_detector_commands(parser.add_subparsers(required=True))
-    args = parser.parse_args(["noise", "--out", str(tmp_path), "--n-composites", "1",
-                              "--n-negatives", "20", "--data", str(shared_data),
-                              "--no-progress", "--no-baselines"])  # fmt: skip
+    args = parser.parse_args(
+        [
+            "noise",
+            "--out",
+            str(tmp_path),
+            "--n-composites",
+            "1",
+            "--n-negatives",
+            "20",
+            "--data",
+            str(shared_data),
+            "--no-progress",
+            "--no-baselines",
+        ]
+    )
     assert args.func(args) == 0
-    for name in ("noise.csv", "noise_windows.csv", "noise_ap.csv", "noise.json", "noise.png",
-                 "report.html", "config.json"):  # fmt: skip
+    for name in (
+        "noise.csv",
+        "noise_windows.csv",
+        "noise_ap.csv",
+        "noise.json",
+        "noise.png",
+        "report.html",
+        "config.json",
+    ):
         assert (tmp_path / name).stat().st_size > 0
     with open(tmp_path / "noise.csv") as f:
         rows = list(csv.DictReader(f))

@@ -26,7 +26,7 @@ import numpy as np
 
 from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write_json
 
-METHODS = ("cnn", "paper_cnn", "haar_cascade", "lbp_cascade")
+METHODS = ("cnn", "paper_cnn", "haar_cascade", "haar_cascade_n1", "lbp_cascade")
 EVAL_DATASETS = (
     "a_dlib",
     "b_thermal",
@@ -143,6 +143,7 @@ def _cached_run(cache_dir: Path, key: str, method, scenes, progress: bool, desc:
 
 
 def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
+    from firebot.vision.baselines_cascade import HaarCascadeConfig
     from firebot.vision.eval_methods import haar_method, lbp_method, load_cnn_method
 
     methods = []
@@ -158,6 +159,8 @@ def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
             methods.append(load_cnn_method(PAPER_WEIGHTS, sweep_threshold, "paper_cnn"))
         elif name == "haar_cascade":
             methods.append(haar_method())
+        elif name == "haar_cascade_n1":
+            methods.append(haar_method(HaarCascadeConfig(min_neighbors=1), "haar_cascade_n1"))
         elif name == "lbp_cascade":
             methods.append(lbp_method())
         else:

@@ -10,6 +10,10 @@ would report, so precision and recall leave them out.
   the curve; its operating threshold is the model's classification threshold.
 - ``haar_cascade``: OpenCV's, on the visible image (grey), or the thermal one when that is all
   the scene has. Scores are its ``levelWeights``; every returned box is an operating one.
+- ``haar_cascade_n1``: the same with ``minNeighbors=1``. OpenCV's score cannot recover the
+  windows its grouping dropped, so a longer curve needs a second run; on our data this setting
+  gives Haar its highest AP (e.g. dlib photos 0.80 vs 0.72 at the default 3), and the CNN is
+  compared with the better of the two.
 - ``lbp_cascade``: scikit-image's, same images. Run with ``min_neighbor_number=1`` for the
   curve (score = neighbour count); its operating threshold is its default of 4 neighbours.
 """
@@ -52,9 +56,11 @@ class CascadeMethod:
         return self.detector(scene.grey())
 
 
-def haar_method(config: HaarCascadeConfig | None = None) -> CascadeMethod:
-    """OpenCV's Haar cascade at its default settings."""
-    return CascadeMethod(HaarCascadeDetector(config))
+def haar_method(config: HaarCascadeConfig | None = None, name: str | None = None) -> CascadeMethod:
+    """OpenCV's Haar cascade (default: its default settings, ``minNeighbors=3``)."""
+    method = CascadeMethod(HaarCascadeDetector(config))
+    method.name = name or method.name
+    return method
 
 
 def lbp_method(config: LBPCascadeConfig | None = None) -> CascadeMethod:
