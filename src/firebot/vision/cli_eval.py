@@ -43,6 +43,21 @@ DATASET_HELP = {
 }
 
 
+PROTOCOL_HTML = """<ul>
+<li>AP: PASCAL VOC all-points, IoU &ge; 0.5, detections of all images pooled and ranked by score,
+greedy matching (each face matched once); tied scores are one threshold. AP@0.3 is given as a check
+that does not depend on box conventions.</li>
+<li>Precision and recall: at each method's own operating threshold (CNN: the model's threshold;
+LBP: 4 neighbours; Haar: all boxes OpenCV returns). AP also ranks the CNN's windows down to the
+sweep threshold and LBP groups down to 1 neighbour.</li>
+<li>Inputs: the CNN gets visible and thermal (Kalman-fused) when the scene has both; the cascades
+the visible image (grey), or the thermal one for (b).</li>
+<li>(b) frames are upscaled &times;4 (bicubic) for every method; one 0-px annotation (group1_7)
+is set aside (listed in evaluation.json).</li>
+<li>(c) ground truth is the central 85 % of each pasted 128&times;128 Tufts crop.</li>
+</ul>"""
+
+
 def register_detector_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``evaluate`` and ``noise`` under ``firebot detector``."""
     ev = sub.add_parser("evaluate", help="precision, recall, AP@0.5 vs Haar and LBP cascades")
@@ -363,6 +378,7 @@ def _write_evaluation_report(out: Path, rows, datasets) -> None:
                 html_table(header, [[r[h] for h in header] for r in rows]),
             ),
             ("Precision-recall curves", image("pr_curves.png", "precision-recall curves")),
+            ("Protocol", PROTOCOL_HTML),
             ("Files", "<p>evaluation.csv, evaluation.json (with the curves), config.json</p>"),
         ],
     )
