@@ -297,3 +297,43 @@ def test_evaluate_cli_rejects_unknown_method(tmp_path):
     """An unknown --methods entry is a ValueError listing the choices (the CLI's exit 2)."""
     with pytest.raises(ValueError, match="unknown method 'yolo'; choose from cnn"):
         _run_cli(["evaluate", "--out", str(tmp_path), "--methods", "yolo"])
+
+
+# ----------------------------------------------------------------------------- CNN adapter
+
+
+def test_cnn_method_checks_its_sweep_threshold():
+    """The PR sweep must start at or below the model's decision threshold."""
+    from firebot.vision.cnn import build_model
+    from firebot.vision.detect import Detector
+    from firebot.vision.eval_methods import CNNMethod
+
+    detector = Detector(build_model("paper"))
+    assert CNNMethod(detector, 0.05).operating_threshold == detector.threshold
+    with pytest.raises(ValueError, match="sweep_threshold"):
+        CNNMethod(detector, detector.threshold + 0.1)
+
+
+@pytest.mark.shared_data
+def test_cnn_method_passes_both_images_and_keeps_detect_boxes(shared_data):
+    """The CNN method returns exactly ``Detector.detect`` on the fused pair at the sweep threshold."""
+    from firebot.vision.composites import (
+        CompositeConfig,
+        load_face_pairs,
+        load_scene_pairs,
+        make_composite_scenes,
+    )
+    from firebot.vision.detect import DEFAULT_WEIGHTS
+    from firebot.vision.eval_methods import load_cnn_method
+
+    if not DEFAULT_WEIGHTS.is_file():
+        pytest.skip(f"no shipped detector weights at {DEFAULT_WEIGHTS} yet")
+    method = load_cnn_method(sweep_threshold=0.05)
+    faces = load_face_pairs(shared_data, limit=4)
+    backgrounds = load_scene_pairs(["vifb/snow"], shared_data)
+    (scene,) = make_composite_scenes(faces, backgrounds, CompositeConfig(n_scenes=1), seed=2)
+    boxes, scores = method(scene)
+    expected = method.detector.detect(scene.visible, scene.thermal, score_threshold=0.05)
+    np.testing.assert_allclose(boxes, np.array([d.box for d in expected]).reshape(-1, 4))
+    np.testing.assert_allclose(scores, [d.score for d in expected])
+    assert np.all(scores >= 0.05)
