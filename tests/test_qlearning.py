@@ -160,7 +160,7 @@ def test_rising_alpha_grows_as_td_errors_shrink():
 
 
 def test_lookahead_scores_the_successor_value():
-    """With look-ahead, an action's score is mean reward + gamma * max Q of where it leads."""
+    """With look-ahead, an action's score is its reward model + gamma * max Q of where it leads."""
     learner = QLearner(chain_successor(), QLearningConfig(gamma=0.5))
     learner.q[7] = [4.0, 10.0]
     learner.q[5] = [2.0, 1.0]

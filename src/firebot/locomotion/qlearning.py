@@ -17,8 +17,8 @@ and, around it, the paper's four ingredients:
   (``alpha_schedule="constant"`` keeps alpha fixed instead),
 * the **one-step look-ahead**: the joint's next angle is known before acting (theta +- 20 deg,
   clipped at the limits), so the agent scores each action by what it leads to,
-  ``R(s, a) + gamma max_a' Q(s'(s, a), a')``, with ``R`` the running mean of the rewards seen
-  for (s, a), instead of by ``Q(s, a)`` alone. This is our reading of the paper's "look ahead
+  ``R(s, a) + gamma max_a' Q(s'(s, a), a')``, with ``R`` an exponential moving average (at the
+  current alpha) of the rewards seen for (s, a), instead of by ``Q(s, a)`` alone. This is our reading of the paper's "look ahead
   one step before moving"; at convergence both scores agree, during learning the look-ahead
   uses the successor's freshest values.
 
@@ -212,7 +212,7 @@ class QLearner:
         self.config = config if config is not None else QLearningConfig()
         self.successor = successor.astype(np.int64)
         self.q = np.zeros((n_states, n_actions))  # Q(s, a)
-        self.reward_sum = np.zeros((n_states, n_actions))  # for the look-ahead's R(s, a)
+        self.reward_model = np.zeros((n_states, n_actions))  # the look-ahead's R(s, a)
         self.visits = np.zeros((n_states, n_actions), dtype=np.int64)
         self.alpha = (
             self.config.alpha_min if self.config.alpha_schedule == "rising" else self.config.alpha
@@ -223,18 +223,13 @@ class QLearner:
     def shape(self) -> tuple[int, int]:
         return self.q.shape  # type: ignore[return-value]
 
-    def mean_reward(self) -> np.ndarray:
-        """R(s, a): the mean reward seen for each pair (0 where never tried), (S, A)."""
-        return np.divide(
-            self.reward_sum, self.visits, out=np.zeros_like(self.q), where=self.visits > 0
-        )
 
     def action_scores(self, state: int) -> np.ndarray:
         """What the agent maximises in ``state``: the look-ahead score or Q(s, .), (A,)."""
         if not self.config.lookahead:
             return self.q[state].copy()
         next_values = self.q[self.successor[state]].max(axis=1)  # max_a' Q(s'(s,a), a'), (A,)
-        return self.mean_reward()[state] + self.config.gamma * next_values
+        return self.reward_model[state] + self.config.gamma * next_values
 
     def greedy_action(self, state: int, rng: np.random.Generator | None = None) -> int:
         """The best action (ties: random with ``rng``, else the lowest index)."""
@@ -260,7 +255,12 @@ class QLearner:
         self.q[state, action] = q_update(
             self.q[state, action], reward, max_next, self.alpha, self.config.gamma
         )
-        self.reward_sum[state, action] += reward
+        # R(s,a) tracks recent rewards: the reward of (s,a) depends on how the joint got to s
+        # (the direction of its last change is not in the state), and recent visits tell more
+        # about the current policy's context than the whole history does
+        first_visit = self.visits[state, action] == 0
+        rate = 1.0 if first_visit else self.alpha
+        self.reward_model[state, action] += rate * (reward - self.reward_model[state, action])
         self.visits[state, action] += 1
         return delta
 
@@ -401,14 +401,14 @@ def save_checkpoint(
     history: Sequence[EpisodeLog],
     meta: dict[str, Any] | None = None,
 ) -> Path:
-    """Write the learner to ``path`` (.npz: Q, reward sums, visits) and ``path.json`` (config,
+    """Write the learner to ``path`` (.npz: Q, reward model, visits) and ``path.json`` (config,
     episode count, learning rate, history, ``meta``), both atomically. The npz carries the
     episode count too, so a crash between the two writes is detected on load."""
     path = Path(path)
     save_npz(
         path,
         q=learner.q,
-        reward_sum=learner.reward_sum,
+        reward_model=learner.reward_model,
         visits=learner.visits,
         episodes_done=np.array(learner.episodes_done),
     )
@@ -465,20 +465,20 @@ def load_checkpoint(
         raise ValueError(f"Q-table sidecar {sidecar} is not a {CHECKPOINT_FORMAT} file")
     try:
         with np.load(path, allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in ("q", "reward_sum", "visits", "episodes_done")}
+            arrays = {k: npz[k] for k in ("q", "reward_model", "visits", "episodes_done")}
     except KeyError as error:
         raise ValueError(f"Q-table file {path} is missing the array {error}") from None
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
         raise ValueError(f"Q-table file {path} is corrupt (not a readable .npz: {error})") from None
 
     expected_shape = tuple(np.asarray(successor).shape)
-    for name in ("q", "reward_sum", "visits"):
+    for name in ("q", "reward_model", "visits"):
         if arrays[name].shape != expected_shape:
             raise ValueError(
                 f"Q-table file {path}: {name} has shape {arrays[name].shape}, this run needs "
                 f"{expected_shape} (states x actions)"
             )
-    if not (np.all(np.isfinite(arrays["q"])) and np.all(np.isfinite(arrays["reward_sum"]))):
+    if not (np.all(np.isfinite(arrays["q"])) and np.all(np.isfinite(arrays["reward_model"]))):
         raise ValueError(f"Q-table file {path} holds non-finite values (NaN or inf)")
     if int(arrays["episodes_done"]) != side.get("episodes_done"):
         raise ValueError(
@@ -507,7 +507,7 @@ def load_checkpoint(
             )
     learner = QLearner(successor, config)
     learner.q = arrays["q"].astype(float)
-    learner.reward_sum = arrays["reward_sum"].astype(float)
+    learner.reward_model = arrays["reward_model"].astype(float)
     learner.visits = arrays["visits"].astype(np.int64)
     learner.episodes_done = int(arrays["episodes_done"])
     learner.alpha = float(side["alpha"])
