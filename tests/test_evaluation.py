@@ -337,3 +337,29 @@ def test_cnn_method_passes_both_images_and_keeps_detect_boxes(shared_data):
     np.testing.assert_allclose(boxes, np.array([d.box for d in expected]).reshape(-1, 4))
     np.testing.assert_allclose(scores, [d.score for d in expected])
     assert np.all(scores >= 0.05)
+
+
+@pytest.mark.shared_data
+def test_prediction_cache_resumes_and_reuses_subsets(dlib_scenes, tmp_path):
+    """Cached scenes are not recomputed; a new scene is; results equal a fresh run."""
+    from firebot.vision.cli_eval import PredictionCache
+    from firebot.vision.eval_methods import haar_method, run_method
+
+    calls = []
+    haar = haar_method()
+
+    class Counting:
+        name, operating_threshold, detector = haar.name, haar.operating_threshold, haar.detector
+
+        def __call__(self, scene):
+            calls.append(scene.name)
+            return haar(scene)
+
+    first, _ = PredictionCache(tmp_path, "a", Counting()).run(dlib_scenes[:2])
+    both, _ = PredictionCache(tmp_path, "a", Counting()).run(dlib_scenes[:3])
+    assert calls == [s.name for s in dlib_scenes[:3]]
+    fresh, _ = run_method(haar, dlib_scenes[:3])
+    for (b1, s1), (b2, s2) in zip(both, fresh, strict=True):
+        np.testing.assert_array_equal(b1, b2)
+        np.testing.assert_array_equal(s1, s2)
+    np.testing.assert_array_equal(first[0][0], fresh[0][0])

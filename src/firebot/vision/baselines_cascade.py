@@ -104,7 +104,11 @@ class HaarCascadeDetector:
         )
         if len(rects) == 0:
             return np.zeros((0, 4)), np.zeros(0)
-        return _xywh_to_xyxy(rects), np.asarray(weights, dtype=np.float64).reshape(-1)
+        boxes = _xywh_to_xyxy(rects)
+        scores = np.asarray(weights, dtype=np.float64).reshape(-1)
+        # OpenCV's threads return the groups in a varying order; fix it (score, then place).
+        order = np.lexsort((boxes[:, 1], boxes[:, 0], -scores))
+        return boxes[order], scores[order]
 
 
 @dataclass

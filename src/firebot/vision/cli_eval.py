@@ -133,28 +133,82 @@ def _file_digest(path: Path | None) -> str | None:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
-def _cached_run(cache_dir: Path, key: str, method, scenes, progress: bool, desc: str):
-    """Predictions of ``method`` on ``scenes``; reuses DIR/cache/<key>.npz when present."""
-    from firebot.vision.eval_methods import run_method
+def method_fingerprint(method) -> dict:
+    """What a method's predictions depend on (its settings, or its weights' digest)."""
+    from firebot.vision.eval_methods import CNNMethod
 
-    path = cache_dir / f"{key}.npz"
-    if path.is_file():
-        with np.load(path) as data:
-            counts = data["counts"]
-            splits = np.cumsum(counts)[:-1]
-            boxes = np.split(data["boxes"].reshape(-1, 4), splits)
-            scores = np.split(data["scores"], splits)
-            return list(zip(boxes, scores, strict=True)), float(data["seconds"])
-    predictions, seconds = run_method(method, scenes, progress, desc)
-    counts = np.array([len(s) for _, s in predictions], dtype=np.int64)
-    save_npz(
-        path,
-        boxes=np.concatenate([b for b, _ in predictions]) if predictions else np.zeros((0, 4)),
-        scores=np.concatenate([s for _, s in predictions]) if predictions else np.zeros(0),
-        counts=counts,
-        seconds=np.float64(seconds),
-    )
-    return predictions, seconds
+    if isinstance(method, CNNMethod):
+        card = method.detector.card
+        return {
+            "weights_sha256": getattr(card, "weights_sha256", None),
+            "detect_config": dataclasses.asdict(method.detector.config),
+            "sweep_threshold": method.sweep_threshold,
+        }
+    return {"config": dataclasses.asdict(method.detector.config)}
+
+
+class PredictionCache:
+    """Per-scene predictions of one (dataset, method) in ``DIR/cache/<key>.npz``.
+
+    Saved every ``save_every`` new scenes (atomically), so an interrupted run resumes there;
+    scenes are keyed by name, so a run on a subset (``--thermal-every``) reuses them too.
+    """
+
+    def __init__(self, cache_dir: Path, dataset_key: str, method, save_every: int = 20):
+        fingerprint = _config_key({"dataset": dataset_key, "method": method_fingerprint(method)})
+        self.path = Path(cache_dir) / f"{dataset_key}__{method.name}__{fingerprint}.npz"
+        self.method = method
+        self.save_every = save_every
+        self.done: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
+        if self.path.is_file():
+            with np.load(self.path) as data:
+                splits = np.cumsum(data["counts"])[:-1]
+                boxes = np.split(data["boxes"].reshape(-1, 4), splits)
+                scores = np.split(data["scores"], splits)
+                for name, b, sc, sec in zip(
+                    data["names"], boxes, scores, data["seconds"], strict=True
+                ):
+                    self.done[str(name)] = (b, sc, float(sec))
+
+    def save(self) -> None:
+        names = list(self.done)
+        values = [self.done[n] for n in names]
+        save_npz(
+            self.path,
+            names=np.array(names),
+            counts=np.array([len(v[1]) for v in values], dtype=np.int64),
+            boxes=np.concatenate([v[0] for v in values]) if values else np.zeros((0, 4)),
+            scores=np.concatenate([v[1] for v in values]) if values else np.zeros(0),
+            seconds=np.array([v[2] for v in values]),
+        )
+
+    def run(self, scenes, progress: bool = False, desc: str = ""):
+        """(per-scene (boxes, scores), mean seconds per scene), computing only what is missing."""
+        import time
+
+        from tqdm import tqdm
+
+        names = [s.name for s in scenes]
+        if len(set(names)) != len(names):
+            raise ValueError("scene names must be unique to cache predictions")
+        fresh = 0
+        todo = [s for s in scenes if s.name not in self.done]
+        for scene in tqdm(todo, desc=desc, disable=not progress, leave=False):
+            start = time.perf_counter()
+            boxes, scores = self.method(scene)
+            self.done[scene.name] = (
+                np.asarray(boxes, np.float64).reshape(-1, 4),
+                np.asarray(scores, np.float64).reshape(-1),
+                time.perf_counter() - start,
+            )
+            fresh += 1
+            if fresh % self.save_every == 0:
+                self.save()
+        if fresh:
+            self.save()
+        predictions = [self.done[n][:2] for n in names]
+        seconds = float(np.mean([self.done[n][2] for n in names])) if names else float("nan")
+        return predictions, seconds
 
 
 def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
@@ -259,18 +313,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
     cache = out / "cache"
     progress = not args.no_progress and sys.stderr.isatty()
     results = []
+    composite_key = _config_key({"seed": args.seed, "composite": config["composite"]})
     for dataset, scenes in datasets.items():
+        dataset_key = {"a_dlib": "a_dlib", "b_thermal": "b_thermal_x4"}.get(
+            dataset, f"{dataset}_{composite_key}"
+        )
         for method in methods:
-            key_config = {
-                **config,
-                "dataset": dataset,
-                "method": method.name,
-                "methods": None,
-                "method_config": config["methods"][method.name],
-            }
-            key = f"{dataset}__{method.name}__{_config_key(key_config)}"
-            predictions, seconds = _cached_run(
-                cache, key, method, scenes, progress, f"{dataset}/{method.name}"
+            predictions, seconds = PredictionCache(cache, dataset_key, method).run(
+                scenes, progress, f"{dataset}/{method.name}"
             )
             result = score_predictions(
                 predictions, scenes, dataset, method.name, method.operating_threshold, seconds
@@ -432,12 +482,18 @@ def run_noise(args: argparse.Namespace) -> int:
         out / "noise_windows.csv", list(window_rows[0]), [list(r.values()) for r in window_rows]
     )
 
-    scenes, _ = _composites(args, exp.n_composites)
+    scenes, cconfig = _composites(args, exp.n_composites)
     methods = [CNNMethod(detector, args.sweep_threshold, "cnn")]
     if "haar_cascade" in exp.baselines:
         methods.append(haar_method())
+    composite_key = _config_key({"seed": args.seed, "composite": dataclasses.asdict(cconfig)})
+
+    def cached(method, degraded, label):
+        cache = PredictionCache(out / "cache", f"noise_{label}_{composite_key}", method)
+        return cache.run(degraded, progress, f"{label}/{method.name}")
+
     ap_rows = composite_ap_curve(
-        methods, scenes, exp.densities, exp.median_size, exp.seed, progress
+        methods, scenes, exp.densities, exp.median_size, exp.seed, progress, run=cached
     )
     write_csv(out / "noise_ap.csv", list(ap_rows[0]), [list(r.values()) for r in ap_rows])
 

@@ -141,9 +141,19 @@ def composite_ap_curve(
     median_size: int = 3,
     seed: int = 0,
     progress: bool = False,
+    run: Callable | None = None,
 ) -> list[dict]:
-    """AP at IoU 0.5 (and precision, recall) per (density, pre-filter, method) on ``scenes``."""
-    from firebot.vision.eval_methods import evaluate_method
+    """AP at IoU 0.5 (and precision, recall) per (density, pre-filter, method) on ``scenes``.
+
+    ``run(method, scenes, label) -> (predictions, seconds per scene)`` runs a method (default
+    ``eval_methods.run_method``; the CLI passes a cached one so a long run can resume).
+    """
+    from firebot.vision.eval_methods import run_method, score_predictions
+
+    if run is None:
+
+        def run(method, degraded, label):
+            return run_method(method, degraded, progress, f"{label}/{method.name}")
 
     rows = []
     for density in densities:
@@ -151,7 +161,10 @@ def composite_ap_curve(
             degraded = degrade_scenes(scenes, density, seed, size)
             for method in methods:
                 label = f"sp{round(density * 100):02d}{'_median' if size else ''}"
-                result = evaluate_method(method, degraded, label, progress)
+                predictions, seconds = run(method, degraded, label)
+                result = score_predictions(
+                    predictions, degraded, label, method.name, method.operating_threshold, seconds
+                )
                 rows.append(
                     {
                         "density": float(density),
