@@ -96,12 +96,18 @@ class KalmanFusionConfig:
     """Floor on each camera's noise std: 8-bit quantisation noise (guards R > 0)."""
     activity_window: int = 7
     """Box window side (pixels) over which local gradient energy is summed."""
-    activity_exponent: float = 2.0
+    activity_exponent: float = 3.0
     """γ: weights ∝ activity^γ; larger γ approaches picking the more active camera."""
-    heat_weight: float = 0.1
+    heat_weight: float = 0.05
     """How much thermal saliency (local mean above/below the scene mean) adds to thermal activity."""
     heat_window: int = 15
     """Box window side for the thermal saliency's local mean."""
+    noise_floor_factor: float = 1.0
+    """Activity below this many noise variances (the larger camera's) counts as flat."""
+    precision: str = "float32"
+    """Arithmetic of the filter: "float32" (fast) or "float64" (matches the reference loop)."""
+    noise_row_step: int = 1
+    """Immerkær estimate on every n-th 3-row band only (1 = all rows; larger is faster)."""
     weight_radius: int = 15
     """Radius of the guided filter that smooths the weight map along edges (0 = off)."""
     weight_eps: float = 0.1
@@ -118,6 +124,10 @@ class KalmanFusionConfig:
             raise ValueError("activity_window and heat_window must be >= 1")
         if self.process_noise < 0:
             raise ValueError(f"process_noise must be >= 0, got {self.process_noise}")
+        if self.precision not in ("float32", "float64"):
+            raise ValueError(f"precision must be 'float32' or 'float64', got {self.precision!r}")
+        if self.noise_row_step < 1:
+            raise ValueError(f"noise_row_step must be >= 1, got {self.noise_row_step}")
 
 
 # ---------------------------------------------------------------------------- inputs
@@ -148,21 +158,31 @@ def prepare_pair(
 # ---------------------------------------------------------------------------- noise models
 
 
-def estimate_noise_std(img: np.ndarray) -> float:
+def estimate_noise_std(img: np.ndarray, row_step: int = 1) -> float:
     """Immerkær's fast noise std estimate of a grey float image (CVIU 64(2), 1996).
 
-    σ = √(π/2) / (6 (W−2)(H−2)) · Σ |I ∗ N|, N = [[1,−2,1],[−2,4,−2],[1,−2,1]].
+    σ = √(π/2) / (6 (W−2)(H−2)) · Σ |I ∗ N|, N = [[1,−2,1],[−2,4,−2],[1,−2,1]]. With
+    ``row_step`` > 1 only every row_step-th 3-row band is used (the estimate is a mean over
+    many pixels; a sample of the rows is plenty and much cheaper for video).
     """
     img = np.asarray(img, dtype=np.float32)
     if img.shape[0] < 3 or img.shape[1] < 3:
         return 0.0
-    # N = L⊗L with L = [1, -2, 1], so the 3×3 mask is two 1-D second differences.
-    d = img[:, :-2] - 2 * img[:, 1:-1] + img[:, 2:]
-    d = d[:-2] - 2 * d[1:-1] + d[2:]
-    rows, cols = img.shape
-    return float(
-        np.sqrt(np.pi / 2) * np.abs(d, dtype=np.float64).sum() / (6 * (cols - 2) * (rows - 2))
-    )
+    if row_step > 1:
+        top = np.arange(0, img.shape[0] - 2, row_step)
+        a, b, c = img[top], img[top + 1], img[top + 2]
+    else:
+        a, b, c = img[:-2], img[1:-1], img[2:]
+    # N = L⊗L with L = [1, -2, 1]: a vertical then a horizontal second difference.
+    d = b * np.float32(-2)
+    d += a
+    d += c
+    e = d[:, 1:-1] * np.float32(-2)
+    e += d[:, :-2]
+    e += d[:, 2:]
+    np.abs(e, out=e)
+    total = float(np.sum(e, dtype=np.float64))
+    return float(np.sqrt(np.pi / 2) * total / (6 * e.size))
 
 
 def _box_mean(img: np.ndarray, size: int) -> np.ndarray:
@@ -186,11 +206,23 @@ def _gradient_energy(img: np.ndarray, window: int) -> np.ndarray:
 
 
 def activity_weights(
-    v: np.ndarray, t: np.ndarray, config: KalmanFusionConfig
+    v: np.ndarray,
+    t: np.ndarray,
+    config: KalmanFusionConfig,
+    noise_var: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pixel weights (w_v, w_t), summing to 1, from each camera's local activity."""
+    """Per-pixel weights (w_v, w_t), summing to 1, from each camera's local activity.
+
+    ``noise_var`` (σ_v², σ_t²) is subtracted from each camera's gradient energy: white noise of
+    variance σ² adds σ² to the mean squared central-difference gradient (σ²/2 per axis), and
+    sensor noise is not detail — without this a noisy flat camera would win the weights.
+    """
     a_v = _gradient_energy(v, config.activity_window)
     a_t = _gradient_energy(t, config.activity_window)
+    if noise_var[0] > 0:
+        a_v = np.maximum(a_v - np.float32(noise_var[0]), 0, out=a_v)
+    if noise_var[1] > 0:
+        a_t = np.maximum(a_t - np.float32(noise_var[1]), 0, out=a_t)
     if config.heat_weight > 0:
         # Heat: how far the thermal local mean stands out from the scene's mean, scaled to the
         # visible camera's mean gradient energy so heat_weight is a unit-free trade-off.
@@ -202,9 +234,14 @@ def activity_weights(
         )
     # Scale-free: each activity relative to the scene's mean activity of both cameras.
     scale = np.float32(max(float(a_v.mean() + a_t.mean()) / 2, 1e-12))
+    # Detail counts only above the noise: where neither camera's activity clears the larger
+    # noise variance the weights fall back towards 1/2 (averaging, best against noise) instead
+    # of following the noise's own fluctuations.
+    floor = config.noise_floor_factor * max(noise_var[0], noise_var[1], config.min_noise_std**2)
+    offset = np.float32(max(floor / float(scale), 1e-6))
     g = np.float32(config.activity_exponent)
-    e_v = (a_v / scale + np.float32(1e-6)) ** g
-    e_t = (a_t / scale + np.float32(1e-6)) ** g
+    e_v = (a_v / scale + offset) ** g
+    e_t = (a_t / scale + offset) ** g
     total = e_v + e_t
     w_v = e_v / total
     if config.weight_radius > 0:
@@ -238,11 +275,12 @@ def measurement_noise(
 ) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Each camera's measurement variance R (scalar for "global", per-pixel for "activity")."""
     floor = config.min_noise_std**2
-    var_v = max(estimate_noise_std(v) ** 2, floor)
-    var_t = max(estimate_noise_std(t) ** 2, floor)
+    step = config.noise_row_step
+    est_v, est_t = estimate_noise_std(v, step) ** 2, estimate_noise_std(t, step) ** 2
+    var_v, var_t = max(est_v, floor), max(est_t, floor)
     if config.noise_model == "global":
         return var_v, var_t
-    w_v, w_t = activity_weights(v, t, config)
+    w_v, w_t = activity_weights(v, t, config, (est_v, est_t))
     # R_f: noise variance of the weighted combination; R_s = R_f / w_s returns exactly it.
     r_f = w_v * w_v * np.float32(var_v) + w_t * w_t * np.float32(var_t)
     tiny = np.float32(1e-12)  # a weight of 0 means "ignore this camera": R very large
@@ -253,12 +291,36 @@ def measurement_noise(
 
 
 def kalman_update(x, P, z, R, H=1.0):
-    """One measurement update (Eqs. 4–6, Joseph form) on arrays; returns (x, P)."""
+    """One measurement update (Eqs. 4–6, Joseph form) on arrays or scalars; returns (x, P).
+
+    Scalar P and R (the global noise model with a uniform prior) keep P and K scalar, so the
+    whole image update is one multiply-add over x.
+    """
     S = H * P * H + R  # innovation variance
     K = P * H / S  # Eq. 4: Kalman gain
     x = x + K * (z - H * x)  # Eq. 5
     one_minus_KH = 1.0 - K * H
     P = one_minus_KH * P * one_minus_KH + K * R * K  # Eq. 6, Joseph form
+    return x, P
+
+
+def _kalman_update_inplace(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, H: float):
+    """``kalman_update`` for H×W arrays, overwriting x and P (no full-size temporaries kept)."""
+    S = np.multiply(P, H * H)
+    S += R  # S = H P Hᵀ + R
+    K = np.divide(P, S, out=S)
+    K *= H  # Eq. 4
+    innovation = np.multiply(x, -H)
+    innovation += z
+    innovation *= K
+    x += innovation  # Eq. 5
+    one_minus_KH = np.multiply(K, -H, out=innovation)
+    one_minus_KH += 1
+    np.multiply(one_minus_KH, one_minus_KH, out=one_minus_KH)
+    np.multiply(K, K, out=K)
+    K *= R
+    P *= one_minus_KH
+    P += K  # Eq. 6, Joseph form: (1−KH) P (1−KH)ᵀ + K R Kᵀ
     return x, P
 
 
@@ -277,20 +339,33 @@ def kalman_fuse(
     config = config or KalmanFusionConfig()
     v, t = prepare_pair(visible, thermal, thermal_range)
     R_v, R_t = measurement_noise(v, t, config)
-    shape = v.shape
-    # All pixels as one flat float64 array (raster order); float64 keeps the diffuse prior exact.
-    x = np.full(v.size, config.prior_mean, dtype=np.float64)
-    P = np.full(v.size, config.prior_variance, dtype=np.float64)
-    x = config.state_transition * x + config.control_input  # Eq. 2
-    P = config.state_transition * P * config.state_transition + config.process_noise  # Eq. 3
-    R_v = np.ravel(np.asarray(R_v, np.float64)) if np.ndim(R_v) else float(R_v)
-    R_t = np.ravel(np.asarray(R_t, np.float64)) if np.ndim(R_t) else float(R_t)
-    x, P = kalman_update(x, P, v.ravel(), R_v, config.visible_gain)
-    x, P = kalman_update(x, P, t.ravel(), R_t, config.thermal_gain)
-    fused = np.clip(x, 0.0, 1.0).astype(np.float32).reshape(shape)
+    x, P = _filter_pixels(v, t, R_v, R_t, config)
+    fused = np.clip(x, 0.0, 1.0).astype(np.float32, copy=False)
     if return_variance:
-        return fused, P.astype(np.float32).reshape(shape)
+        return fused, np.broadcast_to(np.asarray(P, np.float32), v.shape).copy()
     return fused
+
+
+def _filter_pixels(v, t, R_v, R_t, config: KalmanFusionConfig):
+    """Eqs. 2–6 for all pixels at once; x, P in ``config.precision``."""
+    dtype = np.dtype(config.precision)
+    A = dtype.type(config.state_transition)
+    # Eq. 2–3 on the uniform prior: scalars until a per-pixel R makes them per-pixel.
+    x = A * dtype.type(config.prior_mean) + dtype.type(config.control_input)
+    P = A * dtype.type(config.prior_variance) * A + dtype.type(config.process_noise)
+    z_v, z_t = v.astype(dtype, copy=False), t.astype(dtype, copy=False)
+    if np.ndim(R_v) == 0 and np.ndim(R_t) == 0:
+        # Global noise model: P and K are the same for every pixel — two scalar gains.
+        x, P = kalman_update(x, P, z_v, dtype.type(R_v), dtype.type(config.visible_gain))
+        x, P = kalman_update(x, P, z_t, dtype.type(R_t), dtype.type(config.thermal_gain))
+        return x, P
+    R_v = np.broadcast_to(np.asarray(R_v, dtype), v.shape)
+    R_t = np.broadcast_to(np.asarray(R_t, dtype), v.shape)
+    x = np.full(v.shape, x, dtype=dtype)
+    P = np.full(v.shape, P, dtype=dtype)
+    x, P = _kalman_update_inplace(x, P, z_v, R_v, float(config.visible_gain))
+    x, P = _kalman_update_inplace(x, P, z_t, R_t, float(config.thermal_gain))
+    return x, P
 
 
 def kalman_fuse_reference(
@@ -300,7 +375,10 @@ def kalman_fuse_reference(
     *,
     thermal_range: tuple[float, float] | None = None,
 ) -> np.ndarray:
-    """The same filter as a plain Python loop over the pixels in raster order (for tests)."""
+    """The same filter as a plain Python loop over the pixels in raster order (for tests).
+
+    Returns the unclipped float64 state x (rows × columns).
+    """
     config = config or KalmanFusionConfig()
     v, t = prepare_pair(visible, thermal, thermal_range)
     R_v, R_t = measurement_noise(v, t, config)
@@ -320,8 +398,8 @@ def kalman_fuse_reference(
             K = P * H / (H * P * H + R)  # Eq. 4
             x = x + K * (z - H * x)  # Eq. 5
             P = (1 - K * H) * P * (1 - K * H) + K * R * K  # Eq. 6 (Joseph)
-        out[k] = min(max(x, 0.0), 1.0)
-    return out.astype(np.float32).reshape(v.shape)
+            out[k] = x
+    return out.reshape(v.shape)
 
 
 # ---------------------------------------------------------------------------- video
@@ -337,8 +415,14 @@ class KalmanStreamConfig:
     """Q per frame (Eq. 3): the variance of a static pixel's true change between frames."""
     motion_gate: float = 3.0
     """Innovation beyond this many standard deviations means the pixel moved: P⁻ → P₀."""
-    scene_cut_fraction: float = 0.5
-    """If more than this fraction of pixels gate in one frame, the scene jumped: full reset."""
+    adaptive_process_noise: bool = False
+    """Raise P⁻ to (innovation² − R) where the scene changed more than Q explains."""
+    motion_floor: float = 4.0 / 255.0
+    """...and beyond this absolute grey change, so a camera's gain flicker is not motion."""
+    scene_cut_correlation: float = 0.5
+    """Scene jump when the frame's correlation with the predicted state drops below this."""
+    scene_cut_fraction: float = 0.9
+    """...or when more than this fraction of pixels gate at once: full reset."""
     thermal_range: tuple[float, float] | None = None
     """Fixed (lo, hi) counts for 16-bit thermal video, so the scale does not flicker."""
 
@@ -347,8 +431,23 @@ class KalmanStreamConfig:
             raise ValueError(f"process_noise must be >= 0, got {self.process_noise}")
         if self.motion_gate <= 0:
             raise ValueError(f"motion_gate must be > 0, got {self.motion_gate}")
+        if self.motion_floor < 0 or not -1 <= self.scene_cut_correlation <= 1:
+            raise ValueError("motion_floor must be >= 0 and scene_cut_correlation in [-1, 1]")
         if not 0 < self.scene_cut_fraction <= 1:
             raise ValueError(f"scene_cut_fraction must be in (0, 1], got {self.scene_cut_fraction}")
+
+
+def _correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson correlation of two images (1.0 when either is flat: nothing to compare)."""
+    fa, fb = a.ravel(), b.ravel()
+    n = fa.size
+    ma, mb = float(fa.mean(dtype=np.float64)), float(fb.mean(dtype=np.float64))
+    cov = float(np.dot(fa, fb)) / n - ma * mb
+    var_a = float(np.dot(fa, fa)) / n - ma * ma
+    var_b = float(np.dot(fb, fb)) / n - mb * mb
+    if var_a <= 1e-12 or var_b <= 1e-12:
+        return 1.0
+    return cov / np.sqrt(var_a * var_b)
 
 
 class KalmanFusionStream:
@@ -367,6 +466,8 @@ class KalmanFusionStream:
         self.frames = 0
         self.last_scene_cut = False
         self.last_moving_fraction = 0.0
+        self.last_correlation = 1.0
+        self._buf_a = self._buf_b = self._buf_c = self._mask = None  # work arrays, reused
 
     def reset(self) -> None:
         self.x = None
@@ -374,38 +475,76 @@ class KalmanFusionStream:
         self.frames = 0
 
     def update(self, visible: np.ndarray, thermal: np.ndarray) -> np.ndarray:
+        """Fuse the next frame pair; returns a new float32 rows × columns array in [0, 1]."""
         cfg, fcfg = self.config, self.fusion_config
         v, t = prepare_pair(visible, thermal, cfg.thermal_range)
         R_v, R_t = measurement_noise(v, t, fcfg)
-        R_v = np.broadcast_to(np.asarray(R_v, np.float32), v.shape)
-        R_t = np.broadcast_to(np.asarray(R_t, np.float32), v.shape)
-        # This frame alone: the information-weighted measurement and its variance.
-        info = 1.0 / R_v + 1.0 / R_t
-        R_f = (1.0 / info).astype(np.float32)
-        z_f = ((v / R_v + t / R_t) * R_f).astype(np.float32)
+        # The two sequential updates (visible, then thermal) with H = 1 equal one update with
+        # their information-weighted mean z_f and variance R_f (exact for a linear-Gaussian
+        # model; tested against kalman_update). One update per frame halves the array passes.
+        h_v, h_t = np.float32(fcfg.visible_gain), np.float32(fcfg.thermal_gain)
+        info = h_v * h_v / R_v + h_t * h_t / R_t
+        R_f = np.float32(1.0) / np.asarray(info, np.float32)  # scalar for the global model
+        z_f = v
+        z_f *= R_f * h_v / np.asarray(R_v, np.float32)
+        t *= R_f * h_t / np.asarray(R_t, np.float32)
+        z_f += t  # (float32, rows × columns), v's buffer reused
         self.last_scene_cut = False
-        if self.x is None or self.x.shape != v.shape:
-            self.x, self.P = z_f, R_f.copy()
-            self.frames = 1
-            self.last_moving_fraction = 1.0
-            return np.clip(self.x, 0.0, 1.0)
+        if self.x is None or self.x.shape != z_f.shape:
+            return self._start(z_f, R_f, first=True)
+        x, P = self.x, self.P
         A = np.float32(fcfg.state_transition)
-        x_prior = A * self.x + np.float32(fcfg.control_input)  # Eq. 2
-        P_prior = A * self.P * A + np.float32(cfg.process_noise)  # Eq. 3
-        innovation = z_f - x_prior
-        moving = innovation * innovation > np.float32(cfg.motion_gate**2) * (P_prior + R_f)
-        self.last_moving_fraction = float(moving.mean())
-        if self.last_moving_fraction > cfg.scene_cut_fraction:
+        if A != 1:
+            x *= A  # Eq. 2 (B u = 0 unless configured)
+            P *= A * A
+        if fcfg.control_input:
+            x += np.float32(fcfg.control_input)
+        P += np.float32(cfg.process_noise)  # Eq. 3
+        innovation = np.subtract(z_f, x, out=self._buf_a)
+        self.last_correlation = _correlation(z_f, x)
+        # Gate: |ν| > motion_gate · √(P⁻ + R) and |ν| > motion_floor  → the pixel moved.
+        S = np.add(P, R_f, out=self._buf_b)
+        ratio = np.multiply(innovation, innovation, out=self._buf_c)
+        floor_ok = ratio > np.float32(cfg.motion_floor**2)
+        ratio /= S
+        moving = np.greater(ratio, np.float32(cfg.motion_gate**2), out=self._mask)
+        moving &= floor_ok
+        self.last_moving_fraction = float(np.count_nonzero(moving)) / moving.size
+        if (
+            self.last_correlation < cfg.scene_cut_correlation
+            or self.last_moving_fraction > cfg.scene_cut_fraction
+        ):
             self.last_scene_cut = True
-            self.x, self.P = z_f, R_f.copy()
-            self.frames = 1
-            return np.clip(self.x, 0.0, 1.0)
+            return self._start(z_f, R_f, first=False)
+        if cfg.adaptive_process_noise:
+            # Innovation-matched Q: where the change exceeds what P⁻ + R explain, P⁻ → ν² − R.
+            np.maximum(P, innovation * innovation - R_f, out=P)
         # A moved pixel forgets its history: diffuse prior, so it follows this frame at once.
-        P_prior = np.where(moving, np.float32(fcfg.prior_variance), P_prior)
-        x, P = kalman_update(x_prior, P_prior, v, R_v, np.float32(fcfg.visible_gain))
-        x, P = kalman_update(x, P, t, R_t, np.float32(fcfg.thermal_gain))
-        self.x, self.P = x.astype(np.float32), P.astype(np.float32)
+        np.putmask(P, moving, np.float32(fcfg.prior_variance))
+        S = np.add(P, R_f, out=self._buf_b)
+        K = np.divide(P, S, out=S)  # Eq. 4 (H = 1)
+        x += np.multiply(K, innovation, out=innovation)  # Eq. 5
+        one_minus_K = np.subtract(np.float32(1), K, out=self._buf_c)
+        one_minus_K *= one_minus_K
+        P *= one_minus_K
+        K *= K
+        K *= R_f
+        P += K  # Eq. 6, Joseph form
         self.frames += 1
+        return np.clip(x, 0.0, 1.0)
+
+    def _start(self, z_f: np.ndarray, R_f, first: bool) -> np.ndarray:
+        """(Re)start the state from one frame: x = z_f, P = R_f."""
+        self.x = z_f
+        self.P = np.empty_like(z_f)
+        self.P[...] = R_f
+        if first or self._buf_a is None or self._buf_a.shape != z_f.shape:
+            self._buf_a = np.empty_like(z_f)
+            self._buf_b = np.empty_like(z_f)
+            self._buf_c = np.empty_like(z_f)
+            self._mask = np.empty(z_f.shape, dtype=bool)
+        self.frames = 1
+        self.last_moving_fraction = 1.0
         return np.clip(self.x, 0.0, 1.0)
 
 
