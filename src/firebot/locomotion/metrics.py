@@ -24,26 +24,27 @@ GRAVITY = 9.81
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull of (k, 2) points (Andrew's monotone chain), collinear
-    points dropped."""
-    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)  # sorted by x, y
+    """Counter-clockwise convex hull of (k, 2) points (Andrew's monotone chain), duplicate and
+    collinear points dropped."""
+    # Plain tuples: for the <= 6 feet of a hexapod this is several times faster than numpy.
+    pts = sorted(set(map(tuple, np.asarray(points, dtype=float).reshape(-1, 2).tolist())))
     if len(pts) <= 2:
-        return pts
+        return np.array(pts, dtype=float).reshape(-1, 2)
 
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower: list[np.ndarray] = []
+    lower: list[tuple] = []
     for p in pts:
         while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
             lower.pop()
         lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
+    upper: list[tuple] = []
+    for p in reversed(pts):
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=float)
 
 
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -89,7 +90,11 @@ def support_margins(com_xy: np.ndarray, feet_xy: np.ndarray, contacts: np.ndarra
     com_xy = np.asarray(com_xy, dtype=float)
     feet_xy = np.asarray(feet_xy, dtype=float)
     contacts = np.asarray(contacts, dtype=bool)
-    if com_xy.ndim != 2 or feet_xy.shape[:1] != com_xy.shape[:1] or contacts.shape != feet_xy.shape[:2]:
+    if (
+        com_xy.ndim != 2
+        or feet_xy.shape[:1] != com_xy.shape[:1]
+        or contacts.shape != feet_xy.shape[:2]
+    ):
         raise ValueError(
             f"shapes disagree: com {com_xy.shape}, feet {feet_xy.shape}, contacts {contacts.shape}"
         )
@@ -126,8 +131,15 @@ class GaitTrace:
 
     def __post_init__(self) -> None:
         n = len(self.time)
-        for name in ("torso_position", "torso_rpy", "center_of_mass", "foot_positions",
-                     "foot_contacts", "joint_torques", "joint_velocities"):
+        for name in (
+            "torso_position",
+            "torso_rpy",
+            "center_of_mass",
+            "foot_positions",
+            "foot_contacts",
+            "joint_torques",
+            "joint_velocities",
+        ):
             value = np.asarray(getattr(self, name))
             if len(value) != n:
                 raise ValueError(f"GaitTrace.{name} has {len(value)} samples, time has {n}")
@@ -145,9 +157,15 @@ class GaitTrace:
                 f"{self.time[-1] - self.time[0]:.2f} s trace"
             )
         return GaitTrace(
-            self.time[keep], self.torso_position[keep], self.torso_rpy[keep],
-            self.center_of_mass[keep], self.foot_positions[keep], self.foot_contacts[keep],
-            self.joint_torques[keep], self.joint_velocities[keep], self.mass,
+            self.time[keep],
+            self.torso_position[keep],
+            self.torso_rpy[keep],
+            self.center_of_mass[keep],
+            self.foot_positions[keep],
+            self.foot_contacts[keep],
+            self.joint_torques[keep],
+            self.joint_velocities[keep],
+            self.mass,
         )
 
 
@@ -171,9 +189,10 @@ def tilt_deg(rpy: np.ndarray) -> np.ndarray:
 def gait_metrics(
     trace: GaitTrace,
     body_length_m: float = 0.30,
-    fall: FallCriteria = FallCriteria(),
+    fall: FallCriteria | None = None,
 ) -> dict[str, float | bool]:
     """Reduce a trace to the gait's figures (see the module docstring)."""
+    fall = fall if fall is not None else FallCriteria()
     duration = float(trace.time[-1] - trace.time[0])
     displacement = trace.torso_position[-1, :2] - trace.torso_position[0, :2]
     forward_speed = float(displacement[0] / duration)

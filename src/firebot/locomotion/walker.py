@@ -18,7 +18,6 @@ from firebot.locomotion.metrics import (
     FallCriteria,
     GaitTrace,
     support_polygon_margin,
-    tilt_deg,
 )
 from firebot.sim.physics import HexapodPhysics
 
@@ -35,6 +34,8 @@ class WalkerConfig:
     """Horizontal hip-to-foot distance of the neutral feet, m."""
     settle_time_s: float = 0.3
     """Standing still after a reset before a walk starts, s."""
+    monitor_every: int = 3
+    """Control steps between samples of margin / tilt / fall during a pattern step."""
 
     def __post_init__(self) -> None:
         if self.control_substeps < 1:
@@ -62,8 +63,14 @@ class _Recorder:
 
 
 _TRACE_FIELDS = (
-    "time", "torso_position", "torso_rpy", "center_of_mass", "foot_positions",
-    "foot_contacts", "joint_torques", "joint_velocities",
+    "time",
+    "torso_position",
+    "torso_rpy",
+    "center_of_mass",
+    "foot_positions",
+    "foot_contacts",
+    "joint_torques",
+    "joint_velocities",
 )
 
 
@@ -88,14 +95,15 @@ class Walker:
     def __init__(
         self,
         physics: HexapodPhysics | None = None,
-        params: GaitParams = GaitParams(),
-        config: WalkerConfig = WalkerConfig(),
-        fall: FallCriteria = FallCriteria(),
+        params: GaitParams | None = None,
+        config: WalkerConfig | None = None,
+        fall: FallCriteria | None = None,
     ):
         self.physics = physics if physics is not None else HexapodPhysics()
-        self.params = params
-        self.config = config
-        self.fall = fall
+        self.params = params if params is not None else GaitParams()
+        self.config = config if config is not None else WalkerConfig()
+        self.fall = fall if fall is not None else FallCriteria()
+        params, config = self.params, self.config
         self.neutral_feet = neutral_foot_positions(config.stand_height_m, config.stand_reach_m)
         self.mass = float(np.sum(self.physics.model.body_mass))
         self.control_dt = config.control_substeps * self.physics.timestep
@@ -128,10 +136,14 @@ class Walker:
             raise ValueError("nothing recorded: call reset(record=True) before walking")
         return self.recorder.trace(self.mass)
 
+    def tilt_now(self) -> float:
+        """Angle of the torso's z axis from vertical, deg."""
+        return float(np.degrees(np.arccos(np.clip(self.physics.torso_upright(), -1.0, 1.0))))
+
     def has_fallen(self) -> bool:
         return bool(
             self.physics.torso_height() < self.fall.min_torso_height_m
-            or tilt_deg(self.physics.torso_rpy()) > self.fall.max_tilt_deg
+            or self.tilt_now() > self.fall.max_tilt_deg
         )
 
     def margin_now(self) -> float:
@@ -155,9 +167,10 @@ class Walker:
         n = self.steps_per_pattern
         for k in range(1, n + 1):
             self._apply(self.controller.foot_targets(k / n))
-            margins.append(self.margin_now())
-            tilts.append(float(tilt_deg(self.physics.torso_rpy())))
-            fell = fell or self.has_fallen()
+            if k % self.config.monitor_every == 0 or k == n:
+                margins.append(self.margin_now())
+                tilts.append(self.tilt_now())
+                fell = fell or self.has_fallen()
         self.controller.end_step()
         return StepOutcome(
             progress_m=float(self.physics.torso_position()[0]) - x0,
@@ -167,3 +180,57 @@ class Walker:
             fell=fell,
             planned_advance=advance,
         )
+
+
+@dataclass(frozen=True)
+class MeasureConfig:
+    """How a gait is measured: a warm-up, then a window of steady walking."""
+
+    warmup_cycles: float = 1.0
+    """Gait cycles walked before the measurement window starts (start-up transient)."""
+    duration_s: float = 6.0
+    """Length of the measurement window, s (the same for every gait compared)."""
+
+    def __post_init__(self) -> None:
+        if self.warmup_cycles < 0:
+            raise ValueError(f"warmup_cycles must be >= 0, got {self.warmup_cycles}")
+        if not self.duration_s > 0:
+            raise ValueError(f"duration_s must be > 0, got {self.duration_s}")
+
+
+def measure_preset(walker: Walker, pattern, measure: MeasureConfig) -> tuple[dict, GaitTrace]:
+    """Walk the periodic ``pattern`` (a :class:`GaitPattern`) and return its metrics and the
+    trace of the measurement window."""
+    from firebot.locomotion.metrics import gait_metrics
+
+    generator = PhaseGaitGenerator(pattern, walker.params, walker.neutral_feet)
+    warmup = measure.warmup_cycles * pattern.cycle_time(walker.params)
+    walker.reset(record=True)
+    walker.walk_phase_gait(generator, warmup + measure.duration_s)
+    trace = walker.trace().window(warmup)
+    return gait_metrics(trace, fall=walker.fall), trace
+
+
+def measure_pattern_cycle(
+    walker: Walker, cycle: list[int], measure: MeasureConfig, lead_in: list[int] | None = None
+) -> tuple[dict, GaitTrace, np.ndarray]:
+    """Repeat the support-pattern ``cycle`` (after the optional ``lead_in`` patterns) and return
+    its metrics, the measurement-window trace and the commanded stance masks (steps, 6)."""
+    from firebot.locomotion.gaits import pattern_to_mask
+    from firebot.locomotion.metrics import gait_metrics
+
+    if not cycle:
+        raise ValueError("the pattern cycle is empty")
+    step_s = walker.params.swing_time_s
+    warmup = measure.warmup_cycles * len(cycle) * step_s
+    n_steps = int(np.ceil((warmup + measure.duration_s) / step_s))
+    sequence = list(lead_in or []) + [cycle[k % len(cycle)] for k in range(n_steps)]
+    walker.reset(record=True)
+    commanded = []
+    for pattern in sequence:
+        mask = pattern_to_mask(pattern)
+        commanded.append(mask)
+        walker.pattern_step(mask)
+    lead = len(lead_in or []) * step_s
+    trace = walker.trace().window(lead + warmup)
+    return gait_metrics(trace, fall=walker.fall), trace, np.array(commanded)

@@ -1,0 +1,400 @@
+"""``firebot gait learn | reference | recover``: learned whole-body gaits, presets, re-learning.
+
+Thin CLI over :mod:`firebot.locomotion.whole_body`, :mod:`~firebot.locomotion.walker` and
+:mod:`~firebot.locomotion.recovery`: parse arguments, call the core, write files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write_json
+from firebot.config import to_dict
+from firebot.locomotion.gaits import PRESETS, GaitParams, pattern_label, preset
+from firebot.locomotion.metrics import json_safe
+from firebot.locomotion.walker import (
+    MeasureConfig,
+    Walker,
+    measure_pattern_cycle,
+    measure_preset,
+)
+from firebot.locomotion.whole_body import (
+    STANDING_PATTERN,
+    PatternQConfig,
+    learn_patterns,
+)
+from firebot.report import html_table, image, write_report
+from firebot.seeding import set_seed
+from firebot.sim.model import LEG_NAMES
+
+SUMMARY_KEYS = (
+    "forward_speed_m_s",
+    "body_lengths_per_s",
+    "min_stability_margin_m",
+    "mean_stability_margin_m",
+    "cost_of_transport",
+    "max_tilt_deg",
+    "height_std_m",
+    "mean_foot_slip_m_s",
+    "fell",
+)
+
+
+# ---------------------------------------------------------------------- figures
+def plot_gait_diagram(
+    contacts: np.ndarray,
+    time_s: np.ndarray,
+    title: str,
+    path: Path,
+    commanded: np.ndarray | None = None,
+    step_s: float | None = None,
+) -> None:
+    """Legs × time: black = foot in contact (simulation), optional commanded stance overlay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 2.8))
+    t0 = float(time_s[0])
+    extent = (0.0, float(time_s[-1] - t0), len(LEG_NAMES) - 0.5, -0.5)
+    ax.imshow(
+        np.asarray(contacts, float).T,
+        aspect="auto",
+        cmap="Greys",
+        vmin=0,
+        vmax=1,
+        extent=extent,
+        interpolation="nearest",
+    )
+    if commanded is not None and step_s is not None:
+        for k, mask in enumerate(np.asarray(commanded, bool)):
+            for leg in np.flatnonzero(mask):
+                ax.plot(
+                    [k * step_s, (k + 1) * step_s],
+                    [leg + 0.38, leg + 0.38],
+                    color="tab:orange",
+                    lw=2,
+                )
+    ax.set_yticks(range(len(LEG_NAMES)), LEG_NAMES)
+    ax.set_xlabel(
+        "time, s (black: foot in contact in the simulation"
+        + ("; orange: commanded stance)" if commanded is not None else ")")
+    )
+    ax.set_title(title)
+    save_figure(fig, path)
+
+
+def plot_learning_curve(returns: list[float], progress: list[float], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(returns, label="episode return")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("return")
+    ax2 = ax.twinx()
+    ax2.plot(progress, color="tab:green", alpha=0.6, label="forward progress, m")
+    ax2.set_ylabel("progress per episode, m")
+    ax.set_title("whole-body Q-learning over support patterns")
+    fig.legend(loc="upper left", fontsize=8)
+    save_figure(fig, path)
+
+
+def plot_speed_margin(rows: dict[str, dict], path: Path) -> None:
+    """Speed vs minimum static margin of every measured gait (the speed-stability plane)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for name, m in rows.items():
+        marker = "*" if name == "learned" else "o"
+        ax.scatter(
+            m["min_stability_margin_m"],
+            m["forward_speed_m_s"],
+            marker=marker,
+            s=140 if name == "learned" else 50,
+        )
+        ax.annotate(
+            name,
+            (m["min_stability_margin_m"], m["forward_speed_m_s"]),
+            textcoords="offset points",
+            xytext=(5, 4),
+        )
+    ax.axvline(0.0, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("minimum static stability margin, m")
+    ax.set_ylabel("forward speed, m/s")
+    ax.set_title("speed vs stability (simulation)")
+    save_figure(fig, path)
+
+
+# ---------------------------------------------------------------------- shared pieces
+def _params(args: argparse.Namespace) -> GaitParams:
+    return GaitParams(
+        stride_m=args.stride, step_height_m=args.step_height, swing_time_s=args.swing_time
+    )
+
+
+def _summary(metrics: dict) -> dict:
+    return {k: metrics[k] for k in SUMMARY_KEYS}
+
+
+def _progress_bar(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, disable=not sys.stderr.isatty())
+
+
+def _add_gait_limits(p: argparse.ArgumentParser) -> None:
+    defaults = GaitParams()
+    p.add_argument(
+        "--stride",
+        type=float,
+        default=defaults.stride_m,
+        help=f"foot stroke per stance, m (default {defaults.stride_m})",
+    )
+    p.add_argument(
+        "--step-height",
+        type=float,
+        default=defaults.step_height_m,
+        help=f"swing clearance, m (default {defaults.step_height_m})",
+    )
+    p.add_argument(
+        "--swing-time",
+        type=float,
+        default=defaults.swing_time_s,
+        help=f"swing duration, s (default {defaults.swing_time_s})",
+    )
+    p.add_argument(
+        "--measure-s",
+        type=float,
+        default=MeasureConfig().duration_s,
+        help="measurement window per gait, s of simulated time",
+    )
+
+
+def _check_seed(seed: int) -> None:
+    if seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {seed}")
+
+
+def learn_gait(
+    seed: int,
+    params: GaitParams,
+    q_config: PatternQConfig,
+    measure: MeasureConfig,
+    walker: Walker | None = None,
+    show_progress: bool = True,
+):
+    """Learn a pattern policy, measure it and every preset; returns a dict of everything."""
+    rng = set_seed(seed)
+    walker = walker if walker is not None else Walker(params=params)
+    bar = _progress_bar(q_config.episodes, f"gait learn seed {seed}") if show_progress else None
+    learner, log = learn_patterns(
+        walker, q_config, rng, progress=(lambda _e: bar.update(1)) if bar else None
+    )
+    if bar is not None:
+        bar.close()
+    cycle = learner.greedy_cycle(STANDING_PATTERN)
+    learned, trace, commanded = measure_pattern_cycle(walker, cycle, measure)
+    references = {}
+    for name in ("tripod", "bipod", "ripple", "wave"):
+        references[name], _ = measure_preset(walker, preset(name), measure)
+    return {
+        "learner": learner,
+        "log": log,
+        "cycle": cycle,
+        "learned": learned,
+        "learned_trace": trace,
+        "commanded": commanded,
+        "references": references,
+        "walker": walker,
+    }
+
+
+# ---------------------------------------------------------------------- commands
+def _cmd_learn(args: argparse.Namespace) -> int:
+    _check_seed(args.seed)
+    out = prepare_out_dir(args.out)
+    params = _params(args)
+    q_config = PatternQConfig(
+        episodes=args.episodes, steps_per_episode=args.steps_per_episode, gamma=args.gamma
+    )
+    measure = MeasureConfig(duration_s=args.measure_s)
+    start = time.perf_counter()
+    run = learn_gait(args.seed, params, q_config, measure)
+    wall = time.perf_counter() - start
+    learner, log, cycle = run["learner"], run["log"], run["cycle"]
+    learned = {**_summary(run["learned"]), "cycle": [pattern_label(p) for p in cycle]}
+    references = {k: _summary(v) for k, v in run["references"].items()}
+    results = {
+        "learned": learned,
+        "references": references,
+        "seed": args.seed,
+        "wall_time_s": wall,
+        "learning_sim_time_s": float(sum(log.episode_sim_time_s)),
+    }
+    write_json(out / "results.json", json_safe(results))
+    write_json(
+        out / "config.json",
+        {
+            "seed": args.seed,
+            "gait": to_dict(params),
+            "q_learning": to_dict(q_config),
+            "measure": to_dict(measure),
+        },
+    )
+    write_json(
+        out / "learned_gait.json",
+        {
+            "cycle_patterns": cycle,
+            "cycle_stance_legs": [pattern_label(p) for p in cycle],
+            "start_pattern": STANDING_PATTERN,
+            "pattern_bits": "bit i = LEG_NAMES[i] in stance",
+            "leg_names": list(LEG_NAMES),
+            "step_time_s": params.swing_time_s,
+        },
+    )
+    save_npz(out / "q_table.npz", q=learner.q, visits=learner.visits)
+    write_json(
+        out / "q_table.json",
+        {
+            "seed": args.seed,
+            "shape": [64, 64],
+            "rows": "current support pattern",
+            "cols": "next pattern",
+            "config": to_dict(q_config),
+        },
+    )
+    write_csv(
+        out / "learning_curve.csv",
+        ["episode", "return", "progress_m", "fell"],
+        [
+            [i, r, p, int(f)]
+            for i, (r, p, f) in enumerate(
+                zip(log.episode_return, log.episode_progress_m, log.episode_fell, strict=True)
+            )
+        ],
+    )
+    table = [["learned", *[learned[k] for k in SUMMARY_KEYS]]] + [
+        [name, *[m[k] for k in SUMMARY_KEYS]] for name, m in references.items()
+    ]
+    write_csv(out / "comparison.csv", ["gait", *SUMMARY_KEYS], table)
+    plot_learning_curve(log.episode_return, log.episode_progress_m, out / "learning_curve.png")
+    trace = run["learned_trace"]
+    plot_gait_diagram(
+        trace.foot_contacts,
+        trace.time,
+        "learned gait: " + " → ".join(learned["cycle"]),
+        out / "gait_diagram.png",
+    )
+    plot_speed_margin({"learned": learned, **references}, out / "speed_margin.png")
+    write_report(
+        out / "report.html",
+        f"firebot gait learn (seed {args.seed})",
+        [
+            (
+                "Comparison (same stride, swing time, robot)",
+                html_table(["gait", *SUMMARY_KEYS], table),
+            ),
+            ("Learned gait diagram", image("gait_diagram.png")),
+            ("Learning curve", image("learning_curve.png")),
+            ("Speed vs stability", image("speed_margin.png")),
+        ],
+    )
+    print(
+        f"learned cycle {' → '.join(learned['cycle'])}: "
+        f"{learned['forward_speed_m_s']:.3f} m/s, min margin "
+        f"{learned['min_stability_margin_m']:.3f} m (tripod "
+        f"{references['tripod']['forward_speed_m_s']:.3f} m/s); wrote {out} in {wall:.0f} s"
+    )
+    return 0
+
+
+def _cmd_reference(args: argparse.Namespace) -> int:
+    pattern = preset(args.gait)
+    out = prepare_out_dir(args.out)
+    params = GaitParams(
+        stride_m=-args.stride if args.backwards else args.stride,
+        step_height_m=args.step_height,
+        swing_time_s=args.swing_time,
+        yaw_rate_rad_s=args.yaw_rate,
+    )
+    measure = MeasureConfig(duration_s=args.measure_s)
+    walker = Walker(params=params)
+    metrics, trace = measure_preset(walker, pattern, measure)
+    results = {
+        **metrics,
+        "gait": args.gait,
+        "ideal_speed_m_s": pattern.ideal_speed(params) * (-1 if args.backwards else 1),
+        "duty_factor": pattern.duty_factor,
+        "cycle_time_s": pattern.cycle_time(params),
+    }
+    write_json(out / "results.json", json_safe(results))
+    write_json(
+        out / "config.json",
+        {"gait": args.gait, "params": to_dict(params), "measure": to_dict(measure)},
+    )
+    plot_gait_diagram(
+        trace.foot_contacts,
+        trace.time,
+        f"{args.gait} (duty {pattern.duty_factor:.2f})",
+        out / "gait_diagram.png",
+    )
+    print(
+        f"{args.gait}: {metrics['forward_speed_m_s']:.3f} m/s, min margin "
+        f"{metrics['min_stability_margin_m']:.3f} m, CoT {metrics['cost_of_transport']:.2f}; "
+        f"wrote {out}"
+    )
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``learn``, ``reference`` and ``recover`` to the ``firebot gait`` group."""
+    defaults = PatternQConfig()
+    p = subparsers.add_parser("learn", help="learn a whole-body gait over the 64 support patterns")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=defaults.episodes,
+        help=f"learning episodes (default {defaults.episodes})",
+    )
+    p.add_argument(
+        "--steps-per-episode",
+        type=int,
+        default=defaults.steps_per_episode,
+        help=f"pattern steps per episode (default {defaults.steps_per_episode})",
+    )
+    p.add_argument(
+        "--gamma",
+        type=float,
+        default=defaults.gamma,
+        help=f"discount factor in [0, 1] (default {defaults.gamma})",
+    )
+    _add_gait_limits(p)
+    p.set_defaults(func=_cmd_learn)
+
+    p = subparsers.add_parser("reference", help="measure a preset gait in the simulation")
+    p.add_argument("--gait", required=True, help=f"one of {', '.join(PRESETS)}")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--yaw-rate", type=float, default=0.0, help="turning rate, rad/s (default 0)")
+    p.add_argument("--backwards", action="store_true", help="walk backwards")
+    _add_gait_limits(p)
+    p.set_defaults(func=_cmd_reference)
+
+    try:
+        from firebot.locomotion.cli_recover import add_recover_parser
+    except ImportError:  # recovery not built yet
+        return
+    add_recover_parser(subparsers)
