@@ -56,10 +56,10 @@ class QLearningConfig:
     """Discount factor gamma of Eq. 1. The paper contrasts a high gamma (the policy settles into
     a forward-walking two-state cycle, Table 3) with a low one (stuck at the joint's extremes,
     Table 4); 0.9 is our "high"."""
-    alpha: float = 0.5
+    alpha: float = 0.8
     """Learning rate alpha of Eq. 1: the constant value, or the ceiling the rising schedule
     approaches (ours; the issue gives no number)."""
-    alpha_min: float = 0.1
+    alpha_min: float = 0.3
     """Rising schedule only: alpha while TD errors are large (ours)."""
     alpha_schedule: str = "rising"
     """"rising" (the paper: alpha grows as learning settles, see the module docstring) or
