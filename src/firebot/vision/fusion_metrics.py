@@ -170,14 +170,15 @@ def _sobel_strength_angle(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     conv2 with h3 = [-1 0 1; -2 0 2; -1 0 1] is minus scipy's separable sobel along columns;
     conv2 with h1 = [1 2 1; 0 0 0; -1 -2 -1] is scipy's sobel along rows.
     """
+    img = img.astype(np.float32)  # float32 is ample for a 1 % agreement and twice as fast
     sx = ndimage.sobel(img, axis=1, mode="constant")
     np.negative(sx, out=sx)
     sy = ndimage.sobel(img, axis=0, mode="constant")
-    g = np.hypot(sx, sy)
+    g = np.sqrt(sx * sx + sy * sy)
     zero = sx == 0
     sx[zero] = 1.0
-    angle = np.arctan(sy / sx)
-    angle[zero] = np.pi / 2
+    angle = np.arctan(np.divide(sy, sx, out=sy))
+    angle[zero] = np.float32(np.pi / 2)
     return g, angle
 
 
@@ -191,10 +192,20 @@ def _edge_preservation(g_s, a_s, g_f, a_f) -> np.ndarray:
     ratio /= hi
     # VIFB's code keeps g_F itself (not 1) where the two strengths are equal.
     ratio[equal] = g_f[equal]
-    orient = 1 - np.abs(a_s - a_f) / (np.pi / 2)
-    q = tg / (1 + np.exp(kg * (ratio - dg)))
-    q *= ta / (1 + np.exp(ka * (orient - da)))
-    return q
+    orient = np.abs(a_s - a_f)
+    orient *= np.float32(-2 / np.pi)
+    orient += 1
+    # Q_g = Tg / (1 + e^{kg (G − Dg)}), Q_a = Ta / (1 + e^{ka (A − Da)}), in place
+    ratio -= np.float32(dg)
+    ratio *= np.float32(kg)
+    np.exp(ratio, out=ratio)
+    ratio += 1
+    orient -= np.float32(da)
+    orient *= np.float32(ka)
+    np.exp(orient, out=orient)
+    orient += 1
+    ratio *= orient
+    return np.float32(tg * ta) / ratio
 
 
 def qabf(a: np.ndarray, b: np.ndarray, fused: np.ndarray) -> float:
@@ -205,9 +216,9 @@ def qabf(a: np.ndarray, b: np.ndarray, fused: np.ndarray) -> float:
 def _qabf_edges(edges_a, edges_b, fused: np.ndarray) -> float:
     (ga, aa), (gb, ab) = edges_a, edges_b
     gf, af = _sobel_strength_angle(255.0 * fused)
-    num = np.sum(_edge_preservation(ga, aa, gf, af) * ga)
-    num += np.sum(_edge_preservation(gb, ab, gf, af) * gb)
-    return float(num / (np.sum(ga) + np.sum(gb)))
+    num = float(np.sum(_edge_preservation(ga, aa, gf, af) * ga, dtype=np.float64))
+    num += float(np.sum(_edge_preservation(gb, ab, gf, af) * gb, dtype=np.float64))
+    return num / (float(np.sum(ga, dtype=np.float64)) + float(np.sum(gb, dtype=np.float64)))
 
 
 def cross_entropy(src: np.ndarray, fused: np.ndarray) -> float:
