@@ -74,7 +74,7 @@ def test_global_model_is_inverse_variance_weighted_average():
     v = np.clip(truth + 0.02 * rng.standard_normal(truth.shape), 0, 1).astype(np.float32)
     t = np.clip(truth + 0.06 * rng.standard_normal(truth.shape), 0, 1).astype(np.float32)
     fused = kalman_fuse(v, t, KalmanFusionConfig(noise_model="global"))
-    var_v, var_t = estimate_noise_std(v) ** 2, estimate_noise_std(t) ** 2
+    var_v, var_t = estimate_noise_std(v, 4) ** 2, estimate_noise_std(t, 4) ** 2
     expected = (v / var_v + t / var_t) / (1 / var_v + 1 / var_t)
     np.testing.assert_allclose(fused, np.clip(expected, 0, 1), atol=1e-5)
 

@@ -106,12 +106,14 @@ class KalmanFusionConfig:
     """Activity below this many noise variances (the larger camera's) counts as flat."""
     precision: str = "float32"
     """Arithmetic of the filter: "float32" (fast) or "float64" (matches the reference loop)."""
-    noise_row_step: int = 1
+    noise_row_step: int = 4
     """Immerkær estimate on every n-th 3-row band only (1 = all rows; larger is faster)."""
     weight_radius: int = 15
     """Radius of the guided filter that smooths the weight map along edges (0 = off)."""
     weight_eps: float = 0.1
     """ε of that guided filter (larger = smoother, less edge-bound)."""
+    weight_subsample: int = 2
+    """Compute that guided filter's coefficients on every n-th pixel (fast guided filter)."""
 
     def __post_init__(self) -> None:
         if self.noise_model not in _NOISE_MODELS:
@@ -239,27 +241,50 @@ def activity_weights(
     # of following the noise's own fluctuations.
     floor = config.noise_floor_factor * max(noise_var[0], noise_var[1], config.min_noise_std**2)
     offset = np.float32(max(floor / float(scale), 1e-6))
-    g = np.float32(config.activity_exponent)
-    e_v = (a_v / scale + offset) ** g
-    e_t = (a_t / scale + offset) ** g
+    e_v = _power(a_v / scale + offset, config.activity_exponent)
+    e_t = _power(a_t / scale + offset, config.activity_exponent)
     total = e_v + e_t
     w_v = e_v / total
     if config.weight_radius > 0:
         # Edge-aware smoothing of the weight map (guided by each camera's own image, as in
         # Li et al.'s GFF): the weights follow object outlines instead of the box window's square
         # footprint, so no blocky halos where the two cameras' grey levels differ.
-        g_v = guided_filter(v, w_v, config.weight_radius, config.weight_eps)
-        g_t = guided_filter(t, 1 - w_v, config.weight_radius, config.weight_eps)
+        r, eps, sub = config.weight_radius, config.weight_eps, config.weight_subsample
+        g_v = guided_filter(v, w_v, r, eps, sub)
+        g_t = guided_filter(t, 1 - w_v, r, eps, sub)
         np.clip(g_v, 0, None, out=g_v)
         np.clip(g_t, 0, None, out=g_t)
         total = g_v + g_t
-        total[total < 1e-6] = 1.0  # both vanish only far from any structure: keep the raw split
-        w_v = np.where(total == 1.0, w_v, g_v / total).astype(np.float32)
+        vanished = total < 1e-6  # both vanish only far from any structure: keep the raw split
+        total[vanished] = 1.0
+        g_v /= total
+        w_v = np.where(vanished, w_v, g_v).astype(np.float32, copy=False)
     return w_v, 1 - w_v
 
 
-def guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float) -> np.ndarray:
-    """He, Sun & Tang's guided filter (ECCV 2010), grey guide, box windows of side 2r+1."""
+def _power(x: np.ndarray, exponent: float) -> np.ndarray:
+    """x ** exponent, by repeated multiplication when the exponent is a small integer (faster)."""
+    if float(exponent).is_integer() and 1 <= exponent <= 8:
+        out = x.copy()
+        for _ in range(int(exponent) - 1):
+            out *= x
+        return out
+    return np.power(x, np.float32(exponent))
+
+
+def guided_filter(
+    guide: np.ndarray, src: np.ndarray, radius: int, eps: float, subsample: int = 1
+) -> np.ndarray:
+    """He, Sun & Tang's guided filter (ECCV 2010), grey guide, box windows of side 2r+1.
+
+    ``subsample`` > 1 is He & Sun's fast guided filter (arXiv:1505.00996): the linear
+    coefficients a, b are computed on every s-th pixel with radius r/s and repeated back up;
+    the output still uses the full-resolution guide, so edges stay sharp.
+    """
+    full_guide = guide
+    if subsample > 1:
+        guide, src = guide[::subsample, ::subsample], src[::subsample, ::subsample]
+        radius = max(1, round(radius / subsample))
     size = 2 * radius + 1
     mean_i = _box_mean(guide, size)
     mean_p = _box_mean(src, size)
@@ -267,7 +292,14 @@ def guided_filter(guide: np.ndarray, src: np.ndarray, radius: int, eps: float) -
     var_i = _box_mean(guide * guide, size) - mean_i * mean_i
     a = cov_ip / (var_i + np.float32(eps))
     b = mean_p - a * mean_i
-    return _box_mean(a, size) * guide + _box_mean(b, size)
+    mean_a, mean_b = _box_mean(a, size), _box_mean(b, size)
+    if subsample > 1:
+        rows, cols = full_guide.shape
+        mean_a = np.repeat(np.repeat(mean_a, subsample, 0), subsample, 1)[:rows, :cols]
+        mean_b = np.repeat(np.repeat(mean_b, subsample, 0), subsample, 1)[:rows, :cols]
+    out = mean_a * full_guide
+    out += mean_b
+    return out
 
 
 def measurement_noise(
@@ -340,14 +372,14 @@ def kalman_fuse(
     v, t = prepare_pair(visible, thermal, thermal_range)
     R_v, R_t = measurement_noise(v, t, config)
     x, P = _filter_pixels(v, t, R_v, R_t, config)
-    fused = np.clip(x, 0.0, 1.0).astype(np.float32, copy=False)
+    fused = np.clip(x, 0.0, 1.0, out=x).astype(np.float32, copy=False)
     if return_variance:
         return fused, np.broadcast_to(np.asarray(P, np.float32), v.shape).copy()
     return fused
 
 
 def _filter_pixels(v, t, R_v, R_t, config: KalmanFusionConfig):
-    """Eqs. 2–6 for all pixels at once; x, P in ``config.precision``."""
+    """Eqs. 2–6 for all pixels at once; x, P in ``config.precision``. Overwrites ``t``."""
     dtype = np.dtype(config.precision)
     A = dtype.type(config.state_transition)
     # Eq. 2–3 on the uniform prior: scalars until a per-pixel R makes them per-pixel.
@@ -355,10 +387,20 @@ def _filter_pixels(v, t, R_v, R_t, config: KalmanFusionConfig):
     P = A * dtype.type(config.prior_variance) * A + dtype.type(config.process_noise)
     z_v, z_t = v.astype(dtype, copy=False), t.astype(dtype, copy=False)
     if np.ndim(R_v) == 0 and np.ndim(R_t) == 0:
-        # Global noise model: P and K are the same for every pixel — two scalar gains.
-        x, P = kalman_update(x, P, z_v, dtype.type(R_v), dtype.type(config.visible_gain))
-        x, P = kalman_update(x, P, z_t, dtype.type(R_t), dtype.type(config.thermal_gain))
-        return x, P
+        # Global noise model: P and K are the same for every pixel, so Eqs. 4–6 run on scalars
+        # and the image needs only x = (1−K_t H_t)[(1−K_v H_v) x⁻ + K_v z_v] + K_t z_t.
+        h_v, h_t = dtype.type(config.visible_gain), dtype.type(config.thermal_gain)
+        P_v = P
+        _, P = kalman_update(dtype.type(0), P, dtype.type(0), dtype.type(R_v), h_v)
+        K_v = P_v * h_v / (h_v * P_v * h_v + dtype.type(R_v))  # Eq. 4, visible
+        P_t = P
+        _, P = kalman_update(dtype.type(0), P, dtype.type(0), dtype.type(R_t), h_t)
+        K_t = P_t * h_t / (h_t * P_t * h_t + dtype.type(R_t))  # Eq. 4, thermal
+        keep_t = dtype.type(1) - K_t * h_t
+        out = np.multiply(z_v, keep_t * K_v, dtype=dtype)  # Eq. 5, both updates folded
+        out += keep_t * (dtype.type(1) - K_v * h_v) * x
+        out += np.multiply(z_t, K_t, out=z_t)
+        return out, P
     R_v = np.broadcast_to(np.asarray(R_v, dtype), v.shape)
     R_t = np.broadcast_to(np.asarray(R_t, dtype), v.shape)
     x = np.full(v.shape, x, dtype=dtype)
