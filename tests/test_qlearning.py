@@ -132,6 +132,25 @@ def test_sweep_visits_0_to_plus120_to_minus120_to_0():
     assert states[18:] == list(range(0, 7))
 
 
+class TerminatingChainEnv(ChainEnv):
+    """A chain whose top state is terminal (reward −1 to enter it)."""
+
+    def step(self, action):
+        obs, reward, _, truncated, info = super().step(action)
+        return obs, reward, obs == N_STATES - 1, truncated, info
+
+
+def test_sweep_runs_to_its_end_through_a_termination():
+    """The sweep episode covers all 24 scheduled steps even when the env terminates on the way,
+    and the terminal transition is learned without bootstrapping."""
+    learner = QLearner(chain_successor(), QLearningConfig(episodes=0, alpha_schedule="constant"))
+    history = train(TerminatingChainEnv(trap_rewards()), learner, seed=0, start_state=START)
+    assert [h.steps for h in history] == [24]
+    assert np.all(learner.visits[:12, 0] == 1) and np.all(learner.visits[1:, 1] == 1)
+    # entering the terminal state: target = reward only (= +1), not +1 + gamma * max Q(12, .)
+    assert learner.q[11, 0] == pytest.approx(0.8 * 1.0)
+
+
 def test_greedy_cycle_finds_the_repeating_part():
     """From 6, a policy going down until 2 then bouncing 2<->1 cycles through [2, 1]."""
     successor = chain_successor()

@@ -223,7 +223,6 @@ class QLearner:
     def shape(self) -> tuple[int, int]:
         return self.q.shape  # type: ignore[return-value]
 
-
     def action_scores(self, state: int) -> np.ndarray:
         """What the agent maximises in ``state``: the look-ahead score or Q(s, .), (A,)."""
         if not self.config.lookahead:
@@ -305,7 +304,9 @@ def run_episode(
     """One episode: reset (seeded by (seed, episode)), act, learn after every step.
 
     ``forced_actions`` (the sweep) replaces the epsilon-greedy choice and ends the episode when
-    exhausted; otherwise the episode runs until the env terminates or truncates.
+    exhausted, running through terminations and truncations (a terminated step is learned as
+    terminal; the env must allow stepping on, as ``HexapodJointEnv`` does); otherwise the
+    episode runs until the env terminates or truncates.
     """
     rng = episode_rng(seed, episode)
     state, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
@@ -326,7 +327,9 @@ def run_episode(
         distance += float(info.get("x_displacement", 0.0))
         steps += 1
         state = next_state
-        if terminated or (truncated and forced_actions is None):
+        # the sweep is a schedule: it runs to its end (a terminal step is still learned as
+        # terminal), so every (state, action) on it gets seeded
+        if forced_actions is None and (terminated or truncated):
             break
     mean_abs_td = abs_td / max(steps, 1)
     learner.end_episode(mean_abs_td)
