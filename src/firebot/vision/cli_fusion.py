@@ -69,8 +69,6 @@ def _montage(pairs, out_dir: Path, methods: list[str], path: Path, max_rows: int
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from firebot._io import save_figure
-
     chosen = pairs[:: max(1, len(pairs) // max_rows)][:max_rows]
     cols = ["visible", "infrared", *methods]
     fig, axes = plt.subplots(
@@ -96,7 +94,20 @@ def _montage(pairs, out_dir: Path, methods: list[str], path: Path, max_rows: int
             if c == 0:
                 ax.set_ylabel(pair.name, fontsize=6)
     fig.subplots_adjust(left=0.03, right=0.995, top=0.93, bottom=0.01, wspace=0.03, hspace=0.05)
-    return save_figure(fig, path, dpi=110)
+    # Everything in the montage is grey: an 8-bit grey PNG is a third of matplotlib's RGBA.
+    import io
+
+    from PIL import Image
+
+    from firebot._io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    buf.seek(0)
+    grey = io.BytesIO()
+    Image.open(buf).convert("L").save(grey, format="PNG", optimize=True)
+    return atomic_write_bytes(path, grey.getvalue())
 
 
 def run_bench(
