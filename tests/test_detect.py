@@ -35,8 +35,8 @@ def _planted_pair(shared_data, face_width: int, at=(150, 90), scene="labMan", fa
 
     vis_path, th_path = vdata.rgbt_pairs(shared_data, "val")[face_index]
     assert scene in vdata.VIFB_VAL_SCENES
-    vis = load_image(shared_data / "vifb" / "visible" / f"{scene}.jpg")
-    ir = load_image(shared_data / "vifb" / "infrared" / f"{scene}.jpg")
+    vis = load_image(shared_data / "vifb" / "visible" / f"{scene}.jpg").copy()
+    ir = load_image(shared_data / "vifb" / "infrared" / f"{scene}.jpg").copy()
     if ir.ndim == 2:
         ir = np.repeat(ir[:, :, None], 3, axis=2)
     face_h = int(round(face_width * 150 / 130))

@@ -95,3 +95,21 @@ def test_frame_smaller_than_a_window_is_refused():
         reference_scores(model, np.zeros((200, 100), np.float32))
     with pytest.raises(TypeError, match="float"):
         reference_scores(model, np.zeros((200, 200), np.uint8))
+
+
+def test_cascade_scores_equal_the_deep_score_map():
+    """With every proposal accepted, the cascade's second-stage scores equal the deep net's
+    fully convolutional score map at the same boxes (the two stages share one grid)."""
+    from firebot.vision.detect import Detector
+
+    det = Detector.load()
+    assert det.proposal is not None
+    frame = _scene(240, 320)
+    boxes_c, scores_c = det._cascade_level(frame, 60.0, threshold=0.0)
+    boxes_d, scores_d = det._conv_level(frame, 60.0)
+    assert len(boxes_c) > 20
+    lookup = {tuple(np.round(b, 3)): s for b, s in zip(boxes_d, scores_d, strict=True)}
+    matched = [
+        abs(lookup[tuple(np.round(b, 3))] - s) for b, s in zip(boxes_c, scores_c, strict=True)
+    ]
+    assert max(matched) <= 1e-5

@@ -37,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--out", required=True, help="output folder (checkpoints, cache, weights)")
     tr.add_argument(
         "--arch",
-        choices=["deep", "paper"],
+        choices=["deep", "paper", "proposal"],
         default="deep",
         help="network: deep (default detector) or paper (the paper's exactly)",
     )
@@ -58,6 +58,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         help="random subset of windows per epoch (default: all)",
+    )
+    tr.add_argument(
+        "--mine-min-face",
+        type=float,
+        default=None,
+        help="smallest face width searched when mining (default 40; paper 80)",
     )
     tr.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
     tr.set_defaults(func=run_train)
@@ -81,7 +87,9 @@ def run_train(args: argparse.Namespace) -> int:
         "windows_per_epoch": args.windows_per_epoch,
     }
     config = TrainConfig(**{k: v for k, v in overrides.items() if v is not None})
-    if config.arch == "paper":
+    if args.mine_min_face is not None:
+        config.mine_min_face = args.mine_min_face
+    elif config.arch == "paper":
         config.mine_min_face = 80.0  # the paper net upscales the frame for small faces: slow
     _model, card = train_detector(
         config, args.out, seed=args.seed, data_root=args.data, resume=not args.no_resume

@@ -86,6 +86,32 @@ class DeepCNNConfig:
         return self.stem_pool * 4
 
 
+@dataclass
+class ProposalCNNConfig:
+    """The cascade's cheap first stage (not in the paper): coarse, fully convolutional."""
+
+    window_rows: int = WINDOW_ROWS
+    """Input window height (same window as the paper's: 150 rows)."""
+    window_cols: int = WINDOW_COLS
+    """Input window width (same window as the paper's: 130 columns)."""
+    stem_pool: int = 10
+    """Average-pool the window by this factor first (150×130 → 15×13)."""
+    channels: tuple[int, int] = (16, 32)
+    """Channels of the two 3×3 convolution stages."""
+    threshold: float = 0.5
+    """Face when softmax face probability ≥ threshold (the cascade uses a lower one)."""
+
+    def head_kernel(self) -> tuple[int, int]:
+        rows = (self.window_rows // self.stem_pool - 2) // 2 - 2
+        cols = (self.window_cols // self.stem_pool - 2) // 2 - 2
+        return rows, cols
+
+    @property
+    def map_stride(self) -> int:
+        """Stride of the score map in window pixels (stem × one pooling)."""
+        return self.stem_pool * 2
+
+
 class PaperCNN(nn.Module):
     """The paper's network; ``forward`` takes (B, 1, 150, 130) and returns logits (B, 2)."""
 
@@ -144,9 +170,38 @@ class DeepCNN(nn.Module):
         return self.score_map(x).flatten(1)  # (B, 2)
 
 
+class ProposalCNN(nn.Module):
+    """The cascade's first stage; ``forward`` takes (B, 1, 150, 130) and returns logits (B, 2).
+
+    ``score_map`` takes a frame average-pooled by ``stem_pool`` (10) and returns logits on a
+    grid of ``map_stride`` (20) window pixels — the same grid as ``DeepCNN``'s.
+    """
+
+    arch = "proposal"
+
+    def __init__(self, config: ProposalCNNConfig | None = None):
+        super().__init__()
+        self.config = config = config or ProposalCNNConfig()
+        c1, c2 = config.channels
+        self.conv1 = nn.Conv2d(1, c1, 3)
+        self.conv2 = nn.Conv2d(c1, c2, 3)
+        self.head = nn.Conv2d(c2, 2, config.head_kernel())
+
+    def score_map(self, pooled: torch.Tensor) -> torch.Tensor:
+        """(B, 1, h, w) stem-pooled frame → logits (B, 2, h', w')."""
+        x = F.max_pool2d(F.relu(self.conv1(pooled)), 2)  # (B, c1, 6, 5) for a window
+        x = F.relu(self.conv2(x))  # (B, c2, 4, 3)
+        return self.head(x)  # (B, 2, 1, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = F.avg_pool2d(x, self.config.stem_pool)  # (B, 1, 15, 13)
+        return self.score_map(x).flatten(1)  # (B, 2)
+
+
 ARCHITECTURES: dict[str, tuple[type, type]] = {
     "paper": (PaperCNN, PaperCNNConfig),
     "deep": (DeepCNN, DeepCNNConfig),
+    "proposal": (ProposalCNN, ProposalCNNConfig),
 }
 
 

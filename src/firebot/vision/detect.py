@@ -25,6 +25,7 @@ from firebot.vision.cnn import (
     WINDOW_ROWS,
     DeepCNN,
     PaperCNN,
+    ProposalCNN,
     face_probability,
     load_model,
 )
@@ -38,6 +39,8 @@ from firebot.vision.windows import (
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.safetensors"
 """The shipped default model (the deep variant, trained by ``firebot detector train``)."""
+PROPOSAL_NAME = "proposal.safetensors"
+"""The cascade's first stage, looked up beside a deep model's weights."""
 PAPER_WEIGHTS = WEIGHTS_DIR / "paper_cnn.safetensors"
 """The shipped paper network (same command, ``--arch paper``)."""
 
@@ -71,6 +74,10 @@ class DetectConfig:
     """Keep at most this many boxes after NMS (best first)."""
     paper_stride: tuple[int, int] = (PAPER_STRIDE_ROWS, PAPER_STRIDE_COLS)
     """Rows, columns per window step for the paper's network (paper: 15, 13)."""
+    cascade: bool = True
+    """Use the proposal stage in front of the deep net when the model has one."""
+    cascade_threshold: float = 0.1
+    """Windows whose proposal-stage probability is below this are rejected unseen."""
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou: float, limit: int | None = None) -> np.ndarray:
@@ -135,28 +142,68 @@ def prepare_frame(visible=None, thermal=None) -> np.ndarray:
 
 
 class Detector:
-    """A loaded face/non-face network with the pyramid search around it."""
+    """A loaded face/non-face network with the pyramid search around it.
 
-    def __init__(self, model: torch.nn.Module, card=None, config: DetectConfig | None = None):
-        if not isinstance(model, (PaperCNN, DeepCNN)):
-            raise TypeError(f"model must be a PaperCNN or DeepCNN, got {type(model).__name__}")
+    With a ``proposal`` network (``ProposalCNN``) in front of a ``DeepCNN`` it is a two-stage
+    cascade: the cheap proposal net scores every window of every level, and only windows it
+    scores at least ``cascade_threshold`` are scored by the deep net. Both nets share one grid
+    (20 window pixels): a level is the frame resized to the deep net's resolution (26/f) and
+    the proposal net reads its 2×2 block means, so a proposal at map entry (i, j) is the deep
+    window at (4i, 4j) of the same level.
+    """
+
+    def __init__(
+        self,
+        model: torch.nn.Module,
+        card=None,
+        config: DetectConfig | None = None,
+        proposal: ProposalCNN | None = None,
+    ):
+        if not isinstance(model, (PaperCNN, DeepCNN, ProposalCNN)):
+            raise TypeError(
+                f"model must be a PaperCNN, DeepCNN or ProposalCNN, got {type(model).__name__}"
+            )
+        if proposal is not None:
+            if not isinstance(model, DeepCNN) or not isinstance(proposal, ProposalCNN):
+                raise TypeError("a cascade is a ProposalCNN in front of a DeepCNN")
+            if proposal.config.stem_pool != 2 * model.config.stem_pool or (
+                proposal.config.map_stride != model.config.map_stride
+            ):
+                raise ValueError("the proposal net must read 2×2 means of the deep net's level")
+            proposal.eval()
         self.model = model.eval()
+        self.proposal = proposal
         self.card = card
         self.config = config or DetectConfig()
 
     @classmethod
-    def load(cls, path=None, config: DetectConfig | None = None) -> Detector:
-        """Load weights (None → the shipped default model); errors name the bad file."""
+    def load(cls, path=None, config: DetectConfig | None = None, proposal_path="auto") -> Detector:
+        """Load weights (None → the shipped default model); errors name the bad file.
+
+        A deep model gets the ``proposal.safetensors`` beside it as its cascade's first stage
+        when that file exists (``proposal_path="auto"``); pass a path or None to choose.
+        """
         path = DEFAULT_WEIGHTS if path is None else Path(path)
         model, card = load_model(path)
-        return cls(model, card, config)
+        proposal = None
+        if proposal_path == "auto":
+            auto = path.with_name(PROPOSAL_NAME)
+            proposal_path = auto if isinstance(model, DeepCNN) and auto.exists() else None
+        if proposal_path is not None:
+            proposal, _ = load_model(proposal_path)
+        return cls(model, card, config, proposal)
 
     @property
     def threshold(self) -> float:
         return float(self.model.config.threshold)
 
+    def _use_cascade(self, cfg: DetectConfig) -> bool:
+        return self.proposal is not None and cfg.cascade
+
     def classify_windows(self, windows: np.ndarray, batch: int = 256) -> np.ndarray:
-        """Face probabilities (N,) of grey float windows (N, 150, 130) in [0, 1]."""
+        """Face probabilities (N,) of grey float windows (N, 150, 130) in [0, 1].
+
+        For a cascade, a window the proposal stage rejects scores 0 (as in ``detect``)."""
         windows = np.asarray(windows)
         if windows.ndim != 3 or windows.shape[1:] != (WINDOW_ROWS, WINDOW_COLS):
             raise ValueError(
@@ -165,7 +212,11 @@ class Detector:
         if not np.issubdtype(windows.dtype, np.floating):
             raise TypeError(f"windows must be float in [0, 1], got dtype {windows.dtype}")
         x = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))[:, None]
-        return face_probability(self.model, x, batch).numpy()
+        probs = face_probability(self.model, x, batch).numpy()
+        if self._use_cascade(self.config):
+            first = face_probability(self.proposal, x, batch).numpy()
+            probs = np.where(first >= self.config.cascade_threshold, probs, 0.0).astype(np.float32)
+        return probs
 
     def score_levels(self, frame: np.ndarray, config: DetectConfig | None = None):
         """All scored windows of the pyramid: (boxes (M, 4) input pixels, scores (M,))."""
@@ -180,30 +231,58 @@ class Detector:
             )
         boxes, scores = [], []
         for face in pyramid_face_widths(frame.shape, cfg):
-            if isinstance(self.model, DeepCNN):
-                b, s = self._deep_level(frame, face)
-            else:
+            if isinstance(self.model, PaperCNN):
                 b, s = self._paper_level(frame, face, cfg.paper_stride)
+            elif self._use_cascade(cfg):
+                b, s = self._cascade_level(frame, face, cfg.cascade_threshold)
+            else:
+                b, s = self._conv_level(frame, face)
             boxes.append(b)
             scores.append(s)
         if not boxes:
             return np.zeros((0, 4)), np.zeros(0)
         return np.concatenate(boxes), np.concatenate(scores)
 
-    def _deep_level(self, frame: np.ndarray, face: float):
-        mc = self.model.config
-        k = (WINDOW_COLS / face) / mc.stem_pool  # frame → stem-pooled window resolution
-        win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
+    def _level(self, frame: np.ndarray, face: float, stem_pool: int):
+        """The frame resized so that a face of width ``face`` is 130/stem_pool pixels wide."""
+        k = (WINDOW_COLS / face) / stem_pool
+        win_r, win_c = WINDOW_ROWS // stem_pool, WINDOW_COLS // stem_pool
         out_r = max(int(round(frame.shape[0] * k)), win_r)
         out_c = max(int(round(frame.shape[1] * k)), win_c)
         level = _resize(frame, out_r, out_c)
-        scores = deep_fast_scores(self.model, level)  # (h', w') on a 4-pixel grid
-        ky, kx = out_r / frame.shape[0], out_c / frame.shape[1]
+        return level, out_r / frame.shape[0], out_c / frame.shape[1]
+
+    @staticmethod
+    def _grid_boxes(ii, jj, step, win_r, win_c, ky, kx):
+        y0, x0 = ii * step / ky, jj * step / kx
+        return np.stack([x0, y0, x0 + win_c / kx, y0 + win_r / ky], axis=1)
+
+    def _conv_level(self, frame: np.ndarray, face: float):
+        mc = self.model.config
+        level, ky, kx = self._level(frame, face, mc.stem_pool)
+        scores = deep_fast_scores(self.model, level)  # (h', w') on the map grid
         step = mc.map_stride // mc.stem_pool
         ii, jj = np.meshgrid(np.arange(scores.shape[0]), np.arange(scores.shape[1]), indexing="ij")
-        y0, x0 = ii.ravel() * step / ky, jj.ravel() * step / kx
-        boxes = np.stack([x0, y0, x0 + win_c / kx, y0 + win_r / ky], axis=1)
-        return boxes, scores.ravel()
+        win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
+        return self._grid_boxes(ii.ravel(), jj.ravel(), step, win_r, win_c, ky, kx), scores.ravel()
+
+    @torch.no_grad()
+    def _cascade_level(self, frame: np.ndarray, face: float, threshold: float):
+        mc = self.model.config
+        level, ky, kx = self._level(frame, face, mc.stem_pool)  # deep resolution
+        level_t = torch.from_numpy(level)[None, None]
+        coarse = torch.nn.functional.avg_pool2d(level_t, 2)  # the proposal net's resolution
+        first = torch.softmax(self.proposal.score_map(coarse)[0], dim=0)[1].numpy()
+        ii, jj = np.nonzero(first >= threshold)
+        win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
+        step = mc.map_stride // mc.stem_pool
+        if len(ii) == 0:
+            return np.zeros((0, 4)), np.zeros(0)
+        view = np.lib.stride_tricks.sliding_window_view(level, (win_r, win_c))
+        crops = np.ascontiguousarray(view[ii * step, jj * step])  # (N, 30, 26)
+        logits = self.model.score_map(torch.from_numpy(crops)[:, None])[:, :, 0, 0]
+        second = torch.softmax(logits, dim=1)[:, 1].numpy()
+        return self._grid_boxes(ii, jj, step, win_r, win_c, ky, kx), second
 
     def _paper_level(self, frame: np.ndarray, face: float, stride):
         k = WINDOW_COLS / face
