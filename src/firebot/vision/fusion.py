@@ -453,9 +453,9 @@ class KalmanStreamConfig:
 
     fusion: KalmanFusionConfig | None = None
     """The per-frame noise model (R of each camera); None = KalmanFusionConfig()."""
-    process_noise: float = (2.0 / 255.0) ** 2
+    process_noise: float = (1.0 / 255.0) ** 2
     """Q per frame (Eq. 3): the variance of a static pixel's true change between frames."""
-    motion_gate: float = 3.0
+    motion_gate: float = 4.0
     """Innovation beyond this many standard deviations means the pixel moved: P⁻ → P₀."""
     adaptive_process_noise: bool = False
     """Raise P⁻ to (innovation² − R) where the scene changed more than Q explains."""
