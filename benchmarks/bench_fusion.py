@@ -69,21 +69,21 @@ def main(argv: list[str] | None = None) -> int:
     pairs = _frames(rng, 8, args.rgb)
     mpix = ROWS * COLS / 1e6
 
-    global_cfg = KalmanFusionConfig(noise_model="global")
-    global_fast = KalmanFusionConfig(noise_model="global", noise_row_step=4)
+    global_all_rows = KalmanFusionConfig(noise_model="global", noise_row_step=1)
+    global_fast = KalmanFusionConfig(noise_model="global")  # noise estimate on 1/4 of the rows
     rows = []
     t_avg = _median_seconds(average_fuse, pairs, args.repeats)
     rows.append(("average_fuse (baseline)", t_avg))
-    rows.append(("kalman_fuse, global R (paper)", _median_seconds(
-        lambda v, t: kalman_fuse(v, t, global_cfg), pairs, args.repeats)))  # fmt: skip
-    rows.append(("kalman_fuse, global R, noise on 1/4 rows", _median_seconds(
+    rows.append(("kalman_fuse, global R (paper), default", _median_seconds(
         lambda v, t: kalman_fuse(v, t, global_fast), pairs, args.repeats)))  # fmt: skip
+    rows.append(("kalman_fuse, global R, noise on all rows", _median_seconds(
+        lambda v, t: kalman_fuse(v, t, global_all_rows), pairs, args.repeats)))  # fmt: skip
     rows.append(("kalman_fuse, activity R (default)", _median_seconds(
         kalman_fuse, pairs, max(5, args.repeats // 5))))  # fmt: skip
     stream_global = KalmanFusionStream(KalmanStreamConfig(fusion=global_fast))
     rows.append(("KalmanFusionStream.update, global R", _median_seconds(
         stream_global.update, pairs, args.repeats)))  # fmt: skip
-    stream_activity = KalmanFusionStream()
+    stream_activity = KalmanFusionStream()  # activity weights on a half-resolution grid
     rows.append(("KalmanFusionStream.update, activity R", _median_seconds(
         stream_activity.update, pairs, max(5, args.repeats // 5))))  # fmt: skip
 

@@ -114,6 +114,8 @@ class KalmanFusionConfig:
     """ε of that guided filter (larger = smoother, less edge-bound)."""
     weight_subsample: int = 2
     """Compute that guided filter's coefficients on every n-th pixel (fast guided filter)."""
+    activity_subsample: int = 1
+    """Compute the whole weight map on every n-th pixel and repeat it up (the stream uses 2)."""
 
     def __post_init__(self) -> None:
         if self.noise_model not in _NOISE_MODELS:
@@ -128,6 +130,8 @@ class KalmanFusionConfig:
             raise ValueError(f"process_noise must be >= 0, got {self.process_noise}")
         if self.precision not in ("float32", "float64"):
             raise ValueError(f"precision must be 'float32' or 'float64', got {self.precision!r}")
+        if self.activity_subsample < 1 or self.weight_subsample < 1:
+            raise ValueError("activity_subsample and weight_subsample must be >= 1")
         if self.noise_row_step < 1:
             raise ValueError(f"noise_row_step must be >= 1, got {self.noise_row_step}")
 
@@ -312,7 +316,15 @@ def measurement_noise(
     var_v, var_t = max(est_v, floor), max(est_t, floor)
     if config.noise_model == "global":
         return var_v, var_t
-    w_v, w_t = activity_weights(v, t, config, (est_v, est_t))
+    sub = config.activity_subsample
+    if sub > 1:
+        # Weights from every sub-th pixel (windows then span sub× more), repeated back up: the
+        # weights are smooth by construction, and this is sub² times cheaper (video).
+        w_lo, _ = activity_weights(v[::sub, ::sub], t[::sub, ::sub], config, (est_v, est_t))
+        w_v = np.repeat(np.repeat(w_lo, sub, 0), sub, 1)[: v.shape[0], : v.shape[1]]
+        w_t = 1 - w_v
+    else:
+        w_v, w_t = activity_weights(v, t, config, (est_v, est_t))
     # R_f: noise variance of the weighted combination; R_s = R_f / w_s returns exactly it.
     r_f = w_v * w_v * np.float32(var_v) + w_t * w_t * np.float32(var_t)
     tiny = np.float32(1e-12)  # a weight of 0 means "ignore this camera": R very large
@@ -452,7 +464,8 @@ class KalmanStreamConfig:
     """Per-pixel temporal Kalman filter over a visible + thermal video."""
 
     fusion: KalmanFusionConfig | None = None
-    """The per-frame noise model (R of each camera); None = KalmanFusionConfig()."""
+    """The per-frame noise model (R of each camera); None = KalmanFusionConfig with
+    activity_subsample=2 (weights on a half-resolution grid, for frame rate)."""
     process_noise: float = (1.0 / 255.0) ** 2
     """Q per frame (Eq. 3): the variance of a static pixel's true change between frames."""
     motion_gate: float = 4.0
@@ -502,7 +515,7 @@ class KalmanFusionStream:
 
     def __init__(self, config: KalmanStreamConfig | None = None) -> None:
         self.config = config or KalmanStreamConfig()
-        self.fusion_config = self.config.fusion or KalmanFusionConfig()
+        self.fusion_config = self.config.fusion or KalmanFusionConfig(activity_subsample=2)
         self.x: np.ndarray | None = None  # fused intensity per pixel
         self.P: np.ndarray | None = None  # its variance
         self.frames = 0

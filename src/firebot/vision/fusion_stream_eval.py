@@ -89,7 +89,7 @@ def evaluate_sequence(
     """Per-frame numbers for one part (see the module doc)."""
     cfg = config or StreamEvalConfig()
     rng = np.random.default_rng(cfg.seed)
-    fusion_cfg = (stream_config or KalmanStreamConfig()).fusion
+    fusion_cfg = KalmanFusionStream(stream_config).fusion_config  # the stream's own noise model
     clean_stream = KalmanFusionStream(stream_config)
     noisy_streams = (KalmanFusionStream(stream_config), KalmanFusionStream(stream_config))
     per_frame = []
