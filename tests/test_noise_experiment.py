@@ -146,6 +146,8 @@ def test_noise_cli_writes_csv_plot_and_report(shared_data, tmp_path):
             str(shared_data),
             "--no-progress",
             "--no-baselines",
+            "--densities",
+            "0,0.3",
         ]
     )
     assert args.func(args) == 0
@@ -161,4 +163,10 @@ def test_noise_cli_writes_csv_plot_and_report(shared_data, tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     with open(tmp_path / "noise.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 22 and {"window_accuracy", "ap_cnn"} <= set(rows[0])
+    assert len(rows) == 4 and {"window_accuracy", "ap_cnn"} <= set(rows[0])
+    assert [(r["density"], r["median_filter"]) for r in rows] == [
+        ("0.0", "False"),
+        ("0.0", "True"),
+        ("0.3", "False"),
+        ("0.3", "True"),
+    ]

@@ -97,6 +97,11 @@ def register_detector_commands(sub: argparse._SubParsersAction) -> None:
     no.add_argument(
         "--no-baselines", action="store_true", help="skip the Haar cascade reference curve"
     )
+    no.add_argument(
+        "--densities",
+        default=None,
+        help="comma-separated densities (default: the paper's 0, 0.05, ..., 0.5)",
+    )
     no.set_defaults(func=run_noise)
 
 
@@ -441,6 +446,7 @@ def run_noise(args: argparse.Namespace) -> int:
     from firebot.vision.data import load_face_windows
     from firebot.vision.eval_methods import CNNMethod, haar_method
     from firebot.vision.noise_experiment import (
+        PAPER_DENSITIES,
         NoiseExperimentConfig,
         composite_ap_curve,
         window_accuracy_curve,
@@ -450,7 +456,16 @@ def run_noise(args: argparse.Namespace) -> int:
     from firebot.vision.detect import Detector
 
     detector = Detector.load(args.weights)
+    densities = PAPER_DENSITIES
+    if args.densities:
+        try:
+            densities = tuple(float(d) for d in args.densities.split(","))
+        except ValueError:
+            raise ValueError(
+                f"--densities must be comma-separated numbers, got {args.densities!r}"
+            ) from None
     exp = NoiseExperimentConfig(
+        densities=densities,
         n_composites=args.n_composites,
         n_negative_windows=args.n_negatives,
         seed=args.seed,
@@ -546,30 +561,35 @@ def plot_noise(window_rows: list[dict], ap_rows: list[dict]):
     import matplotlib.pyplot as plt
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.6))
+    methods = list(dict.fromkeys(r["method"] for r in ap_rows))
     for median, style in ((False, "-o"), (True, "--s")):
         rows = [r for r in window_rows if r["median_filter"] == median]
         left.plot(
             [100 * r["density"] for r in rows],
             [r["accuracy"] for r in rows],
             style,
+            color="C0",
             ms=3,
             label="3×3 median first" if median else "no filter",
         )
-        for method in dict.fromkeys(r["method"] for r in ap_rows):
+        for index, method in enumerate(methods):
             rows = [r for r in ap_rows if r["median_filter"] == median and r["method"] == method]
             right.plot(
                 [100 * r["density"] for r in rows],
                 [r["ap"] for r in rows],
                 style,
                 ms=3,
-                label=f"{method}{', median' if median else ''}",
+                color=f"C{index}",
+                label=f"{method}{', 3×3 median' if median else ''}",
             )
+    lowest = min(r["accuracy"] for r in window_rows)
     left.axhline(0.95, color="grey", lw=0.6, ls=":")
+    left.set_ylim(max(0.0, min(lowest, 0.95) - 0.03), 1.005)
+    right.set_ylim(0, 1.02)
     left.set_title("window accuracy (validation subjects)", fontsize=9)
     right.set_title("AP@0.5 on composite scenes (c)", fontsize=9)
     for ax in (left, right):
         ax.set_xlabel("salt-and-pepper density (%)")
-        ax.set_ylim(0, 1.02)
         ax.legend(fontsize=7)
     left.set_ylabel("accuracy")
     right.set_ylabel("AP")
