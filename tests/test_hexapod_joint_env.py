@@ -178,3 +178,13 @@ def test_bad_arguments_are_clear_errors(kwargs, message):
     """Out-of-range keyword arguments fail at construction, naming the argument."""
     with pytest.raises(ValueError, match=message):
         HexapodJointEnv(**kwargs)
+
+
+def test_rgb_array_render_shows_the_robot():
+    """render_mode='rgb_array' returns a non-blank (H, W, 3) uint8 frame from the side camera."""
+    environment = HexapodJointEnv(render_mode="rgb_array")
+    environment.reset(seed=0)
+    frame = environment.render()
+    environment.close()
+    assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5.0
