@@ -8,13 +8,14 @@ Pure core (no file output except the optional checkpoint the learner needs to re
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from firebot.config import to_dict
 from firebot.locomotion.qlearning import (
     EpisodeLog,
     QLearner,
@@ -87,7 +88,6 @@ class PaperResult:
     """Simulated seconds over learning and evaluation (for the real-time factor)."""
     physics_wall_time_s: float = 0.0
     """Wall time spent inside env.reset/env.step, s."""
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def body_lengths_per_s(self) -> float:
@@ -145,11 +145,11 @@ def q_table_layout(q: np.ndarray) -> np.ndarray:
 
 def rollout_greedy(env: HexapodJointEnv, policy: np.ndarray, steps: int, seed: int):
     """Run ``policy`` for ``steps`` actions from the start; torso x (relative) and θ per step."""
-    env.reset(seed=seed)
-    x0 = env.physics.torso_position()[0]
+    state, info = env.reset(seed=seed)
+    x0 = info["x_position"]
     xs, thetas = [], []
     for _ in range(steps):
-        _, _, terminated, _, info = env.step(int(policy[env._index]))
+        state, _, terminated, _, info = env.step(int(policy[state]))
         xs.append(info["x_position"] - x0)
         thetas.append(info["theta_deg"])
         if terminated:
@@ -178,7 +178,7 @@ def run_paper_experiment(
     config = config if config is not None else PaperConfig()
     started = time.perf_counter()
     env = _TimedEnv(make_env(config))
-    meta = {"seed": seed, "experiment": {k: v for k, v in vars(config).items()}}
+    meta = {"seed": seed, "experiment": to_dict(config)}
 
     history: list[EpisodeLog] = []
     if resume:
