@@ -95,19 +95,22 @@ def main(argv: list[str] | None = None) -> int:
               f"{seconds / t_avg:15.1f}")  # fmt: skip
 
     # Memory over a long stream: peak RSS after the first 10 % of frames vs after all.
-    stream = KalmanFusionStream(KalmanStreamConfig(fusion=global_fast))
-    early = None
-    t0 = time.perf_counter()
-    for k in range(args.frames):
-        v, t = pairs[k % len(pairs)]
-        stream.update(v, t)
-        if k == args.frames // 10:
-            early = _peak_rss_mib()
-    elapsed = time.perf_counter() - t0
-    late = _peak_rss_mib()
-    print(f"stream memory: peak RSS {early:.1f} MiB after {args.frames // 10 + 1} frames, "
-          f"{late:.1f} MiB after {args.frames} (growth {late - early:+.1f} MiB); "
-          f"{args.frames / elapsed:.1f} fps over the run")  # fmt: skip
+    for label, stream in (
+        ("global R", KalmanFusionStream(KalmanStreamConfig(fusion=global_fast))),
+        ("activity R", KalmanFusionStream()),
+    ):
+        early = None
+        t0 = time.perf_counter()
+        for k in range(args.frames):
+            v, t = pairs[k % len(pairs)]
+            stream.update(v, t)
+            if k == args.frames // 10:
+                early = _peak_rss_mib()
+        elapsed = time.perf_counter() - t0
+        late = _peak_rss_mib()
+        print(f"stream ({label}) memory: peak RSS {early:.1f} MiB after {args.frames // 10 + 1} "
+              f"frames, {late:.1f} MiB after {args.frames} (growth {late - early:+.1f} MiB); "
+              f"{args.frames / elapsed:.1f} fps over the run")  # fmt: skip
     return 0
 
 
