@@ -16,7 +16,9 @@ def register_all() -> None:
             id=HEXAPOD_ID, entry_point="firebot.sim.envs.hexapod:HexapodEnv", max_episode_steps=1000
         )
     if HEXAPOD_JOINT_ID not in gym.registry:
-        # the entry point is imported only by gym.make, so this file need not exist yet
+        # 40 actions × 0.2 s = 8 s of simulated time; the paper's scheduled sweep needs 24 steps
         gym.register(
-            id=HEXAPOD_JOINT_ID, entry_point="firebot.sim.envs.hexapod_joint:HexapodJointEnv"
+            id=HEXAPOD_JOINT_ID,
+            entry_point="firebot.sim.envs.hexapod_joint:HexapodJointEnv",
+            max_episode_steps=40,
         )
