@@ -34,18 +34,25 @@ so the result is the measurements' information-weighted mean and the grey prior 
   difference mask). The update is then an inverse-variance weighted average with two global
   weights: it blurs the contrast of both cameras and ranks last on VIFB's Qabf and EN.
 - ``noise_model="activity"`` (the default): a camera's R is small where that camera carries
-  detail or heat. Per camera an activity map a_s(p) (local gradient energy in a box window, and
-  for thermal also how far the local mean stands out from the scene's — heat), turned into
-  weights w_s = a_s^γ / Σ a^γ. R_s = R_f / w_s, with R_f = Σ w_s² σ_s² the noise variance of the
-  weighted combination, so the update returns the weighted mean *and* the right variance R_f
-  for the temporal filter. Where a camera is flat its R goes to infinity and it is ignored.
+  detail or heat. Per camera an activity map a_s(p): the local mean squared gradient in a 7×7
+  box minus the camera's own noise variance (noise is not detail), and for thermal also how far
+  its 15×15 local mean stands out from the scene's mean (heat). Weights
+  w_s = (a_s + λ)^γ / Σ (a + λ)^γ with γ = 3 and λ the larger noise variance (where neither
+  camera clears its noise the weights fall back to ½ — averaging, the best against noise),
+  then smoothed along edges by a guided filter guided by each camera's own image (as in GFF),
+  so the weights follow outlines rather than a box's square footprint.
+  R_s = R_f / w_s, with R_f = Σ w_s² σ_s² the noise variance of the weighted combination, so the
+  update returns the weighted mean *and* the right variance R_f for the temporal filter. Where a
+  camera is flat its R goes to infinity and it is ignored. All of it is box filters (scipy).
 
 **Video.** ``KalmanFusionStream`` keeps x, P per pixel across frames: A = 1, Q =
 ``process_noise`` per frame, so static parts average sensor noise over time. A pixel whose
-measurement disagrees with its prediction by more than ``motion_gate`` standard deviations has
+innovation exceeds ``motion_gate`` standard deviations (of P⁻ + R) and ``motion_floor`` has
 moved: its P⁻ is raised to the diffuse prior, so it follows the new value at once (no ghost of
-a walking person). When more than ``scene_cut_fraction`` of the pixels gate at once the scene has
-jumped and the whole state resets.
+a walking person). When the frame's correlation with the predicted state drops below
+``scene_cut_correlation`` (or most pixels gate at once) the scene has jumped and the whole
+state resets. Per frame the two camera updates are folded into one information-weighted update
+(identical for this linear-Gaussian model, tested), on preallocated arrays: constant memory.
 """
 
 from __future__ import annotations
