@@ -81,3 +81,25 @@ def test_fusion_bench_on_two_vifb_pairs(shared_data, tmp_path):
     mtime = (out / "partial" / "walking.json").stat().st_mtime_ns
     assert main(argv) == 0  # resumes from partial/ without recomputing
     assert (out / "partial" / "walking.json").stat().st_mtime_ns == mtime
+
+
+def test_fusion_stream_on_a_tiny_sequence(tmp_path):
+    """`firebot fusion stream` on two 4-frame parts writes summary, CSV, plot, report; cut found."""
+    rng = np.random.default_rng(1)
+    seq = tmp_path / "seq"
+    for p, seed_scene in (("part_1", 0), ("part_2", 1)):
+        scene = np.random.default_rng(seed_scene).integers(30, 220, (48, 64)).astype(float)
+        for k in range(4):
+            for cam, name in (("visible", "DHV"), ("thermal", "RAD")):
+                (seq / p / cam).mkdir(parents=True, exist_ok=True)
+                frame = np.clip(scene + rng.normal(0, 3, scene.shape), 0, 255).astype(np.uint8)
+                _write(seq / p / cam / f"{name}{k}.png", frame)
+    out = tmp_path / "out"
+    assert main(["fusion", "stream", "--sequence", str(seq), "--out", str(out)]) == 0
+    import json
+
+    summary = json.loads((out / "stream_summary.json").read_text())["summary"]
+    assert summary["scene_cuts"]["detected_at"] == [4]
+    assert summary["part_1"]["frames"] == 4
+    for name in ("stream_frames.csv", "stream_noise.png", "report.html"):
+        assert (out / name).is_file()
