@@ -17,9 +17,24 @@ from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write
 from firebot.config import to_dict
 from firebot.locomotion.gaits import PRESETS, GaitParams, pattern_label, preset
 from firebot.locomotion.metrics import json_safe
+from firebot.locomotion.recovery import (
+    RecoveryLog,
+    RelearnConfig,
+    StuckMonitor,
+    StuckMonitorConfig,
+    walk_and_recover,
+)
+from firebot.locomotion.terrain import (
+    build_physics,
+    kill_leg,
+    parse_fault,
+    restore_leg,
+    start_height,
+)
 from firebot.locomotion.walker import (
     MeasureConfig,
     Walker,
+    WalkerConfig,
     measure_pattern_cycle,
     measure_preset,
 )
@@ -358,6 +373,193 @@ def _cmd_reference(args: argparse.Namespace) -> int:
     return 0
 
 
+def plot_recovery(log: RecoveryLog, path: Path, fault: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    t, x = np.asarray(log.time_s), np.asarray(log.x_m)
+    colors = {
+        "intact": "tab:blue",
+        "fault": "tab:red",
+        "explore": "tab:orange",
+        "probe": "tab:green",
+    }
+    phases = np.asarray(log.phase)
+    for phase, color in colors.items():
+        sel = phases == phase
+        if sel.any():
+            ax.scatter(t[sel], x[sel], s=4, color=color, label=phase)
+    for value, label in (
+        (log.fault_time_s, "fault"),
+        (log.detect_time_s, "detected"),
+        (log.resume_time_s, "resumed"),
+    ):
+        if value is not None:
+            ax.axvline(value, color="grey", ls="--", lw=0.8)
+            ax.annotate(
+                label, (value, float(x.max()) if len(x) else 0.0), rotation=90, fontsize=8, va="top"
+            )
+    ax.set_xlabel("simulated time, s")
+    ax.set_ylabel("torso x, m")
+    ax.set_title(f"stranded ({fault}) → detected → re-learned online")
+    ax.legend(fontsize=8, markerscale=3)
+    save_figure(fig, path)
+
+
+def recover_run(
+    fault_text: str,
+    seed: int,
+    params: GaitParams,
+    learner,
+    intact: dict,
+    cycle: list[int],
+    relearn: RelearnConfig,
+    measure: MeasureConfig,
+    rng: np.random.Generator,
+) -> tuple[dict, RecoveryLog, object]:
+    """Strand an intact-trained ``learner`` with a fault, detect, re-learn; measure all three
+    speeds. ``learner`` is updated in place. Returns (results, log, re-learned gait trace)."""
+    fault = parse_fault(fault_text)
+    # The faulted robot, the unchanged gait.
+    physics = build_physics(fault)
+    walker = Walker(
+        physics, params=params, config=WalkerConfig(start_z_offset_m=start_height(fault))
+    )
+    saved = kill_leg(physics.model, fault.leg) if fault.kind == "dead-leg" else None
+    no_relearn, _, _ = measure_pattern_cycle(walker, cycle, measure)
+    if saved is not None:
+        restore_leg(physics.model, fault.leg, saved)
+    # Walk online: fault, detection, re-learning.
+    monitor = StuckMonitor(intact["forward_speed_m_s"])
+    inject = (lambda: kill_leg(physics.model, fault.leg)) if fault.kind == "dead-leg" else None
+    log = walk_and_recover(
+        walker,
+        learner,
+        monitor,
+        STANDING_PATTERN,
+        inject,
+        fault_after_s=6.0 if fault.kind == "dead-leg" else 0.0,
+        config=relearn,
+        rng=rng,
+        terrain_fault=fault.is_terrain,
+    )
+    if fault.is_terrain:
+        # The terrain fault starts when the front feet (~0.26 m ahead of the torso) reach it.
+        reached = [
+            t for t, x in zip(log.time_s, log.x_m, strict=True) if x + 0.26 >= fault.start_x_m
+        ]
+        log.fault_time_s = reached[0] if reached else None
+    # The re-learned gait on the faulted robot.
+    new_cycle = learner.greedy_cycle(log.final_state)
+    relearned, trace, _ = measure_pattern_cycle(walker, new_cycle, measure)
+
+    def since(a, b):
+        return None if a is None or b is None else float(a - b)
+
+    speed_intact = intact["forward_speed_m_s"]
+    speed_fault = no_relearn["forward_speed_m_s"]
+    results = {
+        "fault": fault_text,
+        "seed": seed,
+        "detect_time_s": since(log.detect_time_s, log.fault_time_s),
+        "recover_time_s": since(log.resume_time_s, log.detect_time_s),
+        "speed_intact_m_s": speed_intact,
+        "speed_fault_no_relearn_m_s": speed_fault,
+        "speed_relearned_m_s": relearned["forward_speed_m_s"],
+        "relearned_fraction_of_intact": relearned["forward_speed_m_s"] / speed_intact,
+        "relearned_over_no_relearn": relearned["forward_speed_m_s"] / speed_fault
+        if speed_fault > 0
+        else None,
+        "intact_cycle": [pattern_label(p) for p in cycle],
+        "relearned_cycle": [pattern_label(p) for p in new_cycle],
+        "relearned": _summary(relearned),
+        "no_relearn": _summary(no_relearn),
+        "intact": _summary(intact),
+        "falls_while_relearning": log.falls,
+        "relearn_budget_s": relearn.budget_s,
+    }
+    return results, log, trace
+
+
+def _cmd_recover(args: argparse.Namespace) -> int:
+    _check_seed(args.seed)
+    parse_fault(args.fault)  # fail on a bad fault before any work
+    out = prepare_out_dir(args.out)
+    params = _params(args)
+    q_config = PatternQConfig(episodes=args.episodes)
+    relearn = RelearnConfig(budget_s=args.budget_s)
+    measure = MeasureConfig(duration_s=args.measure_s)
+    start = time.perf_counter()
+    rng = set_seed(args.seed)
+    # Learn on the intact robot on flat ground and measure the intact speed.
+    flat = Walker(params=params)
+    bar = _progress_bar(q_config.episodes, f"intact learning seed {args.seed}")
+    learner, _ = learn_patterns(flat, q_config, rng, progress=lambda _e: bar.update(1))
+    bar.close()
+    cycle = learner.greedy_cycle(STANDING_PATTERN)
+    intact, _, _ = measure_pattern_cycle(flat, cycle, measure)
+    results, log, trace = recover_run(
+        args.fault, args.seed, params, learner, intact, cycle, relearn, measure, rng
+    )
+    results["wall_time_s"] = time.perf_counter() - start
+    monitor_config = StuckMonitorConfig()
+    write_json(out / "results.json", json_safe(results))
+    write_json(
+        out / "config.json",
+        {
+            "seed": args.seed,
+            "fault": args.fault,
+            "gait": to_dict(params),
+            "q_learning": to_dict(q_config),
+            "relearn": to_dict(relearn),
+            "monitor": to_dict(monitor_config),
+            "measure": to_dict(measure),
+        },
+    )
+    write_csv(
+        out / "recovery_log.csv",
+        ["time_s", "x_m", "phase"],
+        zip(log.time_s, log.x_m, log.phase, strict=True),
+    )
+    save_npz(out / "q_table.npz", q=learner.q, visits=learner.visits)
+    plot_gait_diagram(
+        trace.foot_contacts,
+        trace.time,
+        "re-learned gait: " + " → ".join(results["relearned_cycle"]),
+        out / "gait_diagram.png",
+    )
+    plot_recovery(log, out / "recovery.png", args.fault)
+    rows = [
+        [k, results[k]]
+        for k in (
+            "detect_time_s",
+            "recover_time_s",
+            "speed_intact_m_s",
+            "speed_fault_no_relearn_m_s",
+            "speed_relearned_m_s",
+        )
+    ]
+    write_report(
+        out / "report.html",
+        f"firebot gait recover ({args.fault}, seed {args.seed})",
+        [
+            ("Recovery", html_table(["quantity", "value"], rows)),
+            ("Progress over time", image("recovery.png")),
+            ("Re-learned gait", image("gait_diagram.png")),
+        ],
+    )
+    print(
+        f"{args.fault}: intact {results['speed_intact_m_s']:.3f} m/s, unchanged gait "
+        f"{results['speed_fault_no_relearn_m_s']:.3f} m/s, re-learned "
+        f"{results['speed_relearned_m_s']:.3f} m/s; detected after "
+        f"{results['detect_time_s']} s, recovered after {results['recover_time_s']} s; wrote {out}"
+    )
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``learn``, ``reference`` and ``recover`` to the ``firebot gait`` group."""
     defaults = PatternQConfig()
@@ -393,8 +595,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _add_gait_limits(p)
     p.set_defaults(func=_cmd_reference)
 
-    try:
-        from firebot.locomotion.cli_recover import add_recover_parser
-    except ImportError:  # recovery not built yet
-        return
-    add_recover_parser(subparsers)
+    p = subparsers.add_parser("recover", help="strand the robot, detect it, re-learn online")
+    p.add_argument(
+        "--fault", required=True, help="dead-leg:LEG (e.g. dead-leg:R2), obstacle, slippery or pit"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=defaults.episodes,
+        help=f"intact learning episodes before the fault (default {defaults.episodes})",
+    )
+    p.add_argument(
+        "--budget-s",
+        type=float,
+        default=RelearnConfig().budget_s,
+        help="simulated time allowed for re-learning, s (default 600)",
+    )
+    _add_gait_limits(p)
+    p.set_defaults(func=_cmd_recover)

@@ -34,6 +34,8 @@ class WalkerConfig:
     """Horizontal hip-to-foot distance of the neutral feet, m."""
     settle_time_s: float = 0.3
     """Standing still after a reset before a walk starts, s."""
+    start_z_offset_m: float = 0.0
+    """Start this much above the default standing height (terrain with a raised plateau), m."""
     monitor_every: int = 3
     """Control steps between samples of margin / tilt / fall during a pattern step."""
 
@@ -79,7 +81,7 @@ class StepOutcome:
     """What one pattern step did in the simulation."""
 
     progress_m: float
-    """Torso displacement along world +x during the step, m."""
+    """Torso displacement along its own heading (torso +x on the ground) during the step, m."""
     min_margin_m: float
     """Smallest static stability margin sampled during the step, m."""
     mean_margin_m: float
@@ -111,6 +113,8 @@ class Walker:
         self.steps_per_pattern = max(1, int(round(params.swing_time_s / self.control_dt)))
         self.recorder: _Recorder | None = None
         self.x_start = 0.0
+        self.odometer_m = 0.0
+        """Forward progress along the heading summed over pattern steps since the reset, m."""
 
     # ------------------------------------------------------------------ low level
     def _apply(self, feet: np.ndarray) -> None:
@@ -121,6 +125,10 @@ class Walker:
     def reset(self, record: bool = False) -> None:
         """Stand at the origin and settle; start recording a trace when ``record``."""
         self.physics.reset()
+        if self.config.start_z_offset_m:
+            position = self.physics.torso_position()
+            position[2] += self.config.start_z_offset_m
+            self.physics.set_torso_pose(position)
         self.controller.reset()
         self.recorder = None
         for _ in range(int(round(self.config.settle_time_s / self.control_dt))):
@@ -129,6 +137,7 @@ class Walker:
         if self.recorder is not None:
             self.recorder.add(self.physics)
         self.x_start = float(self.physics.torso_position()[0])
+        self.odometer_m = 0.0
 
     def trace(self) -> GaitTrace:
         """The trace recorded since the last ``reset(record=True)``."""
@@ -160,7 +169,9 @@ class Walker:
 
     def pattern_step(self, stance: np.ndarray) -> StepOutcome:
         """Execute one pattern step (one swing time) with the legs in ``stance`` on the ground."""
-        x0 = float(self.physics.torso_position()[0])
+        p0 = self.physics.torso_position()[:2]
+        heading = self.physics.torso_rotation()[:2, 0]  # torso +x on the ground
+        heading = heading / max(float(np.linalg.norm(heading)), 1e-9)
         advance = self.controller.begin_step(stance)
         margins, tilts = [], []
         fell = False
@@ -172,8 +183,12 @@ class Walker:
                 tilts.append(self.tilt_now())
                 fell = fell or self.has_fallen()
         self.controller.end_step()
+        # Progress along the robot's own heading: exploration can turn the robot round, and
+        # walking forward must count as forward whichever way it faces.
+        progress = float((self.physics.torso_position()[:2] - p0) @ heading)
+        self.odometer_m += progress
         return StepOutcome(
-            progress_m=float(self.physics.torso_position()[0]) - x0,
+            progress_m=progress,
             min_margin_m=float(np.min(margins)),
             mean_margin_m=float(np.mean(margins)),
             max_tilt_deg=float(np.max(tilts)),

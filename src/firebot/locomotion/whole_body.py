@@ -71,7 +71,7 @@ def step_reward(outcome: StepOutcome, stride_m: float, cfg: RewardConfig) -> tup
 class PatternQConfig:
     """Tabular Q-learning of support-pattern sequences."""
 
-    episodes: int = 120
+    episodes: int = 80
     """Learning episodes, each from the standing pose."""
     steps_per_episode: int = 40
     """Pattern steps per episode (one swing time each)."""
@@ -137,10 +137,14 @@ class PatternQLearner:
         self.reward_sum = np.zeros((N_PATTERNS, N_PATTERNS))
         self.terminal_count = np.zeros((N_PATTERNS, N_PATTERNS))
         self.weight_sum = np.zeros((N_PATTERNS, N_PATTERNS))
+        self.known_only = False
 
-    def greedy(self, state: int) -> int:
-        """Best action, ties broken at random (the paper's random tie-breaking)."""
+    def greedy(self, state: int, known_only: bool = False) -> int:
+        """Best action, ties broken at random (the paper's random tie-breaking). With
+        ``known_only``, only actions tried from ``state`` count (when there are any)."""
         row = self.q[state]
+        if known_only and (self.weight_sum[state] > 0).any():
+            row = np.where(self.weight_sum[state] > 0, row, -np.inf)
         best = np.flatnonzero(row >= row.max() - 1e-12)
         return int(best[0]) if len(best) == 1 else int(self.rng.choice(best))
 
@@ -167,7 +171,7 @@ class PatternQLearner:
         self.reward_sum[state, action] += weight * reward
         self.terminal_count[state, action] += weight * float(terminal)
         alpha = min(1.0, weight * max(self.config.alpha_min, 1.0 / self.visits[state, action]))
-        target = reward if terminal else reward + self.config.gamma * self.q[next_state].max()
+        target = reward if terminal else reward + self.config.gamma * self.value(next_state)
         td_error = target - self.q[state, action]
         # Q(s,a) <- (1 - alpha) Q(s,a) + alpha (r + gamma max_a' Q(s',a'))
         self.q[state, action] += alpha * td_error
@@ -180,21 +184,42 @@ class PatternQLearner:
         self.reward_sum *= decay
         self.terminal_count *= decay
         self.visits = np.minimum(self.visits, 1)
+        self.known_only = decay == 0.0
+
+    def mean_reward(self) -> np.ndarray:
+        """(64, 64) experience-weighted mean reward per pair, NaN where never tried."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.weight_sum > 0, self.reward_sum / self.weight_sum, np.nan)
+
+    def value(self, state: int) -> float:
+        """V(s) = max_a Q(s, a); after :meth:`forget`, over the pairs tried since (if any)."""
+        if self.known_only:
+            tried = self.weight_sum[state] > 0
+            return float(self.q[state, tried].max()) if tried.any() else 0.0
+        return float(self.q[state].max())
 
     def plan(self, sweeps: int) -> None:
-        """Value-iteration sweeps on the empirical model: Q(s,a) = R(s,a) + gamma P(live) V(a)."""
+        """Value-iteration sweeps on the empirical model: Q(s,a) = R(s,a) + gamma P(live) V(a).
+
+        After :meth:`forget`, V(s') maximises over pairs tried since (untried ones hold stale
+        values); before, over all (untried ones are optimistic, which drives exploration)."""
         tried = self.weight_sum > 0
         if not tried.any():
             return
         mean_reward = np.where(tried, self.reward_sum / np.maximum(self.weight_sum, 1e-12), 0.0)
         alive = 1.0 - np.where(tried, self.terminal_count / np.maximum(self.weight_sum, 1e-12), 0.0)
+        has_known = tried.any(axis=1)
         for _ in range(sweeps):
             value = self.q.max(axis=1)  # (64,) V(s') with s' = the action taken
+            if self.known_only:
+                known = np.where(tried, self.q, -np.inf).max(axis=1)
+                value = np.where(has_known, known, 0.0)
             target = mean_reward + self.config.gamma * alive * value[None, :]
             self.q = np.where(tried, target, self.q)
 
     def greedy_cycle(self, start: int = STANDING_PATTERN, max_len: int = N_PATTERNS) -> list[int]:
-        """The cycle the deterministic greedy policy settles into, using tried pairs only."""
+        """The cycle the deterministic greedy policy settles into from ``start``, using tried
+        pairs only (where a state has none, all its actions)."""
         known = np.where(self.weight_sum > 0, self.q, -np.inf)
         seen: dict[int, int] = {}
         sequence: list[int] = []
