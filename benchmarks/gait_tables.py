@@ -1,0 +1,125 @@
+"""The gait comparison and recovery tables of benchmarks/RESULTS.md, over seeds 0-4.
+
+Per seed: learn a whole-body gait (``firebot gait learn`` defaults), measure it and the four
+presets; then strand a copy of the learned policy with each fault and re-learn online
+(``firebot gait recover``). Per-seed results are saved as JSON in ``--out`` (a finished seed is
+skipped on a rerun), and the tables are printed as Markdown (mean ± std over seeds).
+
+    python benchmarks/gait_tables.py --out runs/gait_tables [--faults dead-leg:R2 obstacle ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from firebot._io import prepare_out_dir, write_json
+from firebot.locomotion.cli_gaits import _summary, learn_gait, recover_run
+from firebot.locomotion.gaits import GaitParams, pattern_label
+from firebot.locomotion.metrics import json_safe
+from firebot.locomotion.recovery import RelearnConfig
+from firebot.locomotion.walker import MeasureConfig
+from firebot.locomotion.whole_body import PatternQConfig
+
+GAITS = ("learned", "tripod", "bipod", "ripple", "wave")
+COLUMNS = (
+    ("forward_speed_m_s", "speed m/s", 3),
+    ("min_stability_margin_m", "min margin m", 3),
+    ("mean_stability_margin_m", "mean margin m", 3),
+    ("cost_of_transport", "CoT", 2),
+    ("max_tilt_deg", "max tilt °", 1),
+    ("mean_foot_slip_m_s", "slip m/s", 3),
+)
+RECOVERY_COLUMNS = (
+    ("detect_time_s", "detect s", 1),
+    ("recover_time_s", "recover s", 0),
+    ("speed_intact_m_s", "intact m/s", 3),
+    ("speed_fault_no_relearn_m_s", "unchanged m/s", 3),
+    ("speed_relearned_m_s", "re-learned m/s", 3),
+    ("relearned_fraction_of_intact", "re-learned / intact", 2),
+    ("relearned_over_no_relearn", "re-learned / unchanged", 2),
+)
+
+
+def run_seed(seed: int, faults: list[str], out: Path) -> dict:
+    path = out / f"seed_{seed}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    params, q_config, measure = GaitParams(), PatternQConfig(), MeasureConfig()
+    start = time.perf_counter()
+    run = learn_gait(seed, params, q_config, measure, show_progress=False)
+    learn_wall = time.perf_counter() - start
+    result = {
+        "seed": seed,
+        "learn_wall_time_s": learn_wall,
+        "learned_cycle": [pattern_label(p) for p in run["cycle"]],
+        "gaits": {"learned": _summary(run["learned"]),
+                  **{k: _summary(v) for k, v in run["references"].items()}},
+        "recovery": {},
+    }
+    for fault in faults:
+        rng = np.random.default_rng([seed, sum(map(ord, fault))])
+        learner = copy.deepcopy(run["learner"])
+        learner.rng = rng
+        t0 = time.perf_counter()
+        res, _, _ = recover_run(fault, seed, params, learner, run["learned"], run["cycle"],
+                                RelearnConfig(), measure, rng)
+        res["wall_time_s"] = time.perf_counter() - t0
+        result["recovery"][fault] = res
+        print(f"seed {seed} {fault}: {res['speed_relearned_m_s']:.3f} m/s re-learned, "
+              f"{res['speed_fault_no_relearn_m_s']:.3f} unchanged", flush=True)
+    write_json(path, json_safe(result))
+    return json.loads(path.read_text())
+
+
+def _fmt(values: list, digits: int) -> str:
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return "n/a"
+    missing = len(values) - len(vals)
+    text = f"{np.mean(vals):.{digits}f} ± {np.std(vals):.{digits}f}"
+    return text + (f" ({missing} n/a)" if missing else "")
+
+
+def tables(results: list[dict], faults: list[str]) -> str:
+    lines = [f"Seeds {', '.join(str(r['seed']) for r in results)} (mean ± std).", ""]
+    lines.append("| gait | " + " | ".join(c[1] for c in COLUMNS) + " | falls |")
+    lines.append("|---" * (len(COLUMNS) + 2) + "|")
+    for gait in GAITS:
+        cells = [_fmt([r["gaits"][gait][key] for r in results], d) for key, _, d in COLUMNS]
+        falls = sum(bool(r["gaits"][gait]["fell"]) for r in results)
+        lines.append(f"| {gait} | " + " | ".join(cells) + f" | {falls}/{len(results)} |")
+    cycles = sorted({" → ".join(r["learned_cycle"]) for r in results})
+    lines += ["", "Learned cycles: " + "; ".join(f"`{c}`" for c in cycles), ""]
+    if faults:
+        lines.append("| fault | " + " | ".join(c[1] for c in RECOVERY_COLUMNS) + " |")
+        lines.append("|---" * (len(RECOVERY_COLUMNS) + 1) + "|")
+        for fault in faults:
+            cells = [_fmt([r["recovery"][fault][key] for r in results if fault in r["recovery"]], d)
+                     for key, _, d in RECOVERY_COLUMNS]
+            lines.append(f"| {fault} | " + " | ".join(cells) + " |")
+    walls = [r["learn_wall_time_s"] for r in results]
+    lines += ["", f"`gait learn` wall time per seed: {np.mean(walls):.0f} ± {np.std(walls):.0f} s."]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="runs/gait_tables")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--faults", nargs="*", default=["dead-leg:R2"])
+    args = parser.parse_args()
+    out = prepare_out_dir(args.out)
+    results = [run_seed(seed, args.faults, out) for seed in args.seeds]
+    text = tables(results, args.faults)
+    (out / "tables.md").write_text(text + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
