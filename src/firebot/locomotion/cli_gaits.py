@@ -479,6 +479,7 @@ def recover_run(
         "no_relearn": _summary(no_relearn),
         "intact": _summary(intact),
         "falls_while_relearning": log.falls,
+        "false_alarms_before_fault": log.false_alarms,
         "relearn_budget_s": relearn.budget_s,
     }
     return results, log, trace

@@ -141,6 +141,8 @@ class RecoveryLog:
     detect_time_s: float | None = None
     resume_time_s: float | None = None
     falls: int = 0
+    false_alarms: int = 0
+    """Alarms raised while walking intact, before a dead-leg fault (should stay 0)."""
     final_state: int = 0
     """The support pattern the robot was in when the walk ended (start of the greedy cycle)."""
 
@@ -219,7 +221,8 @@ def walk_and_recover(
     while walker.physics.sim_time - t_origin < fault_after_s:
         step(learner.greedy(state), "intact", learn=False, weight=1.0)
         if monitor.stranded and not terrain_fault:
-            raise RuntimeError("stuck monitor fired while walking intact; raise its thresholds")
+            log.false_alarms += 1  # fired before any fault: reported, and the walk goes on
+            monitor.stranded = False
     log.fault_time_s = walker.physics.sim_time - t_origin
     if inject_fault is not None:
         inject_fault()
