@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from firebot._io import prepare_out_dir, write_json
+from firebot._io import prepare_out_dir, save_npz, write_json
 from firebot.locomotion.cli_gaits import _summary, learn_gait, recover_run
 from firebot.locomotion.gaits import GaitParams, pattern_label
 from firebot.locomotion.metrics import json_safe
 from firebot.locomotion.recovery import RelearnConfig
 from firebot.locomotion.walker import MeasureConfig
-from firebot.locomotion.whole_body import PatternQConfig
+from firebot.locomotion.whole_body import PatternQConfig, PatternQLearner
 
 GAITS = ("learned", "tripod", "bipod", "ripple", "wave")
 COLUMNS = (
@@ -46,31 +46,65 @@ RECOVERY_COLUMNS = (
 )
 
 
-def run_seed(seed: int, faults: list[str], out: Path) -> dict:
-    path = out / f"seed_{seed}.json"
-    if path.exists():
-        return json.loads(path.read_text())
+def _learn(seed: int, out: Path) -> tuple[dict, object, float]:
     params, q_config, measure = GaitParams(), PatternQConfig(), MeasureConfig()
     start = time.perf_counter()
     run = learn_gait(seed, params, q_config, measure, show_progress=False)
-    learn_wall = time.perf_counter() - start
-    result = {
-        "seed": seed,
-        "learn_wall_time_s": learn_wall,
-        "learned_cycle": [pattern_label(p) for p in run["cycle"]],
-        "gaits": {"learned": _summary(run["learned"]),
-                  **{k: _summary(v) for k, v in run["references"].items()}},
-        "recovery": {},
-    }
-    for fault in faults:
+    learner = run["learner"]
+    save_npz(out / f"seed_{seed}_learner.npz", q=learner.q, visits=learner.visits,
+             reward_sum=learner.reward_sum, terminal_count=learner.terminal_count,
+             weight_sum=learner.weight_sum)
+    return run, learner, time.perf_counter() - start
+
+
+def _load_learner(seed: int, out: Path):
+    path = out / f"seed_{seed}_learner.npz"
+    if not path.exists():
+        return None
+    learner = PatternQLearner(PatternQConfig(), np.random.default_rng(seed))
+    with np.load(path) as z:
+        for key in ("q", "visits", "reward_sum", "terminal_count", "weight_sum"):
+            setattr(learner, key, z[key].copy())
+    return learner
+
+
+def run_seed(seed: int, faults: list[str], out: Path) -> dict:
+    """One seed's results; a finished seed is read back, missing faults are added to it."""
+    path = out / f"seed_{seed}.json"
+    params, measure = GaitParams(), MeasureConfig()
+    if path.exists():
+        result = json.loads(path.read_text())
+        learner = _load_learner(seed, out)
+        cycle = None
+    else:
+        run, learner, learn_wall = _learn(seed, out)
+        cycle = run["cycle"]
+        result = {
+            "seed": seed,
+            "learn_wall_time_s": learn_wall,
+            "learned_cycle": [pattern_label(p) for p in run["cycle"]],
+            "gaits": {"learned": _summary(run["learned"]),
+                      **{k: _summary(v) for k, v in run["references"].items()}},
+            "learned_full": run["learned"],
+            "recovery": {},
+        }
+    missing = [f for f in faults if f not in result["recovery"]]
+    if missing and learner is None:  # an older run without the saved learner: learn again
+        run, learner, _ = _learn(seed, out)
+        cycle = run["cycle"]
+        result["learned_full"] = run["learned"]
+    if missing and cycle is None:
+        cycle = learner.greedy_cycle()
+    for fault in missing:
         rng = np.random.default_rng([seed, sum(map(ord, fault))])
-        learner = copy.deepcopy(run["learner"])
-        learner.rng = rng
+        fault_learner = copy.deepcopy(learner)
+        fault_learner.rng = rng
         t0 = time.perf_counter()
-        res, _, _ = recover_run(fault, seed, params, learner, run["learned"], run["cycle"],
-                                RelearnConfig(), measure, rng)
+        res, _, _ = recover_run(fault, seed, params, fault_learner, result["learned_full"],
+                                cycle, RelearnConfig(), measure, rng)
         res["wall_time_s"] = time.perf_counter() - t0
-        result["recovery"][fault] = res
+        result["recovery"][fault] = json_safe(res)
+        write_json(path, json_safe(result))  # checkpoint after every fault
         print(f"seed {seed} {fault}: {res['speed_relearned_m_s']:.3f} m/s re-learned, "
               f"{res['speed_fault_no_relearn_m_s']:.3f} unchanged", flush=True)
     write_json(path, json_safe(result))

@@ -228,7 +228,8 @@ def test_cli_learn_and_reference(tmp_path):
 
 
 def test_cli_bad_input(tmp_path, capsys):
-    """Unknown gait, negative seed and a file as output folder give one-line errors (exit 2)."""
+    """Unknown gait, negative seed, a file as output folder, gamma > 1 and a resume without a
+    checkpoint give one-line errors (exit 2)."""
     assert main(["gait", "reference", "--gait", "gallop", "--out", str(tmp_path / "x")]) == 2
     assert "unknown gait 'gallop'" in capsys.readouterr().err
     assert main(["gait", "learn", "--seed", "-1", "--out", str(tmp_path / "y")]) == 2
@@ -239,3 +240,26 @@ def test_cli_bad_input(tmp_path, capsys):
     assert "is a file" in capsys.readouterr().err
     assert main(["gait", "learn", "--out", str(tmp_path / "z"), "--gamma", "2"]) == 2
     assert "gamma" in capsys.readouterr().err
+    assert main(["gait", "learn", "--out", str(tmp_path / "w"), "--resume"]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_resume_from_checkpoint_equals_an_uninterrupted_run(tmp_path):
+    """Learning 2 episodes, saving, and resuming to 4 gives the same Q-table as 4 in one go."""
+    from firebot.locomotion.whole_body import load_checkpoint, save_checkpoint
+
+    full = PatternQConfig(episodes=4, steps_per_episode=6)
+    straight, _ = learn_patterns(Walker(), full, np.random.default_rng(5))
+    half = PatternQConfig(episodes=2, steps_per_episode=6)
+    path = tmp_path / "checkpoint.npz"
+    learn_patterns(Walker(), half, np.random.default_rng(5),
+                   checkpoint=lambda _e, lrn, lg: save_checkpoint(path, lrn, lg))
+    learner, log = load_checkpoint(path, full)
+    assert len(log.episode_return) == 2
+    resumed, log = learn_patterns(Walker(), full, learner.rng, learner=learner, log=log)
+    np.testing.assert_array_equal(resumed.q, straight.q)
+    assert len(log.episode_return) == 4
+    path.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="corrupt gait-learning checkpoint"):
+        load_checkpoint(path, full)

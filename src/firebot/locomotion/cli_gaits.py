@@ -42,6 +42,8 @@ from firebot.locomotion.whole_body import (
     STANDING_PATTERN,
     PatternQConfig,
     learn_patterns,
+    load_checkpoint,
+    save_checkpoint,
 )
 from firebot.report import html_table, image, write_report
 from firebot.seeding import set_seed
@@ -209,13 +211,39 @@ def learn_gait(
     measure: MeasureConfig,
     walker: Walker | None = None,
     show_progress: bool = True,
+    checkpoint_path: Path | None = None,
+    resume: bool = False,
 ):
-    """Learn a pattern policy, measure it and every preset; returns a dict of everything."""
+    """Learn a pattern policy, measure it and every preset; returns a dict of everything.
+
+    With ``checkpoint_path`` the learner is saved atomically after every episode; ``resume``
+    continues from that file."""
     rng = set_seed(seed)
     walker = walker if walker is not None else Walker(params=params)
+    learner = log = None
+    if resume:
+        if checkpoint_path is None or not Path(checkpoint_path).exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {checkpoint_path}")
+        learner, log = load_checkpoint(checkpoint_path, q_config)
+        rng = learner.rng
+    done = len(log.episode_return) if log is not None else 0
     bar = _progress_bar(q_config.episodes, f"gait learn seed {seed}") if show_progress else None
+    if bar is not None:
+        bar.update(done)
+    save = None
+    if checkpoint_path is not None:
+
+        def save(_episode, lrn, lg):
+            save_checkpoint(checkpoint_path, lrn, lg)
+
     learner, log = learn_patterns(
-        walker, q_config, rng, progress=(lambda _e: bar.update(1)) if bar else None
+        walker,
+        q_config,
+        rng,
+        learner=learner,
+        log=log,
+        progress=(lambda _e: bar.update(1)) if bar else None,
+        checkpoint=save,
     )
     if bar is not None:
         bar.close()
@@ -246,7 +274,14 @@ def _cmd_learn(args: argparse.Namespace) -> int:
     )
     measure = MeasureConfig(duration_s=args.measure_s)
     start = time.perf_counter()
-    run = learn_gait(args.seed, params, q_config, measure)
+    run = learn_gait(
+        args.seed,
+        params,
+        q_config,
+        measure,
+        checkpoint_path=out / "checkpoint.npz",
+        resume=args.resume,
+    )
     wall = time.perf_counter() - start
     learner, log, cycle = run["learner"], run["log"], run["cycle"]
     learned = {**_summary(run["learned"]), "cycle": [pattern_label(p) for p in cycle]}
@@ -584,6 +619,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=defaults.gamma,
         help=f"discount factor in [0, 1] (default {defaults.gamma})",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from OUT/checkpoint.npz (saved after every episode)",
     )
     _add_gait_limits(p)
     p.set_defaults(func=_cmd_learn)

@@ -248,12 +248,19 @@ def learn_patterns(
     rng: np.random.Generator,
     learner: PatternQLearner | None = None,
     progress: Callable[[int], None] | None = None,
+    log: LearningLog | None = None,
+    checkpoint: Callable[[int, PatternQLearner, LearningLog], None] | None = None,
 ) -> tuple[PatternQLearner, LearningLog]:
-    """Learn a support-pattern policy on ``walker``'s robot by episodes from the standing pose."""
+    """Learn a support-pattern policy on ``walker``'s robot by episodes from the standing pose.
+
+    To resume, pass the saved ``learner`` and ``log`` (and the generator restored to its saved
+    state): learning continues at episode ``len(log.episode_return)``. ``checkpoint(episode,
+    learner, log)`` is called after every episode.
+    """
     learner = learner if learner is not None else PatternQLearner(config, rng)
-    log = LearningLog()
+    log = log if log is not None else LearningLog()
     stride = walker.params.stride_m
-    for episode in range(config.episodes):
+    for episode in range(len(log.episode_return), config.episodes):
         frac = episode / max(1, config.episodes - 1)
         epsilon = config.epsilon_start + (config.epsilon_end - config.epsilon_start) * frac
         walker.reset()
@@ -275,8 +282,63 @@ def learn_patterns(
         log.episode_fell.append(fell)
         log.episode_sim_time_s.append(walker.physics.sim_time - t0)
         learner.plan(config.planning_sweeps)
+        if checkpoint is not None:
+            checkpoint(episode, learner, log)
         if progress is not None:
             progress(episode)
+    return learner, log
+
+
+_LEARNER_ARRAYS = ("q", "visits", "reward_sum", "terminal_count", "weight_sum")
+
+
+def save_checkpoint(path, learner: PatternQLearner, log: LearningLog) -> None:
+    """Atomically save the learner's tables, its learning curve and its generator state (.npz
+    plus the generator state as JSON text inside it; no pickles)."""
+    import json
+
+    from firebot._io import save_npz
+
+    save_npz(
+        path,
+        **{k: getattr(learner, k) for k in _LEARNER_ARRAYS},
+        episode_return=np.asarray(log.episode_return, float),
+        episode_progress_m=np.asarray(log.episode_progress_m, float),
+        episode_fell=np.asarray(log.episode_fell, bool),
+        episode_sim_time_s=np.asarray(log.episode_sim_time_s, float),
+        rng_state=np.array(json.dumps(learner.rng.bit_generator.state)),
+    )
+
+
+def load_checkpoint(path, config: PatternQConfig) -> tuple[PatternQLearner, LearningLog]:
+    """Restore what :func:`save_checkpoint` wrote; a clear error for a missing or corrupt file."""
+    import json
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} not found")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        rng = np.random.default_rng()
+        rng.bit_generator.state = json.loads(str(data["rng_state"]))
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"corrupt gait-learning checkpoint {path}: {error}") from error
+    learner = PatternQLearner(config, rng)
+    for key in _LEARNER_ARRAYS:
+        if data[key].shape != (N_PATTERNS, N_PATTERNS):
+            raise ValueError(
+                f"corrupt gait-learning checkpoint {path}: {key} has shape "
+                f"{data[key].shape}, expected ({N_PATTERNS}, {N_PATTERNS})"
+            )
+        setattr(learner, key, data[key].astype(getattr(learner, key).dtype))
+    log = LearningLog(
+        episode_return=data["episode_return"].tolist(),
+        episode_progress_m=data["episode_progress_m"].tolist(),
+        episode_fell=[bool(v) for v in data["episode_fell"]],
+        episode_sim_time_s=data["episode_sim_time_s"].tolist(),
+    )
     return learner, log
 
 
