@@ -24,8 +24,9 @@ BUDGET_S = 600.0
 def main() -> None:
     walker = Walker(params=GaitParams())
     start = time.perf_counter()
-    run = learn_gait(0, GaitParams(), PatternQConfig(), MeasureConfig(), walker=walker,
-                     show_progress=False)
+    run = learn_gait(
+        0, GaitParams(), PatternQConfig(), MeasureConfig(), walker=walker, show_progress=False
+    )
     wall = time.perf_counter() - start
     sim_time = sum(run["log"].episode_sim_time_s)
     total_sim = sim_time + 5 * (MeasureConfig().duration_s + 2.0)  # + the five measurements
@@ -38,15 +39,21 @@ def main() -> None:
     mujoco.mj_step(model, data, nstep=n_steps)
     baseline = time.perf_counter() - t0
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"gait learn, seed 0, {PatternQConfig().episodes} episodes: wall {wall:.1f} s "
-          f"(budget {BUDGET_S:.0f} s) -> {'PASS' if wall < BUDGET_S else 'FAIL'}")
+    print(
+        f"gait learn, seed 0, {PatternQConfig().episodes} episodes: wall {wall:.1f} s "
+        f"(budget {BUDGET_S:.0f} s) -> {'PASS' if wall < BUDGET_S else 'FAIL'}"
+    )
     print(f"  simulated {total_sim:.0f} s, real-time factor {total_sim / wall:.1f}x")
-    print(f"  baseline bare mj_step for the same simulated time: {baseline:.1f} s; "
-          f"ratio learn / baseline = {wall / baseline:.1f}x")
-    print(f"  peak memory {peak_mb:.0f} MB; learned cycle "
-          f"{' -> '.join(pattern_label(p) for p in run['cycle'])}, "
-          f"{run['learned']['forward_speed_m_s']:.3f} m/s vs tripod "
-          f"{run['references']['tripod']['forward_speed_m_s']:.3f} m/s")
+    print(
+        f"  baseline bare mj_step for the same simulated time: {baseline:.1f} s; "
+        f"ratio learn / baseline = {wall / baseline:.1f}x"
+    )
+    print(
+        f"  peak memory {peak_mb:.0f} MB; learned cycle "
+        f"{' -> '.join(pattern_label(p) for p in run['cycle'])}, "
+        f"{run['learned']['forward_speed_m_s']:.3f} m/s vs tripod "
+        f"{run['references']['tripod']['forward_speed_m_s']:.3f} m/s"
+    )
 
 
 if __name__ == "__main__":

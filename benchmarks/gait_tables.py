@@ -51,9 +51,14 @@ def _learn(seed: int, out: Path) -> tuple[dict, object, float]:
     start = time.perf_counter()
     run = learn_gait(seed, params, q_config, measure, show_progress=False)
     learner = run["learner"]
-    save_npz(out / f"seed_{seed}_learner.npz", q=learner.q, visits=learner.visits,
-             reward_sum=learner.reward_sum, terminal_count=learner.terminal_count,
-             weight_sum=learner.weight_sum)
+    save_npz(
+        out / f"seed_{seed}_learner.npz",
+        q=learner.q,
+        visits=learner.visits,
+        reward_sum=learner.reward_sum,
+        terminal_count=learner.terminal_count,
+        weight_sum=learner.weight_sum,
+    )
     return run, learner, time.perf_counter() - start
 
 
@@ -83,8 +88,10 @@ def run_seed(seed: int, faults: list[str], out: Path) -> dict:
             "seed": seed,
             "learn_wall_time_s": learn_wall,
             "learned_cycle": [pattern_label(p) for p in run["cycle"]],
-            "gaits": {"learned": _summary(run["learned"]),
-                      **{k: _summary(v) for k, v in run["references"].items()}},
+            "gaits": {
+                "learned": _summary(run["learned"]),
+                **{k: _summary(v) for k, v in run["references"].items()},
+            },
             "learned_full": run["learned"],
             "recovery": {},
         }
@@ -100,13 +107,25 @@ def run_seed(seed: int, faults: list[str], out: Path) -> dict:
         fault_learner = copy.deepcopy(learner)
         fault_learner.rng = rng
         t0 = time.perf_counter()
-        res, _, _ = recover_run(fault, seed, params, fault_learner, result["learned_full"],
-                                cycle, RelearnConfig(), measure, rng)
+        res, _, _ = recover_run(
+            fault,
+            seed,
+            params,
+            fault_learner,
+            result["learned_full"],
+            cycle,
+            RelearnConfig(),
+            measure,
+            rng,
+        )
         res["wall_time_s"] = time.perf_counter() - t0
         result["recovery"][fault] = json_safe(res)
         write_json(path, json_safe(result))  # checkpoint after every fault
-        print(f"seed {seed} {fault}: {res['speed_relearned_m_s']:.3f} m/s re-learned, "
-              f"{res['speed_fault_no_relearn_m_s']:.3f} unchanged", flush=True)
+        print(
+            f"seed {seed} {fault}: {res['speed_relearned_m_s']:.3f} m/s re-learned, "
+            f"{res['speed_fault_no_relearn_m_s']:.3f} unchanged",
+            flush=True,
+        )
     write_json(path, json_safe(result))
     return json.loads(path.read_text())
 
@@ -134,8 +153,10 @@ def tables(results: list[dict], faults: list[str]) -> str:
         lines.append("| fault | " + " | ".join(c[1] for c in RECOVERY_COLUMNS) + " |")
         lines.append("|---" * (len(RECOVERY_COLUMNS) + 1) + "|")
         for fault in faults:
-            cells = [_fmt([r["recovery"][fault][key] for r in results if fault in r["recovery"]], d)
-                     for key, _, d in RECOVERY_COLUMNS]
+            cells = [
+                _fmt([r["recovery"][fault][key] for r in results if fault in r["recovery"]], d)
+                for key, _, d in RECOVERY_COLUMNS
+            ]
             lines.append(f"| {fault} | " + " | ".join(cells) + " |")
     walls = [r["learn_wall_time_s"] for r in results]
     lines += ["", f"`gait learn` wall time per seed: {np.mean(walls):.0f} ± {np.std(walls):.0f} s."]

@@ -60,7 +60,7 @@ def test_ik_standing_pose_and_fk_roundtrip():
     np.testing.assert_allclose(inverse_kinematics(feet), standing_targets(), atol=1e-9)
     q = np.random.default_rng(1).uniform(-0.5, 0.5, 18) + standing_targets()
     fast = forward_kinematics(q)
-    slow = np.array([GEOMETRY.foot_position(i, q[3 * i:3 * i + 3]) for i in range(6)])
+    slow = np.array([GEOMETRY.foot_position(i, q[3 * i : 3 * i + 3]) for i in range(6)])
     np.testing.assert_allclose(fast, slow, atol=1e-12)
 
 
@@ -79,9 +79,10 @@ def test_ik_rejects_bad_targets():
         inverse_kinematics(bad)
 
 
-@pytest.mark.parametrize(("name", "legs_down", "duty"),
-                         [("tripod", 3, 1 / 2), ("bipod", 2, 1 / 3), ("ripple", 4, 2 / 3),
-                          ("wave", 5, 5 / 6)])
+@pytest.mark.parametrize(
+    ("name", "legs_down", "duty"),
+    [("tripod", 3, 1 / 2), ("bipod", 2, 1 / 3), ("ripple", 4, 2 / 3), ("wave", 5, 5 / 6)],
+)
 def test_presets_keep_the_right_number_of_legs_down(name, legs_down, duty):
     """Sampled away from switching instants, each preset has a fixed count of stance legs."""
     params = GaitParams()
@@ -159,10 +160,14 @@ def test_reference_gaits_walk_as_theory_says():
 @pytest.mark.slow
 def test_turning_and_backwards():
     """A positive yaw rate turns the robot counter-clockwise; a negative stride walks backwards."""
-    turn = measure_preset(Walker(params=GaitParams(yaw_rate_rad_s=0.4)), preset("tripod"),
-                          MeasureConfig(duration_s=2.4))[0]
-    back = measure_preset(Walker(params=GaitParams(stride_m=-0.06)), preset("tripod"),
-                          MeasureConfig(duration_s=2.4))[0]
+    turn = measure_preset(
+        Walker(params=GaitParams(yaw_rate_rad_s=0.4)),
+        preset("tripod"),
+        MeasureConfig(duration_s=2.4),
+    )[0]
+    back = measure_preset(
+        Walker(params=GaitParams(stride_m=-0.06)), preset("tripod"), MeasureConfig(duration_s=2.4)
+    )[0]
     assert turn["yaw_rate_rad_s"] > 0.2
     assert back["forward_speed_m_s"] < -0.1
 
@@ -209,21 +214,51 @@ def test_learning_is_deterministic_and_improves():
 def test_cli_learn_and_reference(tmp_path):
     """`gait learn` (tiny budget) writes the results with every key; `gait reference` too."""
     out = tmp_path / "learn"
-    rc = main(["gait", "learn", "--seed", "0", "--out", str(out), "--episodes", "2",
-               "--steps-per-episode", "6", "--measure-s", "0.9"])
+    rc = main(
+        [
+            "gait",
+            "learn",
+            "--seed",
+            "0",
+            "--out",
+            str(out),
+            "--episodes",
+            "2",
+            "--steps-per-episode",
+            "6",
+            "--measure-s",
+            "0.9",
+        ]
+    )
     assert rc == 0
     results = json.loads((out / "results.json").read_text())
-    keys = {"forward_speed_m_s", "min_stability_margin_m", "mean_stability_margin_m",
-            "cost_of_transport", "max_tilt_deg", "fell"}
+    keys = {
+        "forward_speed_m_s",
+        "min_stability_margin_m",
+        "mean_stability_margin_m",
+        "cost_of_transport",
+        "max_tilt_deg",
+        "fell",
+    }
     assert keys <= set(results["learned"])
     assert set(results["references"]) == {"tripod", "bipod", "ripple", "wave"}
     assert all(keys <= set(m) for m in results["references"].values())
-    for name in ("learning_curve.png", "gait_diagram.png", "comparison.csv", "q_table.npz",
-                 "config.json", "report.html", "speed_margin.png", "learned_gait.json"):
+    for name in (
+        "learning_curve.png",
+        "gait_diagram.png",
+        "comparison.csv",
+        "q_table.npz",
+        "config.json",
+        "report.html",
+        "speed_margin.png",
+        "learned_gait.json",
+    ):
         assert (out / name).is_file(), name
     ref = tmp_path / "ref"
-    assert main(["gait", "reference", "--gait", "ripple", "--out", str(ref),
-                 "--measure-s", "1.0"]) == 0
+    assert (
+        main(["gait", "reference", "--gait", "ripple", "--out", str(ref), "--measure-s", "1.0"])
+        == 0
+    )
     assert json.loads((ref / "results.json").read_text())["forward_speed_m_s"] > 0
 
 
@@ -253,8 +288,12 @@ def test_resume_from_checkpoint_equals_an_uninterrupted_run(tmp_path):
     straight, _ = learn_patterns(Walker(), full, np.random.default_rng(5))
     half = PatternQConfig(episodes=2, steps_per_episode=6)
     path = tmp_path / "checkpoint.npz"
-    learn_patterns(Walker(), half, np.random.default_rng(5),
-                   checkpoint=lambda _e, lrn, lg: save_checkpoint(path, lrn, lg))
+    learn_patterns(
+        Walker(),
+        half,
+        np.random.default_rng(5),
+        checkpoint=lambda _e, lrn, lg: save_checkpoint(path, lrn, lg),
+    )
     learner, log = load_checkpoint(path, full)
     assert len(log.episode_return) == 2
     resumed, log = learn_patterns(Walker(), full, learner.rng, learner=learner, log=log)

@@ -23,8 +23,13 @@ SQUARE = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
 
 @pytest.mark.parametrize(
     ("com", "expected"),
-    [((0.0, 0.0), 1.0), ((0.5, 0.0), 0.5), ((0.0, -0.9), 0.1), ((2.0, 0.0), -1.0),
-     ((2.0, 2.0), -math.sqrt(2.0))],
+    [
+        ((0.0, 0.0), 1.0),
+        ((0.5, 0.0), 0.5),
+        ((0.0, -0.9), 0.1),
+        ((2.0, 0.0), -1.0),
+        ((2.0, 2.0), -math.sqrt(2.0)),
+    ],
 )
 def test_margin_square_known_answers(com, expected):
     """Margin of a point inside/outside a 2 m square is its signed distance to the nearest edge."""
@@ -47,7 +52,8 @@ def test_margin_degenerate_polygons_are_non_positive():
     assert support_polygon_margin(np.array([3.0, 4.0]), np.zeros((1, 2))) == pytest.approx(-5.0)
     none = np.zeros((0, 2))
     assert support_polygon_margin(np.zeros(2), none, all_feet_xy=SQUARE) == pytest.approx(
-        -math.sqrt(2.0))
+        -math.sqrt(2.0)
+    )
     assert support_polygon_margin(np.zeros(2), none) == -math.inf
 
 
@@ -69,14 +75,21 @@ def test_support_margins_shape_error():
 def _synthetic_trace(n: int = 101, speed: float = 0.2, torque: float = 0.5, omega: float = 2.0):
     t = np.linspace(0.0, 1.0, n)
     torso = np.stack([speed * t, np.zeros(n), np.full(n, 0.1)], axis=1)
-    feet = np.tile(np.array([[0.2, 0.2], [0.0, 0.25], [-0.2, 0.2], [0.2, -0.2], [0.0, -0.25],
-                             [-0.2, -0.2]]), (n, 1, 1))
+    feet = np.tile(
+        np.array([[0.2, 0.2], [0.0, 0.25], [-0.2, 0.2], [0.2, -0.2], [0.0, -0.25], [-0.2, -0.2]]),
+        (n, 1, 1),
+    )
     feet = np.concatenate([feet, np.zeros((n, 6, 1))], axis=2)
     feet[:, 0, 0] += 0.01 * t  # one stance foot slides at 1 cm/s
     return GaitTrace(
-        time=t, torso_position=torso, torso_rpy=np.zeros((n, 3)), center_of_mass=torso.copy(),
-        foot_positions=feet, foot_contacts=np.ones((n, 6), bool),
-        joint_torques=np.full((n, 18), torque), joint_velocities=np.full((n, 18), omega),
+        time=t,
+        torso_position=torso,
+        torso_rpy=np.zeros((n, 3)),
+        center_of_mass=torso.copy(),
+        foot_positions=feet,
+        foot_contacts=np.ones((n, 6), bool),
+        joint_torques=np.full((n, 18), torque),
+        joint_velocities=np.full((n, 18), omega),
         mass=2.0,
     )
 
@@ -112,10 +125,21 @@ def test_trace_validation_and_json_safe():
     """Traces with inconsistent lengths fail; non-finite numbers become null for JSON."""
     trace = _synthetic_trace()
     with pytest.raises(ValueError, match="samples"):
-        GaitTrace(trace.time, trace.torso_position[:-1], trace.torso_rpy, trace.center_of_mass,
-                  trace.foot_positions, trace.foot_contacts, trace.joint_torques,
-                  trace.joint_velocities, 2.0)
+        GaitTrace(
+            trace.time,
+            trace.torso_position[:-1],
+            trace.torso_rpy,
+            trace.center_of_mass,
+            trace.foot_positions,
+            trace.foot_contacts,
+            trace.joint_torques,
+            trace.joint_velocities,
+            2.0,
+        )
     with pytest.raises(ValueError, match="fewer than 2 samples"):
         trace.window(5.0)
     assert json_safe({"a": math.inf, "b": {"c": math.nan}, "d": 1.0}) == {
-        "a": None, "b": {"c": None}, "d": 1.0}
+        "a": None,
+        "b": {"c": None},
+        "d": 1.0,
+    }

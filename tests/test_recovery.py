@@ -153,8 +153,16 @@ def test_dead_leg_relearning_beats_the_unchanged_gait():
     kill_leg(walker.physics.model, "R2")
     unchanged = measure_pattern_cycle(walker, cycle, measure)[0]["forward_speed_m_s"]
     monitor = StuckMonitor(intact)
-    log = walk_and_recover(walker, learner, monitor, STANDING_PATTERN, None, fault_after_s=0.0,
-                           config=RelearnConfig(budget_s=120.0), rng=rng)
+    log = walk_and_recover(
+        walker,
+        learner,
+        monitor,
+        STANDING_PATTERN,
+        None,
+        fault_after_s=0.0,
+        config=RelearnConfig(budget_s=120.0),
+        rng=rng,
+    )
     assert log.detect_time_s is not None and log.detect_time_s < 5.0
     relearned = measure_pattern_cycle(walker, learner.greedy_cycle(log.final_state), measure)[0]
     assert relearned["forward_speed_m_s"] >= 1.5 * unchanged
@@ -164,12 +172,33 @@ def test_dead_leg_relearning_beats_the_unchanged_gait():
 def test_cli_recover_writes_results(tmp_path):
     """`gait recover` with a tiny budget writes results.json with the required keys."""
     out = tmp_path / "rec"
-    rc = main(["gait", "recover", "--fault", "dead-leg:R2", "--seed", "0", "--out", str(out),
-               "--episodes", "2", "--budget-s", "6", "--measure-s", "1.2"])
+    rc = main(
+        [
+            "gait",
+            "recover",
+            "--fault",
+            "dead-leg:R2",
+            "--seed",
+            "0",
+            "--out",
+            str(out),
+            "--episodes",
+            "2",
+            "--budget-s",
+            "6",
+            "--measure-s",
+            "1.2",
+        ]
+    )
     assert rc == 0
     results = json.loads((out / "results.json").read_text())
-    for key in ("detect_time_s", "recover_time_s", "speed_intact_m_s",
-                "speed_fault_no_relearn_m_s", "speed_relearned_m_s"):
+    for key in (
+        "detect_time_s",
+        "recover_time_s",
+        "speed_intact_m_s",
+        "speed_fault_no_relearn_m_s",
+        "speed_relearned_m_s",
+    ):
         assert key in results
     assert (out / "gait_diagram.png").is_file() and (out / "recovery.png").is_file()
     assert main(["gait", "recover", "--fault", "lava", "--out", str(tmp_path / "x")]) == 2
