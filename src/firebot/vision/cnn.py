@@ -112,6 +112,14 @@ class ProposalCNNConfig:
         return self.stem_pool * 2
 
 
+def max_pool2(x: torch.Tensor) -> torch.Tensor:
+    """2×2 max pooling, stride 2, floor — the same values as ``F.max_pool2d(x, 2)``, written as
+    two strided maxima because that is about 10× faster on CPU for these small maps."""
+    h2, w2 = x.shape[-2] // 2, x.shape[-1] // 2
+    rows = torch.maximum(x[..., 0 : 2 * h2 : 2, :], x[..., 1 : 2 * h2 : 2, :])
+    return torch.maximum(rows[..., 0 : 2 * w2 : 2], rows[..., 1 : 2 * w2 : 2])
+
+
 class PaperCNN(nn.Module):
     """The paper's network; ``forward`` takes (B, 1, 150, 130) and returns logits (B, 2)."""
 
@@ -160,8 +168,8 @@ class DeepCNN(nn.Module):
 
     def score_map(self, pooled: torch.Tensor) -> torch.Tensor:
         """(B, 1, h, w) stem-pooled frame → logits (B, 2, h', w') on the map grid."""
-        x = F.max_pool2d(F.relu(self.conv1(pooled)), 2)  # (B, c1, 14, 12) for a window
-        x = F.max_pool2d(F.relu(self.conv2(x)), 2)  # (B, c2, 6, 5)
+        x = max_pool2(F.relu(self.conv1(pooled)))  # (B, c1, 14, 12) for a window
+        x = max_pool2(F.relu(self.conv2(x)))  # (B, c2, 6, 5)
         x = F.relu(self.conv3(x))  # (B, c3, 4, 3)
         return self.head(self.dropout(x))  # (B, 2, 1, 1)
 
@@ -189,7 +197,7 @@ class ProposalCNN(nn.Module):
 
     def score_map(self, pooled: torch.Tensor) -> torch.Tensor:
         """(B, 1, h, w) stem-pooled frame → logits (B, 2, h', w')."""
-        x = F.max_pool2d(F.relu(self.conv1(pooled)), 2)  # (B, c1, 6, 5) for a window
+        x = max_pool2(F.relu(self.conv1(pooled)))  # (B, c1, 6, 5) for a window
         x = F.relu(self.conv2(x))  # (B, c2, 4, 3)
         return self.head(x)  # (B, 2, 1, 1)
 

@@ -13,6 +13,7 @@ stretched to 130:150, width : height), ``score`` its softmax face probability.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,8 @@ from firebot.vision.cnn import (
 from firebot.vision.windows import (
     PAPER_STRIDE_COLS,
     PAPER_STRIDE_ROWS,
+    block_mean,
+    conv_score_map,
     deep_fast_scores,
     paper_fast_scores,
 )
@@ -39,6 +42,9 @@ from firebot.vision.windows import (
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.safetensors"
 """The shipped default model (the deep variant, trained by ``firebot detector train``)."""
+CROP_FRACTION_LIMIT = 0.04
+"""Above this fraction of a level's windows proposed, the cascade's second stage runs over the
+whole level instead of on crops (a crop costs about 20 windows of a shared full-level pass)."""
 PROPOSAL_NAME = "proposal.safetensors"
 """The cascade's first stage, looked up beside a deep model's weights."""
 PAPER_WEIGHTS = WEIGHTS_DIR / "paper_cnn.safetensors"
@@ -76,8 +82,12 @@ class DetectConfig:
     """Rows, columns per window step for the paper's network (paper: 15, 13)."""
     cascade: bool = True
     """Use the proposal stage in front of the deep net when the model has one."""
-    cascade_threshold: float = 0.1
+    cascade_threshold: float = 0.5
     """Windows whose proposal-stage probability is below this are rejected unseen."""
+    torch_threads: int = 1
+    """CPU threads for inference. One: the per-level tensors are small, and on a busy 2-core
+    machine thread hand-offs cost more than they gain (measured: 1.4 ms vs 41 ms for the
+    first convolution of a 208×156 level)."""
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou: float, limit: int | None = None) -> np.ndarray:
@@ -229,12 +239,17 @@ class Detector:
                 f"({min_rows:.0f}×{cfg.min_face:.0f} px at min_face={cfg.min_face:g}); give a "
                 "bigger image or a smaller min_face"
             )
+        with _torch_threads(cfg.torch_threads):
+            return self._score_levels(frame, cfg)
+
+    def _score_levels(self, frame: np.ndarray, cfg: DetectConfig):
         boxes, scores = [], []
+        source = frame  # each downscaled level is resized from the previous (cheaper)
         for face in pyramid_face_widths(frame.shape, cfg):
             if isinstance(self.model, PaperCNN):
                 b, s = self._paper_level(frame, face, cfg.paper_stride)
             elif self._use_cascade(cfg):
-                b, s = self._cascade_level(frame, face, cfg.cascade_threshold)
+                b, s, source = self._cascade_level(frame, face, cfg.cascade_threshold, source)
             else:
                 b, s = self._conv_level(frame, face)
             boxes.append(b)
@@ -243,13 +258,18 @@ class Detector:
             return np.zeros((0, 4)), np.zeros(0)
         return np.concatenate(boxes), np.concatenate(scores)
 
-    def _level(self, frame: np.ndarray, face: float, stem_pool: int):
-        """The frame resized so that a face of width ``face`` is 130/stem_pool pixels wide."""
+    def _level(self, frame: np.ndarray, face: float, stem_pool: int, source=None):
+        """The frame resized so that a face of width ``face`` is 130/stem_pool pixels wide.
+
+        ``source`` (a bigger level of the same frame) is resized instead of the frame when it
+        is a downscale of both: area interpolation of a previous level is much cheaper."""
         k = (WINDOW_COLS / face) / stem_pool
         win_r, win_c = WINDOW_ROWS // stem_pool, WINDOW_COLS // stem_pool
         out_r = max(int(round(frame.shape[0] * k)), win_r)
         out_c = max(int(round(frame.shape[1] * k)), win_c)
-        level = _resize(frame, out_r, out_c)
+        if source is None or source.shape[0] < out_r or source.shape[1] < out_c:
+            source = frame
+        level = _resize(source, out_r, out_c)
         return level, out_r / frame.shape[0], out_c / frame.shape[1]
 
     @staticmethod
@@ -260,29 +280,44 @@ class Detector:
     def _conv_level(self, frame: np.ndarray, face: float):
         mc = self.model.config
         level, ky, kx = self._level(frame, face, mc.stem_pool)
-        scores = deep_fast_scores(self.model, level)  # (h', w') on the map grid
         step = mc.map_stride // mc.stem_pool
-        ii, jj = np.meshgrid(np.arange(scores.shape[0]), np.arange(scores.shape[1]), indexing="ij")
         win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
+        n_r = (level.shape[0] - win_r) // step + 1  # whole windows only (see _cascade_level)
+        n_c = (level.shape[1] - win_c) // step + 1
+        scores = deep_fast_scores(self.model, level)[:n_r, :n_c]  # (h', w') on the map grid
+        ii, jj = np.meshgrid(np.arange(scores.shape[0]), np.arange(scores.shape[1]), indexing="ij")
         return self._grid_boxes(ii.ravel(), jj.ravel(), step, win_r, win_c, ky, kx), scores.ravel()
 
-    @torch.no_grad()
-    def _cascade_level(self, frame: np.ndarray, face: float, threshold: float):
+    def _cascade_level(self, frame: np.ndarray, face: float, threshold: float, source=None):
+        """(boxes, scores, level image) of one pyramid level through both stages."""
         mc = self.model.config
-        level, ky, kx = self._level(frame, face, mc.stem_pool)  # deep resolution
-        level_t = torch.from_numpy(level)[None, None]
-        coarse = torch.nn.functional.avg_pool2d(level_t, 2)  # the proposal net's resolution
-        first = torch.softmax(self.proposal.score_map(coarse)[0], dim=0)[1].numpy()
-        ii, jj = np.nonzero(first >= threshold)
+        level, ky, kx = self._level(frame, face, mc.stem_pool, source)  # deep resolution
+        coarse = block_mean(level, 2)  # the proposal net's resolution
+        first = conv_score_map(self.proposal, coarse[None])[0]
         win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
         step = mc.map_stride // mc.stem_pool
+        # The proposal net reads only 14×12 of its 15×13 window (2×2 pooling floors), so its
+        # map can run one entry past the last whole deep window: keep whole windows only.
+        n_r = (level.shape[0] - win_r) // step + 1
+        n_c = (level.shape[1] - win_c) // step + 1
+        ii, jj = np.nonzero(first[:n_r, :n_c] >= threshold)
         if len(ii) == 0:
-            return np.zeros((0, 4)), np.zeros(0)
-        view = np.lib.stride_tricks.sliding_window_view(level, (win_r, win_c))
-        crops = np.ascontiguousarray(view[ii * step, jj * step])  # (N, 30, 26)
-        logits = self.model.score_map(torch.from_numpy(crops)[:, None])[:, :, 0, 0]
-        second = torch.softmax(logits, dim=1)[:, 1].numpy()
-        return self._grid_boxes(ii, jj, step, win_r, win_c, ky, kx), second
+            return np.zeros((0, 4)), np.zeros(0), level
+        if len(ii) > CROP_FRACTION_LIMIT * n_r * n_c:
+            # Many proposals: one fully convolutional pass over the level is cheaper than
+            # scoring the crops one by one (it shares the convolutions); same scores.
+            second = deep_fast_scores(self.model, level)[ii, jj]
+        else:
+            view = np.lib.stride_tricks.sliding_window_view(level, (win_r, win_c))
+            second = np.concatenate(
+                [
+                    conv_score_map(
+                        self.model, view[ii[k : k + 256] * step, jj[k : k + 256] * step]
+                    )[:, 0, 0]
+                    for k in range(0, len(ii), 256)
+                ]
+            )
+        return self._grid_boxes(ii, jj, step, win_r, win_c, ky, kx), second, level
 
     def _paper_level(self, frame: np.ndarray, face: float, stride):
         k = WINDOW_COLS / face
@@ -316,6 +351,16 @@ class Detector:
         ``score_threshold=0.05`` for a precision–recall sweep).
         """
         return self.detect_frame(prepare_frame(visible, thermal), **overrides)
+
+
+@contextlib.contextmanager
+def _torch_threads(n: int):
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _override(config: DetectConfig, overrides: dict) -> DetectConfig:

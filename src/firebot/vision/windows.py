@@ -140,15 +140,23 @@ def paper_fast_scores(
 
 
 @torch.no_grad()
-def deep_fast_scores(model: DeepCNN, pooled_frame: np.ndarray) -> np.ndarray:
-    """Face probabilities (h', w') of the deep variant on a frame already average-pooled by
-    ``stem_pool`` (entry (i, j) is the window whose pooled origin is (4i, 4j))."""
+def conv_score_map(model, pooled: np.ndarray) -> np.ndarray:
+    """Face probabilities of a fully convolutional net (DeepCNN / ProposalCNN) on stem-pooled
+    images (N, h, w) → (N, h', w')."""
+    x = torch.from_numpy(np.ascontiguousarray(pooled, dtype=np.float32))[:, None]
+    logits = model.score_map(x)  # (N, 2, h', w')
+    diff = (logits[:, 1] - logits[:, 0]).double().numpy()
+    return (1.0 / (1.0 + np.exp(-diff))).astype(np.float32)  # softmax(l)[1] = sigmoid(l1 - l0)
+
+
+def deep_fast_scores(model, pooled_frame: np.ndarray) -> np.ndarray:
+    """Face probabilities (h', w') of a fully convolutional net on a frame already
+    average-pooled by ``stem_pool`` (entry (i, j) is the window whose pooled origin is
+    (s·i, s·j), s = map_stride / stem_pool)."""
     cfg = model.config
     hk, wk = cfg.window_rows // cfg.stem_pool, cfg.window_cols // cfg.stem_pool
     pooled_frame = check_frame(pooled_frame, hk, wk)
-    model.eval()
-    logits = model.score_map(torch.from_numpy(pooled_frame)[None, None])[0]  # (2, h', w')
-    return F.softmax(logits, dim=0)[1].numpy()
+    return conv_score_map(model, pooled_frame[None])[0]
 
 
 @torch.no_grad()
