@@ -72,8 +72,15 @@ def register_detector_commands(sub: argparse._SubParsersAction) -> None:
         help="use every k-th held-out thermal scene for (b) (default 1 = all)",
     )
     ev.add_argument(
+        "--paper-thermal-every",
+        type=int,
+        default=4,
+        help="the paper network (slow: no shared computation across its stride) sees every "
+        "k-th scene of the (b) set only (default 4)",
+    )
+    ev.add_argument(
         "--methods",
-        default="cnn,paper_cnn,haar_cascade,lbp_cascade",
+        default=",".join(METHODS),
         help="comma-separated subset of "
         + ", ".join(METHODS)
         + " (paper_cnn is skipped when its weights are not shipped)",
@@ -275,8 +282,11 @@ def load_evaluation_datasets(args) -> dict[str, list]:
     from firebot.vision.eval_datasets import load_dlib_scenes, load_thermal_scenes
     from firebot.vision.noise_experiment import degrade_scenes
 
-    if args.thermal_every < 1:
-        raise ValueError(f"--thermal-every must be >= 1, got {args.thermal_every}")
+    if args.thermal_every < 1 or args.paper_thermal_every < 1:
+        raise ValueError(
+            f"--thermal-every ({args.thermal_every}) and --paper-thermal-every "
+            f"({args.paper_thermal_every}) must be >= 1"
+        )
     composites, _ = _composites(args, args.n_composites)
     thermal = load_thermal_scenes(args.data, every=args.thermal_every)
     return {
@@ -303,6 +313,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "n_composites": args.n_composites,
         "thermal_every": args.thermal_every,
+        "paper_thermal_every": args.paper_thermal_every,
         "thermal_upscale": 4,
         "sweep_threshold": args.sweep_threshold,
         "composite": dataclasses.asdict(CompositeConfig(n_scenes=args.n_composites)),
@@ -324,11 +335,14 @@ def run_evaluate(args: argparse.Namespace) -> int:
             dataset, f"{dataset}_{composite_key}"
         )
         for method in methods:
+            subset = scenes
+            if method.name == "paper_cnn" and dataset == "b_thermal":
+                subset = scenes[:: args.paper_thermal_every]
             predictions, seconds = PredictionCache(cache, dataset_key, method).run(
-                scenes, progress, f"{dataset}/{method.name}"
+                subset, progress, f"{dataset}/{method.name}"
             )
             result = score_predictions(
-                predictions, scenes, dataset, method.name, method.operating_threshold, seconds
+                predictions, subset, dataset, method.name, method.operating_threshold, seconds
             )
             results.append(result)
             print(
