@@ -398,8 +398,12 @@ def plot_pr_curves(results):
     import matplotlib.pyplot as plt
 
     datasets = list(dict.fromkeys(r.dataset for r in results))
-    fig, axes = plt.subplots(1, len(datasets), figsize=(3.6 * len(datasets), 3.6), squeeze=False)
-    for ax, dataset in zip(axes[0], datasets, strict=True):
+    ncols = min(3, len(datasets))
+    nrows = -(-len(datasets) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols, 3.3 * nrows), squeeze=False)
+    for ax in axes.flat[len(datasets) :]:
+        ax.axis("off")
+    for ax, dataset in zip(axes.flat, datasets, strict=False):
         for r in (r for r in results if r.dataset == dataset):
             rec, prec = r.metrics.recall_curve, r.metrics.precision_curve
             ax.step(
@@ -413,7 +417,8 @@ def plot_pr_curves(results):
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.02)
         ax.legend(fontsize=7, loc="lower left", title="AP@0.5", title_fontsize=7)
-    axes[0][0].set_ylabel("precision")
+    for row in axes:
+        row[0].set_ylabel("precision")
     fig.tight_layout()
     return fig
 
