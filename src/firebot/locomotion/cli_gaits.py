@@ -104,6 +104,7 @@ def plot_gait_diagram(
         + ("; orange: commanded stance)" if commanded is not None else ")")
     )
     ax.set_title(title)
+    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -122,6 +123,7 @@ def plot_learning_curve(returns: list[float], progress: list[float], path: Path)
     ax2.set_ylabel("progress per episode, m")
     ax.set_title("whole-body Q-learning over support patterns")
     fig.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -151,6 +153,7 @@ def plot_speed_margin(rows: dict[str, dict], path: Path) -> None:
     ax.set_xlabel("minimum static stability margin, m")
     ax.set_ylabel("forward speed, m/s")
     ax.set_title("speed vs stability (simulation)")
+    fig.tight_layout()
     save_figure(fig, path)
 
 
@@ -438,9 +441,10 @@ def plot_recovery(log: RecoveryLog, path: Path, fault: str) -> None:
                 label, (value, float(x.max()) if len(x) else 0.0), rotation=90, fontsize=8, va="top"
             )
     ax.set_xlabel("simulated time, s")
-    ax.set_ylabel("torso x, m")
+    ax.set_ylabel("forward progress (odometer), m")
     ax.set_title(f"stranded ({fault}) → detected → re-learned online")
     ax.legend(fontsize=8, markerscale=3)
+    fig.tight_layout()
     save_figure(fig, path)
 
 
