@@ -164,7 +164,12 @@ def test_dead_leg_relearning_beats_the_unchanged_gait():
         rng=rng,
     )
     assert log.detect_time_s is not None and log.detect_time_s < 5.0
-    relearned = measure_pattern_cycle(walker, learner.greedy_cycle(log.final_state), measure)[0]
+    relearned = measure_pattern_cycle(
+        walker,
+        learner.greedy_cycle(log.final_state),
+        measure,
+        step_height_m=log.final_step_height_m,
+    )[0]
     assert relearned["forward_speed_m_s"] >= 1.5 * unchanged
 
 

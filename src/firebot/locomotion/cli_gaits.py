@@ -493,7 +493,9 @@ def recover_run(
         log.fault_time_s = reached[0] if reached else None
     # The re-learned gait on the faulted robot.
     new_cycle = learner.greedy_cycle(log.final_state)
-    relearned, trace, _ = measure_pattern_cycle(walker, new_cycle, measure)
+    relearned, trace, _ = measure_pattern_cycle(
+        walker, new_cycle, measure, step_height_m=log.final_step_height_m
+    )
 
     def since(a, b):
         return None if a is None or b is None else float(a - b)
@@ -514,6 +516,7 @@ def recover_run(
         else None,
         "intact_cycle": [pattern_label(p) for p in cycle],
         "relearned_cycle": [pattern_label(p) for p in new_cycle],
+        "relearned_step_height_m": log.final_step_height_m,
         "relearned": _summary(relearned),
         "no_relearn": _summary(no_relearn),
         "intact": _summary(intact),

@@ -242,11 +242,13 @@ class PatternStepController:
         self._u_start = self.u.copy()
         self._u_end = self.u.copy()
         self._stance = np.ones(N_LEGS, dtype=bool)
+        self._step_height = self.params.step_height_m
         self.advance = 0.0
 
-    def begin_step(self, stance: np.ndarray) -> float:
-        """Plan the next step with ``stance`` (6,) bool; returns the planned body advance in
-        units of the stride (0…1)."""
+    def begin_step(self, stance: np.ndarray, step_height_m: float | None = None) -> float:
+        """Plan the next step with ``stance`` (6,) bool (and, optionally, a swing clearance other
+        than the gait's); returns the planned body advance in units of the stride (0…1)."""
+        self._step_height = self.params.step_height_m if step_height_m is None else step_height_m
         stance = np.asarray(stance, dtype=bool)
         if stance.shape != (N_LEGS,):
             raise ValueError(f"stance mask must have shape ({N_LEGS},), got {stance.shape}")
@@ -270,7 +272,7 @@ class PatternStepController:
         offsets = np.zeros((N_LEGS, 3))
         offsets[:, :2] = along[:, None] * self.strokes
         offsets[:, 2] = np.where(
-            self._stance, 0.0, swing_lift(np.array(s), self.params.step_height_m)
+            self._stance, 0.0, swing_lift(np.array(s), self._step_height)
         )
         return self.neutral_feet + offsets
 

@@ -15,6 +15,7 @@ probe ends the re-learning.
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -125,6 +126,9 @@ class RelearnConfig:
     probe_steps: int = 12
     """Greedy pattern steps per probe (long enough for the monitor's resume window)."""
     planning_sweeps: int = 30
+    extra_clearances_m: tuple[float, ...] = (0.07,)
+    """Swing clearances besides the gait's own that the re-learner may try, m (a higher step
+    clears an obstacle or a pit's rim; each gets its own Q-table)."""
     budget_s: float = 600.0
     """Simulated time allowed for re-learning, s (the acceptance's 10 minutes)."""
 
@@ -143,6 +147,8 @@ class RecoveryLog:
     falls: int = 0
     false_alarms: int = 0
     """Alarms raised while walking intact, before a dead-leg fault (should stay 0)."""
+    final_step_height_m: float | None = None
+    """Swing clearance of the re-learned gait, m (None when re-learning never started)."""
     final_state: int = 0
     """The support pattern the robot was in when the walk ended (start of the greedy cycle)."""
 
@@ -187,12 +193,17 @@ def walk_and_recover(
     t_origin = walker.physics.sim_time
     odometer = 0.0  # forward progress along the heading, summed over steps (survives resets)
 
-    def step(action: int, phase: str, learn: bool, weight: float) -> bool:
+    clearances = (walker.params.step_height_m, *config.extra_clearances_m)
+    tables = [learner]  # one Q-table per swing clearance once re-learning starts
+
+    def step(action: int, phase: str, learn: bool, weight: float, level: int = 0) -> bool:
         nonlocal state
-        outcome = walker.pattern_step(pattern_to_mask(action))
+        outcome = walker.pattern_step(pattern_to_mask(action), clearances[level])
         if learn:
             reward, _ = step_reward(outcome, stride, learner.config.reward)
-            learner.update(state, action, reward, action, terminal=outcome.fell, weight=weight)
+            tables[level].update(
+                state, action, reward, action, terminal=outcome.fell, weight=weight
+            )
         t = walker.physics.sim_time - t_origin
         nonlocal odometer
         odometer += outcome.progress_m
@@ -231,30 +242,45 @@ def walk_and_recover(
         if walker.physics.sim_time - t_origin - log.fault_time_s > config.budget_s:
             return log
         step(learner.greedy(state), "fault", learn=True, weight=1.0)
-    # Re-learn online. The intact experience is the prior for which 2-cycles to try first.
+    # Re-learn online. The intact experience is the prior for which 2-cycles to try first,
+    # for the gait's own swing clearance and for each extra one (same prior: untried).
     prior = cycle_rewards(learner)
     learner.forget(config.forget_decay)
+    tables.extend(copy.deepcopy(learner) for _ in config.extra_clearances_m)
+    valid_pair = learner.allowed[:, None] & learner.allowed[None, :]
     relearn_start = walker.physics.sim_time - t_origin
-    resumed = False
+    resumed, best = False, 0
     while not resumed and walker.physics.sim_time - t_origin - relearn_start < config.budget_s:
-        # Explore a whole 2-cycle (s, a), drawn by a Boltzmann distribution over its mean
-        # reward (the fault's where tried, else the prior): what worked before the fault is
-        # re-tried first, and a cycle held for a few repetitions is judged in its own rhythm,
-        # not by one transitional step (whose update is skipped for that reason).
-        current = cycle_rewards(learner)
-        values = np.where(np.isfinite(current), current, prior)
-        values[~(learner.allowed[:, None] & learner.allowed[None, :])] = np.nan
-        first, second = _sample_pair(values, config.temperature, rng)
+        # Explore a whole 2-cycle (s, a) at one clearance, drawn by a Boltzmann distribution
+        # over its mean reward (the fault's where tried, else the prior): what worked before
+        # the fault is re-tried first, and a cycle held for a few repetitions is judged in its
+        # own rhythm, not by one transitional step (whose update is skipped for that reason).
+        values = np.stack(
+            [np.where(np.isfinite(c := cycle_rewards(t)), c, prior) for t in tables]
+        )  # (levels, 64, 64)
+        values[:, ~valid_pair] = np.nan
+        level, pair = _sample_pair(
+            values.reshape(len(tables) * values.shape[1], -1), config.temperature, rng
+        )
+        level, first = divmod(level, values.shape[1])
+        second = pair
         for k in range(config.bout_steps):
             action = first if k % 2 == 0 else second
-            step(action, "explore", learn=k > 0, weight=config.experience_weight)
-        learner.plan(config.planning_sweeps)
-        # Judge the probe on greedy steps only, trusting only the fault's experience.
+            step(action, "explore", learn=k > 0, weight=config.experience_weight, level=level)
+        tables[level].plan(config.planning_sweeps)
+        # Judge the probe on greedy steps only, trusting only the fault's experience, at the
+        # clearance whose best tried cycle is the most rewarding.
+        known = [cycle_rewards(t) for t in tables]
+        best = int(np.argmax([np.nanmax(c) if np.isfinite(c).any() else -np.inf for c in known]))
         monitor.reset_history((walker.physics.sim_time - t_origin, odometer))
         for k in range(config.probe_steps):
-            action = learner.greedy(state, known_only=True)
-            if step(action, "probe", learn=k > 0, weight=config.experience_weight):
+            action = tables[best].greedy(state, known_only=True)
+            if step(action, "probe", learn=k > 0, weight=config.experience_weight, level=best):
                 resumed = True
                 break
-        learner.plan(config.planning_sweeps)
+        tables[best].plan(config.planning_sweeps)
+    # The caller's learner becomes the chosen clearance's table.
+    for key in ("q", "visits", "reward_sum", "terminal_count", "weight_sum", "known_only"):
+        setattr(learner, key, copy.deepcopy(getattr(tables[best], key)))
+    log.final_step_height_m = float(clearances[best])
     return log

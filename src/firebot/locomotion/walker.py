@@ -167,12 +167,12 @@ class Walker:
         for k in range(1, n + 1):
             self._apply(generator.foot_targets(k * self.control_dt))
 
-    def pattern_step(self, stance: np.ndarray) -> StepOutcome:
+    def pattern_step(self, stance: np.ndarray, step_height_m: float | None = None) -> StepOutcome:
         """Execute one pattern step (one swing time) with the legs in ``stance`` on the ground."""
         p0 = self.physics.torso_position()[:2]
         heading = self.physics.torso_rotation()[:2, 0]  # torso +x on the ground
         heading = heading / max(float(np.linalg.norm(heading)), 1e-9)
-        advance = self.controller.begin_step(stance)
+        advance = self.controller.begin_step(stance, step_height_m)
         margins, tilts = [], []
         fell = False
         n = self.steps_per_pattern
@@ -227,7 +227,11 @@ def measure_preset(walker: Walker, pattern, measure: MeasureConfig) -> tuple[dic
 
 
 def measure_pattern_cycle(
-    walker: Walker, cycle: list[int], measure: MeasureConfig, lead_in: list[int] | None = None
+    walker: Walker,
+    cycle: list[int],
+    measure: MeasureConfig,
+    lead_in: list[int] | None = None,
+    step_height_m: float | None = None,
 ) -> tuple[dict, GaitTrace, np.ndarray]:
     """Repeat the support-pattern ``cycle`` (after the optional ``lead_in`` patterns) and return
     its metrics, the measurement-window trace and the commanded stance masks (steps, 6)."""
@@ -245,7 +249,7 @@ def measure_pattern_cycle(
     for pattern in sequence:
         mask = pattern_to_mask(pattern)
         commanded.append(mask)
-        walker.pattern_step(mask)
+        walker.pattern_step(mask, step_height_m)
     lead = len(lead_in or []) * step_s
     trace = walker.trace().window(lead + warmup)
     return gait_metrics(trace, fall=walker.fall), trace, np.array(commanded)
