@@ -7,10 +7,11 @@ longer window again reaches a (higher) fraction of it. Two thresholds and two wi
 hysteresis, so normal step-to-step speed ripple never trips it.
 
 :func:`walk_and_recover` walks the learned greedy gait online; when the monitor fires it keeps
-walking while it re-learns: exploration is raised, the Q-table's stored experience is shrunk so
-the fault's experience outweighs it and is weighted in faster, and value sweeps run after every
-bout. Each bout of exploring steps is followed by a greedy probe; the monitor's "resumed" on a
-probe ends the re-learning.
+walking while it re-learns: the Q-table's stored experience is set aside (it still ranks which
+two-step cycles to re-try first), the fault's experience is weighted in 3x, whole cycles are
+explored in rhythm at the gait's own swing clearance or a higher one (one Q-table per clearance,
+since a higher step clears an obstacle or a pit's rim), and value sweeps run after every bout.
+Each bout is followed by a greedy probe; the monitor's "resumed" on a probe ends re-learning.
 """
 
 from __future__ import annotations
