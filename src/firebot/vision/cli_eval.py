@@ -74,9 +74,15 @@ def register_detector_commands(sub: argparse._SubParsersAction) -> None:
     ev.add_argument(
         "--paper-thermal-every",
         type=int,
-        default=4,
+        default=16,
         help="the paper network (slow: no shared computation across its stride) sees every "
-        "k-th scene of the (b) set only (default 4)",
+        "k-th scene of the (b) set only (default 16)",
+    )
+    ev.add_argument(
+        "--paper-composite-every",
+        type=int,
+        default=4,
+        help="and every k-th composite scene of the (c) sets (default 4)",
     )
     ev.add_argument(
         "--methods",
@@ -282,11 +288,11 @@ def load_evaluation_datasets(args) -> dict[str, list]:
     from firebot.vision.eval_datasets import load_dlib_scenes, load_thermal_scenes
     from firebot.vision.noise_experiment import degrade_scenes
 
-    if args.thermal_every < 1 or args.paper_thermal_every < 1:
-        raise ValueError(
-            f"--thermal-every ({args.thermal_every}) and --paper-thermal-every "
-            f"({args.paper_thermal_every}) must be >= 1"
-        )
+    for option in ("thermal_every", "paper_thermal_every", "paper_composite_every"):
+        if getattr(args, option) < 1:
+            raise ValueError(
+                f"--{option.replace('_', '-')} must be >= 1, got {getattr(args, option)}"
+            )
     composites, _ = _composites(args, args.n_composites)
     thermal = load_thermal_scenes(args.data, every=args.thermal_every)
     return {
@@ -314,6 +320,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         "n_composites": args.n_composites,
         "thermal_every": args.thermal_every,
         "paper_thermal_every": args.paper_thermal_every,
+        "paper_composite_every": args.paper_composite_every,
         "thermal_upscale": 4,
         "sweep_threshold": args.sweep_threshold,
         "composite": dataclasses.asdict(CompositeConfig(n_scenes=args.n_composites)),
@@ -336,8 +343,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
         )
         for method in methods:
             subset = scenes
-            if method.name == "paper_cnn" and dataset == "b_thermal":
-                subset = scenes[:: args.paper_thermal_every]
+            if method.name == "paper_cnn":
+                every = args.paper_thermal_every if dataset == "b_thermal" else 1
+                every = args.paper_composite_every if dataset.startswith("c_") else every
+                subset = scenes[::every]
             predictions, seconds = PredictionCache(cache, dataset_key, method).run(
                 subset, progress, f"{dataset}/{method.name}"
             )
