@@ -44,6 +44,28 @@ def _frame() -> np.ndarray:
     return np.ascontiguousarray(frame, np.float32), source
 
 
+def _frames():
+    """Several real 640×480 frames: fused held-out VIFB scenes and the astronaut photo."""
+    import cv2
+    from skimage import data
+
+    from firebot.vision.data import default_data_root
+
+    root = default_data_root()
+    out = []
+    for scene in ("manCall", "snow", "labMan", "fight"):
+        vis = root / "vifb" / "visible" / f"{scene}.jpg"
+        if vis.exists():
+            from firebot.vision.fusion import kalman_fuse
+            from firebot.vision.imageio import load_image
+
+            fused = kalman_fuse(load_image(vis), load_image(root / "vifb" / "infrared" / vis.name))
+            out.append((f"VIFB {scene} (fused)", cv2.resize(fused, (640, 480))))
+    grey = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+    out.append(("scikit-image astronaut", cv2.resize(grey, (640, 480))))
+    return [(n, np.ascontiguousarray(f, np.float32)) for n, f in out]
+
+
 def _time(fn, repeats: int) -> float:
     fn()  # warm-up (thread pools, allocator)
     times = []
@@ -83,25 +105,22 @@ def main() -> None:
     print(f"  speed-up: {t_ref / t_fast:.1f}×   max |Δ score| = {np.max(np.abs(fast - ref)):.2e}")
 
     detector = Detector.load()
-    t_det = _time(lambda: detector.detect_frame(frame), args.repeats)
-    grey8 = to_uint8(frame)
-    haar = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
-    cv2.setNumThreads(args.threads)
-    t_haar40 = _time(lambda: haar.detectMultiScale(grey8, minSize=(40, 40)), args.repeats)
-    t_haar = _time(lambda: haar.detectMultiScale(grey8), args.repeats)
     paper_det = Detector(paper, config=detector.config)
     t_paper_det = _time(lambda: paper_det.detect_frame(frame), 1)
-    print("full pyramid, faces 40 px to the whole frame:")
-    print(f"  deep CNN detector (default):          {t_det * 1000:8.1f} ms")
-    print(
-        f"  OpenCV Haar, minSize 40 (same range):  {t_haar40 * 1000:8.1f} ms "
-        f"→ CNN is {t_haar40 / t_det:.2f}× faster"
-    )
-    print(
-        f"  OpenCV Haar, default minSize (24 px):  {t_haar * 1000:8.1f} ms "
-        f"→ CNN is {t_haar / t_det:.2f}× faster"
-    )
-    print(f"  paper CNN through the same pyramid:    {t_paper_det * 1000:8.1f} ms")
+    haar = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
+    cv2.setNumThreads(args.threads)
+    print("full pyramid, faces 40 px to the whole frame (640×480 each):")
+    print(f"  paper CNN through the same pyramid ({source}): {t_paper_det * 1000:.0f} ms")
+    print(f"  {'frame':34s} {'cascade CNN':>12s} {'Haar min 40':>12s} {'Haar default':>13s}  ratio")
+    for name, img in _frames():
+        grey8 = to_uint8(img)
+        t_det = _time(lambda img=img: detector.detect_frame(img), args.repeats)
+        t_haar40 = _time(lambda g=grey8: haar.detectMultiScale(g, minSize=(40, 40)), args.repeats)
+        t_haar = _time(lambda g=grey8: haar.detectMultiScale(g), args.repeats)
+        print(
+            f"  {name:34s} {t_det * 1000:9.0f} ms {t_haar40 * 1000:9.0f} ms {t_haar * 1000:10.0f} ms"
+            f"  Haar(40)/CNN = {t_haar40 / t_det:.2f}"
+        )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (max RSS of this process): {peak_mb:.0f} MB")
 

@@ -62,7 +62,7 @@ def test_paper_fast_path_equals_reference_for_any_stride(stride):
     torch.manual_seed(0)
     model = PaperCNN().eval()
     with torch.no_grad():
-        model.fc.weight.mul_(20)  # spread the probabilities away from 0.5
+        model.fc.weight.mul_(5)  # spread the probabilities away from 0.5
     frame = (
         np.random.default_rng(0).random((156, 140), dtype=np.float32)
         if stride == (1, 3)

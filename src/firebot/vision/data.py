@@ -40,6 +40,9 @@ THERMAL_HELDOUT_PARTICIPANTS = (5, 6)
 """thermal_faces_boxes participants held out (with every ``group1_*`` shot) for evaluation."""
 VIFB_VAL_SCENES = ("fight", "labMan", "manCall", "snow", "walking")
 """VIFB scene pairs held out from training (validation negatives, composite backgrounds)."""
+VIFB_SCENES_WITH_FACES = ("labMan",)
+"""VIFB scenes showing a real, unlabelled face big enough to detect (the man in labMan, about
+50 px): composites pasted into them have one face more than their boxes say."""
 TNO_VAL_PARTS = ("part_2",)
 """TNO fire sequence parts held out from training."""
 LFW_VAL_MODULUS = 10
@@ -376,7 +379,7 @@ def scene_images(
     base = _root(root)
     out = []
     for vis in sorted((base / "vifb" / "visible").glob("*.jpg")):
-        if (vis.stem in VIFB_VAL_SCENES) != (split == "val"):
+        if (vis.stem in VIFB_VAL_SCENES) != (split == "val") or vis.stem in VIFB_SCENES_WITH_FACES:
             continue
         if limit is not None and len(out) >= limit:
             return out[:limit]

@@ -76,13 +76,16 @@ class DetectConfig:
     """Keep windows scoring at least this; None = the model's classification threshold."""
     nms_iou: float = 0.3
     """Non-maximum suppression: drop a box overlapping a better one by more than this IoU."""
+    nms_containment: float = 0.6
+    """Also drop a box when more than this fraction of it lies inside a better box (face
+    parts found at a smaller scale inside a detected face)."""
     max_detections: int = 200
     """Keep at most this many boxes after NMS (best first)."""
     paper_stride: tuple[int, int] = (PAPER_STRIDE_ROWS, PAPER_STRIDE_COLS)
     """Rows, columns per window step for the paper's network (paper: 15, 13)."""
     cascade: bool = True
     """Use the proposal stage in front of the deep net when the model has one."""
-    cascade_threshold: float = 0.5
+    cascade_threshold: float = 0.3
     """Windows whose proposal-stage probability is below this are rejected unseen."""
     torch_threads: int = 1
     """CPU threads for inference. One: the per-level tensors are small, and on a busy 2-core
@@ -90,8 +93,17 @@ class DetectConfig:
     first convolution of a 208×156 level)."""
 
 
-def nms(boxes: np.ndarray, scores: np.ndarray, iou: float, limit: int | None = None) -> np.ndarray:
-    """Greedy non-maximum suppression; indices of the kept boxes, best first."""
+def nms(
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    iou: float,
+    limit: int | None = None,
+    containment: float = 1.0,
+) -> np.ndarray:
+    """Greedy non-maximum suppression; indices of the kept boxes, best first.
+
+    A box is also dropped when more than ``containment`` of its own area lies inside a better
+    box (a nose-and-mouth window inside a detected face has a small IoU with it)."""
     order = np.argsort(-scores, kind="stable")
     x0, y0, x1, y1 = boxes.T
     area = (x1 - x0) * (y1 - y0)
@@ -104,7 +116,8 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou: float, limit: int | None = N
         h = np.clip(np.minimum(y1[i], y1[rest]) - np.maximum(y0[i], y0[rest]), 0, None)
         inter = w * h
         union = area[i] + area[rest] - inter
-        order = rest[inter / np.maximum(union, 1e-12) <= iou]
+        inside = inter / np.maximum(area[rest], 1e-12)
+        order = rest[(inter / np.maximum(union, 1e-12) <= iou) & (inside <= containment)]
     return np.array(keep, dtype=np.int64)
 
 
@@ -341,7 +354,7 @@ class Detector:
         thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
         keep = scores >= thr
         boxes, scores = boxes[keep], scores[keep]
-        idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections)
+        idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections, cfg.nms_containment)
         return [Detection(tuple(float(v) for v in boxes[i]), float(scores[i])) for i in idx]
 
     def detect(self, visible=None, thermal=None, **overrides) -> list[Detection]:
