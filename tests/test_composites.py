@@ -41,6 +41,7 @@ def test_faces_are_validation_subjects_and_scenes_held_out(shared_data, faces):
 
     assert all(is_rgbt_val_subject(rgbt_subject(f.name)) for f in faces)
     names = heldout_scene_names(shared_data)
+    assert "vifb/labMan" not in names  # it shows a real, unlabelled face
     assert names and all(
         n.split("/")[1] in VIFB_VAL_SCENES or n.split("/")[1] in TNO_VAL_PARTS for n in names
     )

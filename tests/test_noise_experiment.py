@@ -101,7 +101,7 @@ def test_composite_ap_curve_with_haar(shared_data):
     from firebot.vision.noise_experiment import composite_ap_curve
 
     faces = load_face_pairs(shared_data, limit=8)
-    backgrounds = load_scene_pairs(["vifb/labMan", "tno/part_2/heli5"], shared_data)
+    backgrounds = load_scene_pairs(["vifb/snow", "tno/part_2/heli5"], shared_data)
     scenes = make_composite_scenes(faces, backgrounds, CompositeConfig(n_scenes=3), seed=0)
     rows = composite_ap_curve([haar_method()], scenes, (0.0, 0.5), 3, seed=0)
     assert [(r["density"], r["median_filter"]) for r in rows] == [

@@ -16,7 +16,8 @@ validation crops: IoU 0.82). Both count as hits when well placed; neither is fav
 The evaluation also reports AP at IoU 0.3, which is insensitive to the convention.
 
 The scenes' own people stay in the scenes: most are far below the 40 px the detectors search,
-but a face a detector finds there counts against it, the same for every method.
+but a face a detector finds there counts against it, the same for every method. The one
+background with a face big enough to find (VIFB labMan) is not used.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from firebot.vision.data import TNO_VAL_PARTS, VIFB_VAL_SCENES, rgbt_pairs
+from firebot.vision.data import TNO_VAL_PARTS, VIFB_SCENES_WITH_FACES, VIFB_VAL_SCENES, rgbt_pairs
 from firebot.vision.eval_datasets import BoxedScene, _load_grey, shared_data_root
 
 
@@ -100,10 +101,16 @@ def load_face_pairs(
 
 
 def heldout_scene_names(root: str | os.PathLike | None = None) -> list[str]:
-    """Scene pairs kept out of the detector's training negatives (data.py's constants)."""
+    """Scene pairs kept out of the detector's training negatives (data.py's constants).
+
+    Scenes with a real, unlabelled face (``VIFB_SCENES_WITH_FACES``: labMan) are left out: a
+    detector finding that face would be counted wrong.
+    """
     names = []
     for name, _v, _t in scene_pair_paths(root):
         source, *rest = name.split("/")
+        if source == "vifb" and rest[0] in VIFB_SCENES_WITH_FACES:
+            continue
         if (source == "vifb" and rest[0] in VIFB_VAL_SCENES) or (
             source == "tno" and rest[0] in TNO_VAL_PARTS
         ):
