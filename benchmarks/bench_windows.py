@@ -91,26 +91,12 @@ def main() -> None:
     from firebot.vision.windows import paper_fast_scores, reference_scores
 
     frame, source = _frame()
-    print(f"frame: 640×480 ({source}); torch threads {args.threads}")
-
-    paper, _ = load_model(PAPER_WEIGHTS)
-    t0 = time.perf_counter()
-    ref, rows, cols = reference_scores(paper, frame)
-    t_ref = time.perf_counter() - t0
-    t_fast = _time(lambda: paper_fast_scores(paper, frame), args.repeats)
-    fast, _, _ = paper_fast_scores(paper, frame)
-    print(f"paper net, paper stride: {len(rows)}×{len(cols)} = {ref.size} windows")
-    print(f"  reference (crop every window): {t_ref * 1000:8.1f} ms")
-    print(f"  fast path (shared conv):       {t_fast * 1000:8.1f} ms")
-    print(f"  speed-up: {t_ref / t_fast:.1f}×   max |Δ score| = {np.max(np.abs(fast - ref)):.2e}")
+    print(f"torch threads {args.threads} for the paper-net part; detection runs single-threaded")
 
     detector = Detector.load()
-    paper_det = Detector(paper, config=detector.config)
-    t_paper_det = _time(lambda: paper_det.detect_frame(frame), 1)
     haar = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
     cv2.setNumThreads(args.threads)
     print("full pyramid, faces 40 px to the whole frame (640×480 each):")
-    print(f"  paper CNN through the same pyramid ({source}): {t_paper_det * 1000:.0f} ms")
     print(f"  {'frame':34s} {'cascade CNN':>12s} {'Haar min 40':>12s} {'Haar default':>13s}  ratio")
     for name, img in _frames():
         grey8 = to_uint8(img)
@@ -122,7 +108,28 @@ def main() -> None:
             f"  Haar(40)/CNN = {t_haar40 / t_det:.2f}"
         )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory (max RSS of this process): {peak_mb:.0f} MB")
+    print(f"peak memory after the detector runs (max RSS of this process): {peak_mb:.0f} MB")
+
+    paper, _ = load_model(PAPER_WEIGHTS)
+    torch.set_num_threads(args.threads)
+    print(f"paper net on {source}, 640×480, paper stride (13 columns, 15 rows):")
+    t0 = time.perf_counter()
+    ref, rows, cols = reference_scores(paper, frame)
+    t_ref = time.perf_counter() - t0
+    t_fast = _time(lambda: paper_fast_scores(paper, frame), args.repeats)
+    fast, _, _ = paper_fast_scores(paper, frame)
+    print(f"  {len(rows)}×{len(cols)} = {ref.size} windows")
+    print(f"  reference (crop every window): {t_ref * 1000:8.1f} ms")
+    print(f"  fast path (shared conv):       {t_fast * 1000:8.1f} ms")
+    print(f"  speed-up: {t_ref / t_fast:.1f}×   max |Δ score| = {np.max(np.abs(fast - ref)):.2e}")
+    paper_det = Detector(paper, config=detector.config)
+    t_paper_det = _time(lambda: paper_det.detect_frame(frame), 1)
+    print(
+        f"  paper CNN through the full pyramid: {t_paper_det * 1000:.0f} ms "
+        "(it upscales the frame 3.25× for 40 px faces)"
+    )
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak memory including the paper-net runs: {peak_mb:.0f} MB")
 
 
 if __name__ == "__main__":

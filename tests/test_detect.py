@@ -225,6 +225,10 @@ def test_train_smoke_resume_equals_uninterrupted(shared_data, tmp_path):
         "10",
         "--mine-after-epoch",
         "1",
+        "--windows-per-epoch",
+        "64",
+        "--mine-min-face",
+        "120",
     ]
     small = {"rgbt_limit": 6, "scene_limit": 2}
     import firebot.vision.train as train_mod
