@@ -79,7 +79,12 @@ def _time(fn, repeats: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="CPU threads for torch and OpenCV (1: the machine is shared)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
