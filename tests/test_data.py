@@ -91,7 +91,10 @@ def test_every_thermal_label_file_parses(shared_data):
     assert len(labels) == 1051
     boxes = np.concatenate([b for b in labels.values() if len(b)])
     assert len(boxes) >= 1400
-    assert np.all((boxes >= 0) & (boxes <= 1)) and np.all(boxes[:, 2:] > 0)
+    assert np.all((boxes >= 0) & (boxes <= 1))
+    # One label in the data is a zero-width stray click (group1_7: w = 0, h = 0.008); the
+    # window builder's min_size drops it, everything else has a real extent.
+    assert np.sum(np.any(boxes[:, 2:] <= 0, axis=1)) == 1
     assert len(labels["group1_16"]) == 6  # the file whose class digits run into cx
 
 

@@ -105,7 +105,7 @@ def test_cascade_scores_equal_the_deep_score_map():
     det = Detector.load()
     assert det.proposal is not None
     frame = _scene(240, 320)
-    boxes_c, scores_c = det._cascade_level(frame, 60.0, threshold=0.0)
+    boxes_c, scores_c, _level = det._cascade_level(frame, 60.0, threshold=0.0)
     boxes_d, scores_d = det._conv_level(frame, 60.0)
     assert len(boxes_c) > 20
     lookup = {tuple(np.round(b, 3)): s for b, s in zip(boxes_d, scores_d, strict=True)}
