@@ -55,6 +55,32 @@ def test_nms_keeps_the_best_of_overlapping_boxes():
     assert keep.tolist() == [1, 2]
 
 
+def test_default_min_face_follows_small_frames():
+    """40 px on a 640×480 frame, 12 px on the 160×120 thermal camera's frames."""
+    from firebot.vision.detect import resolved_min_face
+
+    assert resolved_min_face((480, 640), DetectConfig()) == 40
+    assert resolved_min_face((120, 160), DetectConfig()) == 12
+    assert resolved_min_face((120, 160), DetectConfig(min_face=30)) == 30
+
+
+@pytest.mark.shared_data
+def test_small_thermal_faces_are_found(shared_data):
+    """On held-out 160×120 thermal scenes (participants 5, 6) most boxed faces are detected."""
+    labels = vdata.load_thermal_boxes(shared_data)
+    det = Detector.load()
+    found = total = 0
+    stems = sorted(k for k in labels if vdata.thermal_participant(k) in ("5", "6"))[::20]
+    for stem in stems:
+        img = load_image(shared_data / "thermal_faces_boxes" / "images" / f"{stem}.jpeg")
+        gt = vdata.yolo_to_pixel_boxes(labels[stem], img.shape[1], img.shape[0])
+        dets = det.detect(thermal=img)
+        for box in gt:
+            total += 1
+            found += any(_iou(d.box, box) >= 0.3 for d in dets)
+    assert total >= 10 and found / total >= 0.5, (found, total)
+
+
 def test_pyramid_spans_min_face_to_whole_frame():
     """Face widths grow by scale_step from min_face up to the largest window that fits."""
     widths = pyramid_face_widths((480, 640), DetectConfig(min_face=40, scale_step=1.2))
@@ -104,7 +130,9 @@ def test_bad_inputs_are_clear_errors():
     """Too small, mismatched sizes, no image, wrong window shape: each names the problem."""
     det = Detector.load()
     with pytest.raises(ValueError, match="smaller than one detection window"):
-        det.detect(np.zeros((30, 30), np.float32))
+        det.detect(np.zeros((10, 10), np.float32))
+    with pytest.raises(ValueError, match="smaller than one detection window"):
+        det.detect(np.zeros((30, 30), np.float32), min_face=40)
     with pytest.raises(ValueError, match="does not match visible image size"):
         det.detect(np.zeros((200, 200, 3), np.uint8), np.zeros((200, 210), np.uint8))
     with pytest.raises(ValueError, match="give a visible image"):

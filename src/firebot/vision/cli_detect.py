@@ -24,7 +24,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     det.add_argument("--thermal-dir", help="folder of thermal images (batch mode)")
     det.add_argument("--out", required=True, help="output folder")
     det.add_argument("--weights", help="weights file (default: the shipped model)")
-    det.add_argument("--min-face", type=float, default=40.0, help="smallest face width, px (40)")
+    det.add_argument(
+        "--min-face",
+        type=float,
+        default=None,
+        help="smallest face width, px (default 40, or a tenth of a small frame's "
+        "shorter side, at least 12",
+    )
     det.add_argument(
         "--threshold", type=float, default=None, help="score threshold (default: the model's, 0.5)"
     )

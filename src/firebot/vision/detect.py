@@ -66,8 +66,10 @@ class Detection:
 class DetectConfig:
     """Pyramid and merging options."""
 
-    min_face: float = 40.0
-    """Smallest face width searched, in input pixels (issue: about 40 px)."""
+    min_face: float | None = None
+    """Smallest face width searched, in input pixels. None: 40 px (the issue's figure), or a
+    tenth of the frame's shorter side when that is smaller (the 160×120 thermal camera's faces
+    are 8–20 px wide), but never below ``SMALLEST_FACE``."""
     max_face: float | None = None
     """Largest face width searched; None = the whole frame."""
     scale_step: float = 1.2
@@ -121,6 +123,17 @@ def nms(
     return np.array(keep, dtype=np.int64)
 
 
+SMALLEST_FACE = 12.0
+"""Default floor of ``min_face``: the deep net's level is then the frame upscaled 26/12 ≈ 2.2×."""
+
+
+def resolved_min_face(shape: tuple[int, int], config: DetectConfig) -> float:
+    """``config.min_face``, or the default rule when it is None (see ``DetectConfig``)."""
+    if config.min_face is not None:
+        return float(config.min_face)
+    return max(SMALLEST_FACE, min(40.0, min(shape) / 10.0))
+
+
 def pyramid_face_widths(shape: tuple[int, int], config: DetectConfig) -> list[float]:
     """Face widths (input pixels) of the pyramid levels, from ``min_face`` to the frame."""
     rows, cols = shape
@@ -128,7 +141,7 @@ def pyramid_face_widths(shape: tuple[int, int], config: DetectConfig) -> list[fl
     if config.max_face is not None:
         largest = min(largest, config.max_face)
     widths = []
-    f = float(config.min_face)
+    f = resolved_min_face(shape, config)
     while f <= largest + 1e-9:
         widths.append(f)
         f *= config.scale_step
@@ -245,11 +258,12 @@ class Detector:
         """All scored windows of the pyramid: (boxes (M, 4) input pixels, scores (M,))."""
         cfg = config or self.config
         rows, cols = frame.shape
-        min_rows = cfg.min_face * WINDOW_ROWS / WINDOW_COLS
-        if rows < min_rows - 1e-9 or cols < cfg.min_face - 1e-9:
+        min_face = resolved_min_face(frame.shape, cfg)
+        min_rows = min_face * WINDOW_ROWS / WINDOW_COLS
+        if rows < min_rows - 1e-9 or cols < min_face - 1e-9:
             raise ValueError(
                 f"image {rows}×{cols} (rows × columns) is smaller than one detection window "
-                f"({min_rows:.0f}×{cfg.min_face:.0f} px at min_face={cfg.min_face:g}); give a "
+                f"({min_rows:.0f}×{min_face:.0f} px at min_face={min_face:g}); give a "
                 "bigger image or a smaller min_face"
             )
         with _torch_threads(cfg.torch_threads):
