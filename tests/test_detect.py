@@ -81,6 +81,22 @@ def test_small_thermal_faces_are_found(shared_data):
     assert total >= 10 and found / total >= 0.5, (found, total)
 
 
+def test_box_scale_shrinks_boxes_about_their_centres():
+    """box_scale=0.8 returns the same detections with boxes 0.8× as wide and high."""
+    from skimage import data
+
+    det = Detector.load()
+    a = det.detect(data.astronaut(), score_threshold=0.0, max_detections=5)
+    b = det.detect(data.astronaut(), score_threshold=0.0, max_detections=5, box_scale=0.8)
+    for da, db in zip(a, b, strict=True):
+        assert da.score == db.score
+        np.testing.assert_allclose(
+            np.subtract(db.box[2:], db.box[:2]),
+            0.8 * np.subtract(da.box[2:], da.box[:2]),
+            rtol=1e-9,
+        )
+
+
 def test_pyramid_spans_min_face_to_whole_frame():
     """Face widths grow by scale_step from min_face up to the largest window that fits."""
     widths = pyramid_face_widths((480, 640), DetectConfig(min_face=40, scale_step=1.2))

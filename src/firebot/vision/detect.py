@@ -81,6 +81,9 @@ class DetectConfig:
     nms_containment: float = 0.6
     """Also drop a box when more than this fraction of it lies inside a better box (face
     parts found at a smaller scale inside a detected face)."""
+    box_scale: float = 1.0
+    """Scale each returned box about its centre. 1 = the window (the whole head, as the
+    faces_rgbt crops); about 0.8 matches tight face boxes (YOLO thermal boxes, dlib's)."""
     max_detections: int = 200
     """Keep at most this many boxes after NMS (best first)."""
     paper_stride: tuple[int, int] = (PAPER_STRIDE_ROWS, PAPER_STRIDE_COLS)
@@ -369,6 +372,10 @@ class Detector:
         keep = scores >= thr
         boxes, scores = boxes[keep], scores[keep]
         idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections, cfg.nms_containment)
+        if cfg.box_scale != 1.0:
+            centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+            half = (boxes[:, 2:] - boxes[:, :2]) / 2 * cfg.box_scale
+            boxes = np.concatenate([centre - half, centre + half], axis=1)
         return [Detection(tuple(float(v) for v in boxes[i]), float(scores[i])) for i in idx]
 
     def detect(self, visible=None, thermal=None, **overrides) -> list[Detection]:
