@@ -94,11 +94,13 @@ def main(argv: list[str] | None = None) -> int:
     images.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(eval_dir / "pr_curves.png", images / "detection_eval_pr_curves.png")
     shutil.copyfile(noise_dir / "noise.png", images / "detection_eval_noise.png")
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(
-        f"Machine: {platform.machine()}, {platform.python_version()}; peak RSS {peak_mb:.0f} MB;"
-        f" wall time {', '.join(f'{k} {v / 60:.1f} min' for k, v in seconds.items()) or 'n/a'}"
-    )
+    if seconds:
+        peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        timing = ", ".join(f"{k} {v / 60:.1f} min" for k, v in seconds.items())
+        print(
+            f"Machine: {platform.machine()}, Python {platform.python_version()}; "
+            f"peak RSS {peak_mb:.0f} MB; wall time {timing}"
+        )
     print()
     print(evaluation_markdown(_read_csv(eval_dir / "evaluation.csv")))
     print()
