@@ -471,8 +471,12 @@ def load_checkpoint(
             arrays = {k: npz[k] for k in ("q", "reward_model", "visits", "episodes_done")}
     except KeyError as error:
         raise ValueError(f"Q-table file {path} is missing the array {error}") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
-        raise ValueError(f"Q-table file {path} is corrupt (not a readable .npz: {error})") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError):
+        # numpy's own message here talks of pickles, which would mislead: we never load them
+        raise ValueError(
+            f"Q-table file {path} is corrupt (not a readable .npz archive); "
+            "delete it or start without --resume"
+        ) from None
 
     expected_shape = tuple(np.asarray(successor).shape)
     for name in ("q", "reward_model", "visits"):
