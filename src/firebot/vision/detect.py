@@ -36,6 +36,7 @@ from firebot.vision.windows import (
     block_mean,
     conv_score_map,
     deep_fast_scores,
+    deep_scores_at,
     paper_fast_scores,
 )
 
@@ -45,6 +46,10 @@ DEFAULT_WEIGHTS = WEIGHTS_DIR / "detector.safetensors"
 CROP_FRACTION_LIMIT = 0.04
 """Above this fraction of a level's windows proposed, the cascade's second stage runs over the
 whole level instead of on crops (a crop costs about 20 windows of a shared full-level pass)."""
+USE_SPARSE_SECOND_STAGE = True
+"""Score the cascade's proposals with ``deep_scores_at`` (the deep net evaluated only where
+the proposed windows read; 1.5–2× faster than the paths below on textured 640×480 frames).
+False: the earlier paths, a full-level pass or crops (kept as the comparison in the tests)."""
 PROPOSAL_NAME = "proposal.safetensors"
 """The cascade's first stage, looked up beside a deep model's weights."""
 PAPER_WEIGHTS = WEIGHTS_DIR / "paper_cnn.safetensors"
@@ -333,7 +338,10 @@ class Detector:
         ii, jj = np.nonzero(first[:n_r, :n_c] >= threshold)
         if len(ii) == 0:
             return np.zeros((0, 4)), np.zeros(0), level
-        if len(ii) > CROP_FRACTION_LIMIT * n_r * n_c:
+        if USE_SPARSE_SECOND_STAGE:
+            # Only what the proposed windows read (see windows.deep_scores_at); same scores.
+            second = deep_scores_at(self.model, level, ii, jj)
+        elif len(ii) > CROP_FRACTION_LIMIT * n_r * n_c:
             # Many proposals: one fully convolutional pass over the level is cheaper than
             # scoring the crops one by one (it shares the convolutions); same scores.
             second = deep_fast_scores(self.model, level)[ii, jj]

@@ -19,11 +19,13 @@ stem-pooled frame and returns a score map on a grid of ``map_stride`` (20) pixel
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import torch
 from torch.nn import functional as F
 
-from firebot.vision.cnn import WINDOW_COLS, WINDOW_ROWS, DeepCNN, PaperCNN
+from firebot.vision.cnn import WINDOW_COLS, WINDOW_ROWS, DeepCNN, PaperCNN, max_pool2
 
 PAPER_STRIDE_ROWS = 15
 """Rows per window step (paper: 15)."""
@@ -139,14 +141,200 @@ def paper_fast_scores(
     return scores.astype(np.float32), rows, cols
 
 
-@torch.no_grad()
+USE_MKLDNN = torch.backends.mkldnn.is_available()
+"""Run ``conv_score_map`` on oneDNN (MKL-DNN) tensors: the same convolution kernels as the
+plain path without its per-layer layout conversions (measured 1.4× faster on a 312×416
+level, scores equal). Set False to run ``model.score_map`` itself (the tests compare both)."""
+
+_MKLDNN_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _weights_key(model) -> tuple:
+    # A parameter's _version counts its in-place changes (optimiser steps, load_state_dict),
+    # so a cached copy is rebuilt whenever the model's weights change.
+    return tuple((p.data_ptr(), p._version) for p in model.parameters())
+
+
+class _OneDnnConv:
+    """A Conv2d's weights reordered once for oneDNN; called on oneDNN tensors (what
+    ``torch.utils.mkldnn.MkldnnConv2d`` does, without its deprecated TorchScript)."""
+
+    def __init__(self, layer: torch.nn.Conv2d):
+        self.args = (list(layer.padding), list(layer.stride), list(layer.dilation), layer.groups)
+        weight = layer.weight.detach().to_mkldnn()
+        self.weight = torch._C._nn.mkldnn_reorder_conv2d_weight(weight, *self.args)
+        self.bias = layer.bias.detach().to_mkldnn()
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.mkldnn_convolution(x, self.weight, self.bias, *self.args)
+
+
+def _mkldnn_layers(model):
+    """The layers of ``model.score_map`` as oneDNN modules, in order, or None when the model
+    is not one of the two fully convolutional nets (then the plain path runs)."""
+    from firebot.vision.cnn import ProposalCNN
+
+    if not isinstance(model, (DeepCNN, ProposalCNN)) or model.training:
+        return None
+    key = _weights_key(model)
+    cached = _MKLDNN_CACHE.get(model)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+
+    def conv(layer):
+        return _OneDnnConv(layer)
+
+    # ReLU after the 2×2 max pooling instead of before: equal values (ReLU is monotone),
+    # a quarter of the work.
+    if isinstance(model, DeepCNN):
+        plan = [(conv(model.conv1), True), (conv(model.conv2), True), (conv(model.conv3), False)]
+    else:
+        plan = [(conv(model.conv1), True), (conv(model.conv2), False)]
+    layers = (plan, conv(model.head))
+    _MKLDNN_CACHE[model] = (key, layers)
+    return layers
+
+
+def _mkldnn_logits(layers, x: torch.Tensor) -> torch.Tensor:
+    plan, head = layers
+    y = x.to_mkldnn()
+    for layer, pool in plan:
+        y = layer(y)
+        if pool:
+            y = F.max_pool2d(y, 2)  # floor, like cnn.max_pool2
+        y = F.relu(y)
+    return head(y).to_dense()
+
+
+@torch.inference_mode()
 def conv_score_map(model, pooled: np.ndarray) -> np.ndarray:
     """Face probabilities of a fully convolutional net (DeepCNN / ProposalCNN) on stem-pooled
     images (N, h, w) → (N, h', w')."""
     x = torch.from_numpy(np.ascontiguousarray(pooled, dtype=np.float32))[:, None]
-    logits = model.score_map(x)  # (N, 2, h', w')
+    layers = _mkldnn_layers(model) if USE_MKLDNN else None
+    logits = model.score_map(x) if layers is None else _mkldnn_logits(layers, x)  # (N, 2, h', w')
     diff = (logits[:, 1] - logits[:, 0]).double().numpy()
     return (1.0 / (1.0 + np.exp(-diff))).astype(np.float32)  # softmax(l)[1] = sigmoid(l1 - l0)
+
+
+def _dense_layer(model: DeepCNN, index: int, x: torch.Tensor) -> torch.Tensor:
+    """Layer ``index`` (0: conv1, 1: conv2, 2: conv3) of a DeepCNN with its pooling and ReLU,
+    dense over (1, c, h, w) → (1, c', h', w') (ReLU after the pooling: the same values)."""
+    layer = (model.conv1, model.conv2, model.conv3)[index]
+    pool = index < 2
+    layers = _mkldnn_layers(model) if USE_MKLDNN else None
+    if layers is None:
+        y = layer(x)
+        return F.relu(max_pool2(y) if pool else y)
+    y = layers[0][index][0](x.to_mkldnn())
+    return F.relu(F.max_pool2d(y, 2) if pool else y).to_dense()
+
+
+def _channels_last_table(x: torch.Tensor) -> torch.Tensor:
+    """(1, c, h, w) → (h·w, c): one row of channels per map entry."""
+    return x[0].permute(1, 2, 0).reshape(-1, x.shape[1]).contiguous()
+
+
+DENSE_FRACTION = 0.7
+"""In ``deep_scores_at``, a layer runs densely (oneDNN convolution) instead of as a gathered
+matrix product when the asked windows read more than this fraction of its output map
+(measured: a gathered product costs about 1.3× a dense convolution per output entry)."""
+
+
+def _offsets(rows: int, cols: int, width: int) -> np.ndarray:
+    """Flat offsets of a rows × cols block's entries in a map ``width`` entries wide."""
+    return (np.arange(rows)[:, None] * width + np.arange(cols)[None]).ravel()
+
+
+def _spread(flat: np.ndarray, width: int, rows: int, cols: int, new_width: int, stride: int = 1):
+    """Sorted unique flat indices (in a map ``new_width`` wide) of the rows × cols blocks at
+    ``stride``·(r, c) for every entry (r, c) of ``flat`` (a map ``width`` wide)."""
+    r, c = np.divmod(flat, width)
+    base = stride * r * new_width + stride * c
+    mask = np.zeros(int(base.max()) + (rows - 1) * new_width + cols, bool)
+    for offset in _offsets(rows, cols, new_width):
+        mask[base + offset] = True
+    return np.flatnonzero(mask)
+
+
+def _slots(flat: np.ndarray, size: int) -> np.ndarray:
+    slot = np.full(size, -1, dtype=np.int64)
+    slot[flat] = np.arange(len(flat))
+    return slot
+
+
+def _sparse_conv(table, slot, out_flat, out_width, in_width, layer) -> torch.Tensor:
+    """A valid convolution (plus bias) evaluated only at the output entries ``out_flat`` as one
+    matrix product; the input is the rows of ``table`` (entries, channels) found through
+    ``slot`` (input flat index → row)."""
+    kr, kc = layer.kernel_size
+    r, c = np.divmod(out_flat, out_width)
+    taps = (r * in_width + c)[:, None] + _offsets(kr, kc, in_width)
+    taps = torch.from_numpy(taps.ravel() if slot is None else slot[taps.ravel()])
+    # (K, taps · channels), taps row-major
+    patches = torch.index_select(table, 0, taps).reshape(len(out_flat), -1)
+    weight = layer.weight.permute(0, 2, 3, 1).reshape(layer.out_channels, -1)
+    return torch.addmm(layer.bias, patches, weight.t())
+
+
+@torch.inference_mode()
+def deep_scores_at(model: DeepCNN, pooled_frame: np.ndarray, ii, jj) -> np.ndarray:
+    """``deep_fast_scores(model, pooled_frame)[ii, jj]`` computing only what those entries read.
+
+    The cascade asks for the deep score of a few percent of a level's windows, spread over the
+    whole level. The first convolution runs densely on the rectangle around them (cut at
+    multiples of the map stride: the same pooling grid, the same values); conv2, conv3 and the
+    head, written as matrix products over gathered taps, run only at the entries the asked
+    windows read (about a third to two thirds of each map on textured scenes) unless that is
+    most of the map (``DENSE_FRACTION``). Equal to the dense map up to float rounding
+    (≤ 1e-6)."""
+    if not isinstance(model, DeepCNN):
+        raise TypeError(f"deep_scores_at needs a DeepCNN, got {type(model).__name__}")
+    ii, jj = np.asarray(ii, dtype=np.int64), np.asarray(jj, dtype=np.int64)
+    if len(ii) == 0:
+        return np.zeros(0, np.float32)
+    cfg = model.config
+    step = cfg.map_stride // cfg.stem_pool
+    hk, wk = cfg.window_rows // cfg.stem_pool, cfg.window_cols // cfg.stem_pool
+    pooled_frame = check_frame(pooled_frame, hk, wk)
+    r0, c0, r1, c1 = int(ii.min()), int(jj.min()), int(ii.max()), int(jj.max())
+    if step * r1 + hk > pooled_frame.shape[0] or step * c1 + wk > pooled_frame.shape[1]:
+        raise ValueError("asked for a window that does not fit in the frame")
+    sub = pooled_frame[step * r0 : step * r1 + hk, step * c0 : step * c1 + wk]
+    ii, jj = ii - r0, jj - c0
+    x = torch.from_numpy(np.ascontiguousarray(sub))[None, None]
+    pool1 = _dense_layer(model, 0, x)  # (1, c1, h1, w1)
+    h1, w1 = pool1.shape[2:]
+    conv2, conv3, head = model.conv2, model.conv3, model.head
+    # Map sizes: conv2 output, pool2 output (= conv3 input), conv3 output (= head input).
+    h2, w2 = h1 - conv2.kernel_size[0] + 1, w1 - conv2.kernel_size[1] + 1
+    hp, wp = h2 // 2, w2 // 2
+    h3, w3 = hp - conv3.kernel_size[0] + 1, wp - conv3.kernel_size[1] + 1
+    # Backwards: which entries of each map the asked windows read.
+    need3 = _spread(ii * w3 + jj, w3, *head.kernel_size, w3)
+    needp = _spread(need3, w3, *conv3.kernel_size, wp)
+    need2 = _spread(needp, wp, 2, 2, w2, stride=2)
+    # Forwards: each layer dense or at the needed entries only (the head always sparse).
+    if len(need2) > DENSE_FRACTION * h2 * w2:
+        pool2 = _dense_layer(model, 1, pool1)  # (1, c2, hp, wp)
+        if len(need3) > DENSE_FRACTION * h3 * w3:
+            out3, slot3 = _channels_last_table(_dense_layer(model, 2, pool2)), None
+        else:
+            table = _channels_last_table(pool2)
+            out3 = torch.relu_(_sparse_conv(table, None, need3, w3, wp, conv3))
+            slot3 = _slots(need3, h3 * w3)
+    else:
+        out2 = _sparse_conv(_channels_last_table(pool1), None, need2, w2, w1, conv2)
+        slot2 = _slots(need2, h2 * w2)
+        r, c = np.divmod(needp, wp)
+        quads = slot2[((2 * r * w2 + 2 * c)[:, None] + _offsets(2, 2, w2)).ravel()]
+        quads = torch.index_select(out2, 0, torch.from_numpy(quads))
+        pool2 = torch.relu_(quads.reshape(len(needp), 4, -1).amax(dim=1))  # 2×2 max, ReLU
+        out3 = torch.relu_(_sparse_conv(pool2, _slots(needp, hp * wp), need3, w3, wp, conv3))
+        slot3 = _slots(need3, h3 * w3)
+    logits = _sparse_conv(out3, slot3, ii * w3 + jj, w3, w3, head)  # (P, 2)
+    diff = (logits[:, 1] - logits[:, 0]).double().numpy()
+    return (1.0 / (1.0 + np.exp(-diff))).astype(np.float32)
 
 
 def deep_fast_scores(model, pooled_frame: np.ndarray) -> np.ndarray:
