@@ -2,7 +2,8 @@
 
 Runs ``firebot detector evaluate`` and ``firebot detector noise`` (or reads their folders with
 ``--reuse``), prints the two tables as Markdown with a verdict per dataset (our CNN's AP@0.5
-against the Haar cascade's), and copies the two plots to ``docs/images/`` (small PNGs).
+against the Haar cascade's), copies the two plots to ``docs/images/`` (small PNGs) and the two
+CSVs to ``benchmarks/detection_eval.csv`` and ``benchmarks/detection_eval_noise.csv``.
 
     python benchmarks/bench_detector_eval.py --out runs/detector_eval [--seed 0] [--reuse]
 
@@ -94,6 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     images.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(eval_dir / "pr_curves.png", images / "detection_eval_pr_curves.png")
     shutil.copyfile(noise_dir / "noise.png", images / "detection_eval_noise.png")
+    # The two tables as CSV beside RESULTS.md (small; the run folders hold the rest).
+    shutil.copyfile(eval_dir / "evaluation.csv", ROOT / "benchmarks" / "detection_eval.csv")
+    shutil.copyfile(noise_dir / "noise.csv", ROOT / "benchmarks" / "detection_eval_noise.csv")
     if seconds:
         peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         timing = ", ".join(f"{k} {v / 60:.1f} min" for k, v in seconds.items())
