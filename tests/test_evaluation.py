@@ -363,3 +363,17 @@ def test_prediction_cache_resumes_and_reuses_subsets(dlib_scenes, tmp_path):
         np.testing.assert_array_equal(b1, b2)
         np.testing.assert_array_equal(s1, s2)
     np.testing.assert_array_equal(first[0][0], fresh[0][0])
+
+
+def test_cli_help_texts_render():
+    """``firebot detector --help`` and each sub-command's help format without error."""
+    import argparse
+
+    from firebot.vision.cli_eval import register_detector_commands
+
+    parser = argparse.ArgumentParser(prog="firebot detector")
+    sub = parser.add_subparsers()
+    register_detector_commands(sub)
+    assert "noise" in parser.format_help() and "evaluate" in parser.format_help()
+    for name in ("evaluate", "noise"):
+        assert "--out" in sub.choices[name].format_help()

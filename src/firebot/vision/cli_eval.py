@@ -93,7 +93,7 @@ def register_detector_commands(sub: argparse._SubParsersAction) -> None:
     )
     ev.set_defaults(func=run_evaluate)
 
-    no = sub.add_parser("noise", help="the paper's salt-and-pepper experiment, 0–50 %")
+    no = sub.add_parser("noise", help="the paper's salt-and-pepper experiment, 0–50 %%")
     _common(no)
     no.add_argument(
         "--n-composites",
