@@ -106,6 +106,19 @@ def support_margins(com_xy: np.ndarray, feet_xy: np.ndarray, contacts: np.ndarra
     )
 
 
+TRACE_SAMPLE_FIELDS = (
+    "time",
+    "torso_position",
+    "torso_rpy",
+    "center_of_mass",
+    "foot_positions",
+    "foot_contacts",
+    "joint_torques",
+    "joint_velocities",
+)
+"""The per-sample arrays of a :class:`GaitTrace`, in order (``time`` first)."""
+
+
 @dataclass
 class GaitTrace:
     """Simulation samples of one walk, all arrays sharing the first axis T (time)."""
@@ -131,15 +144,7 @@ class GaitTrace:
 
     def __post_init__(self) -> None:
         n = len(self.time)
-        for name in (
-            "torso_position",
-            "torso_rpy",
-            "center_of_mass",
-            "foot_positions",
-            "foot_contacts",
-            "joint_torques",
-            "joint_velocities",
-        ):
+        for name in TRACE_SAMPLE_FIELDS[1:]:
             value = np.asarray(getattr(self, name))
             if len(value) != n:
                 raise ValueError(f"GaitTrace.{name} has {len(value)} samples, time has {n}")

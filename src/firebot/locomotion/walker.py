@@ -15,6 +15,7 @@ import numpy as np
 from firebot.locomotion.gaits import GaitParams, PatternStepController, PhaseGaitGenerator
 from firebot.locomotion.kinematics import inverse_kinematics, neutral_foot_positions
 from firebot.locomotion.metrics import (
+    TRACE_SAMPLE_FIELDS,
     FallCriteria,
     GaitTrace,
     support_polygon_margin,
@@ -48,7 +49,7 @@ class WalkerConfig:
 
 class _Recorder:
     def __init__(self) -> None:
-        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in _TRACE_FIELDS}
+        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in TRACE_SAMPLE_FIELDS}
 
     def add(self, physics: HexapodPhysics) -> None:
         self.rows["time"].append(physics.sim_time)
@@ -62,18 +63,6 @@ class _Recorder:
 
     def trace(self, mass: float) -> GaitTrace:
         return GaitTrace(**{k: np.asarray(v) for k, v in self.rows.items()}, mass=mass)
-
-
-_TRACE_FIELDS = (
-    "time",
-    "torso_position",
-    "torso_rpy",
-    "center_of_mass",
-    "foot_positions",
-    "foot_contacts",
-    "joint_torques",
-    "joint_velocities",
-)
 
 
 @dataclass
