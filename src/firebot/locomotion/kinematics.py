@@ -40,18 +40,7 @@ def neutral_foot_positions(
 
 def forward_kinematics(angles: np.ndarray, geometry: HexapodGeometry = GEOMETRY) -> np.ndarray:
     """(6, 3) foot positions in the torso frame for 18 joint angles (rad, leg-major)."""
-    q = np.asarray(angles, dtype=float).reshape(len(geometry.leg_names), 3)
-    hips, neutral_yaw, yaw_sign = _leg_arrays(geometry)
-    coxa, femur, tibia = q[:, 0], q[:, 1], q[:, 2]
-    yaw = neutral_yaw + yaw_sign * coxa
-    tibia_elevation = femur - tibia
-    reach = (
-        geometry.coxa_length
-        + geometry.femur_length * np.cos(femur)
-        + geometry.tibia_length * np.cos(tibia_elevation)
-    )
-    height = geometry.femur_length * np.sin(femur) + geometry.tibia_length * np.sin(tibia_elevation)
-    return hips + np.stack([reach * np.cos(yaw), reach * np.sin(yaw), height], axis=1)
+    return geometry.foot_positions(angles)
 
 
 def inverse_kinematics(feet: np.ndarray, geometry: HexapodGeometry = GEOMETRY) -> np.ndarray:

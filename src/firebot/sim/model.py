@@ -128,19 +128,30 @@ class HexapodGeometry:
         """
         return -1.0 if self.leg_names[leg].startswith("L") else 1.0
 
+    def foot_positions(self, angles: np.ndarray) -> np.ndarray:
+        """Foot-site positions (6, 3) in the torso frame, m, for 18 joint angles (rad, leg-major)."""
+        q = np.asarray(angles, dtype=float).reshape(len(self.leg_names), 3)
+        legs = np.arange(len(self.leg_names))
+        return self._feet(legs, q[:, 0], q[:, 1], q[:, 2])
+
     def foot_position(self, leg: int, angles: np.ndarray) -> np.ndarray:
         """Foot-site position (3,) in the torso frame, m, for one leg's (coxa, femur, tibia) rad."""
         coxa, femur, tibia = np.asarray(angles, dtype=float)
-        yaw = self.neutral_coxa_yaw[leg] + self.coxa_yaw_sign(leg) * coxa
+        return self._feet(np.array([leg]), *(np.array([a]) for a in (coxa, femur, tibia)))[0]
+
+    def _feet(self, legs, coxa, femur, tibia) -> np.ndarray:
+        neutral_yaw = np.asarray(self.neutral_coxa_yaw, dtype=float)[legs]
+        yaw_sign = np.array([self.coxa_yaw_sign(int(i)) for i in legs])
+        yaw = neutral_yaw + yaw_sign * coxa
         tibia_elevation = femur - tibia
         reach = (
             self.coxa_length
-            + self.femur_length * math.cos(femur)
-            + self.tibia_length * math.cos(tibia_elevation)
+            + self.femur_length * np.cos(femur)
+            + self.tibia_length * np.cos(tibia_elevation)
         )
-        drop = self.femur_length * math.sin(femur) + self.tibia_length * math.sin(tibia_elevation)
-        hip = np.asarray(self.hip_positions[leg], dtype=float)
-        return hip + np.array([reach * math.cos(yaw), reach * math.sin(yaw), drop])
+        rise = self.femur_length * np.sin(femur) + self.tibia_length * np.sin(tibia_elevation)
+        hips = np.asarray(self.hip_positions, dtype=float)[legs]
+        return hips + np.stack([reach * np.cos(yaw), reach * np.sin(yaw), rise], axis=1)
 
     def planar_leg_angles(self, reach: float, drop: float) -> tuple[float, float]:
         """(femur, tibia) rad placing the foot ``reach`` m out from the hip and ``drop`` m below it.
