@@ -96,3 +96,12 @@ def test_fast_detection_equals_the_plain_paths(detector, monkeypatch):
         assert abs(a.score - b.score) <= 1e-5
     np.testing.assert_allclose(fast_raw[0], plain_raw[0], atol=1e-9)
     assert np.max(np.abs(fast_raw[1] - plain_raw[1])) <= 1e-5
+
+
+def test_block_mean_fast_case_equals_the_reshaped_mean():
+    """The 2×2 block mean by strided slices equals numpy's reshaped mean (odd sizes cut)."""
+    frame = np.random.default_rng(3).random((157, 212), dtype=np.float32)
+    expected = frame[:156].reshape(78, 2, 106, 2).mean(axis=(1, 3), dtype=np.float32)
+    got = block_mean(frame, 2)
+    assert got.shape == (78, 106)
+    assert np.max(np.abs(got - expected)) <= 1e-7

@@ -50,6 +50,10 @@ USE_SPARSE_SECOND_STAGE = True
 """Score the cascade's proposals with ``deep_scores_at`` (the deep net evaluated only where
 the proposed windows read; 1.5–2× faster than the paths below on textured 640×480 frames).
 False: the earlier paths, a full-level pass or crops (kept as the comparison in the tests)."""
+SPARSE_MIN_WINDOWS = 600
+"""Levels with fewer deep-map windows run the dense pass instead: there the sparse path's
+fixed cost (index bookkeeping, ~0.6 ms) exceeds what it saves (measured crossover ≈ 104×139
+level pixels, 551 windows)."""
 PROPOSAL_NAME = "proposal.safetensors"
 """The cascade's first stage, looked up beside a deep model's weights."""
 PAPER_WEIGHTS = WEIGHTS_DIR / "paper_cnn.safetensors"
@@ -338,10 +342,10 @@ class Detector:
         ii, jj = np.nonzero(first[:n_r, :n_c] >= threshold)
         if len(ii) == 0:
             return np.zeros((0, 4)), np.zeros(0), level
-        if USE_SPARSE_SECOND_STAGE:
+        if USE_SPARSE_SECOND_STAGE and n_r * n_c >= SPARSE_MIN_WINDOWS:
             # Only what the proposed windows read (see windows.deep_scores_at); same scores.
             second = deep_scores_at(self.model, level, ii, jj)
-        elif len(ii) > CROP_FRACTION_LIMIT * n_r * n_c:
+        elif USE_SPARSE_SECOND_STAGE or len(ii) > CROP_FRACTION_LIMIT * n_r * n_c:
             # Many proposals: one fully convolutional pass over the level is cheaper than
             # scoring the crops one by one (it shares the convolutions); same scores.
             second = deep_fast_scores(self.model, level)[ii, jj]

@@ -151,8 +151,12 @@ _MKLDNN_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 def _weights_key(model) -> tuple:
     # A parameter's _version counts its in-place changes (optimiser steps, load_state_dict),
-    # so a cached copy is rebuilt whenever the model's weights change.
-    return tuple((p.data_ptr(), p._version) for p in model.parameters())
+    # so a cached copy is rebuilt whenever the model's weights change. Read straight from
+    # the convolutions (model.parameters() costs ~0.3 ms a call, twice per pyramid level).
+    layers = [model.conv1, model.conv2, model.head]
+    if isinstance(model, DeepCNN):
+        layers.append(model.conv3)
+    return tuple((t.data_ptr(), t._version) for m in layers for t in (m.weight, m.bias))
 
 
 class _OneDnnConv:
@@ -367,6 +371,12 @@ def deep_reference_scores(model: DeepCNN, frame: np.ndarray, batch: int = 64):
 def block_mean(frame: np.ndarray, factor: int) -> np.ndarray:
     """Non-overlapping ``factor``×``factor`` means (the deep net's stem), trailing pixels cut."""
     r, c = frame.shape[0] // factor * factor, frame.shape[1] // factor * factor
+    if factor == 2 and frame.dtype == np.float32:
+        # The cascade's hot case: four strided slices, summed pairwise like numpy's mean
+        # below (bit-identical), without its slow reduction over non-adjacent axes.
+        top = frame[0:r:2, 0:c:2] + frame[0:r:2, 1:c:2]
+        bottom = frame[1:r:2, 0:c:2] + frame[1:r:2, 1:c:2]
+        return (top + bottom) / np.float32(4)
     return (
         frame[:r, :c]
         .reshape(r // factor, factor, c // factor, factor)
