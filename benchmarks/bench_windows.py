@@ -66,6 +66,20 @@ def _frames():
     return [(n, np.ascontiguousarray(f, np.float32)) for n, f in out]
 
 
+def _time_interleaved(fns: dict, repeats: int) -> dict:
+    """Median time of each callable, run in turn within every repeat, so that a change of
+    the machine's load during the run affects all of them alike."""
+    for fn in fns.values():
+        fn()  # warm-up (thread pools, allocator, oneDNN primitives)
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
 def _time(fn, repeats: int) -> float:
     fn()  # warm-up (thread pools, allocator)
     times = []
@@ -83,34 +97,57 @@ def main() -> None:
         "--threads",
         type=int,
         default=1,
-        help="CPU threads for torch and OpenCV (1: the machine is shared)",
+        help="CPU threads for torch (the detector too) and OpenCV (1: the machine is shared)",
     )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
     import cv2
 
+    from firebot.vision import detect, windows
     from firebot.vision.cnn import load_model
     from firebot.vision.detect import PAPER_WEIGHTS, Detector
     from firebot.vision.imageio import to_uint8
     from firebot.vision.windows import paper_fast_scores, reference_scores
 
     frame, source = _frame()
-    print(f"torch threads {args.threads} for the paper-net part; detection runs single-threaded")
-
     detector = Detector.load()
     haar = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
     cv2.setNumThreads(args.threads)
+    print(
+        f"threads: torch {torch.get_num_threads()} (detector torch_threads={args.threads}), "
+        f"OpenCV cv2.getNumThreads() = {cv2.getNumThreads()}"
+    )
+
+    def plain(img):
+        # The plain module calls with a full-level / crop second stage (the code before the
+        # oneDNN and sparse paths): the same outputs, timed for comparison.
+        fast = windows.USE_MKLDNN, detect.USE_SPARSE_SECOND_STAGE
+        windows.USE_MKLDNN = detect.USE_SPARSE_SECOND_STAGE = False
+        try:
+            return detector.detect_frame(img, torch_threads=args.threads)
+        finally:
+            windows.USE_MKLDNN, detect.USE_SPARSE_SECOND_STAGE = fast
+
     print("full pyramid, faces 40 px to the whole frame (640×480 each):")
-    print(f"  {'frame':34s} {'cascade CNN':>12s} {'Haar min 40':>12s} {'Haar default':>13s}  ratio")
+    print(
+        f"  {'frame':30s} {'cascade CNN':>11s} {'plain paths':>11s} {'Haar min 40':>11s} "
+        f"{'Haar default':>12s}  Haar(40)/CNN"
+    )
     for name, img in _frames():
         grey8 = to_uint8(img)
-        t_det = _time(lambda img=img: detector.detect_frame(img), args.repeats)
-        t_haar40 = _time(lambda g=grey8: haar.detectMultiScale(g, minSize=(40, 40)), args.repeats)
-        t_haar = _time(lambda g=grey8: haar.detectMultiScale(g), args.repeats)
+        t = _time_interleaved(
+            {
+                "cnn": lambda img=img: detector.detect_frame(img, torch_threads=args.threads),
+                "plain": lambda img=img: plain(img),
+                "haar40": lambda g=grey8: haar.detectMultiScale(g, minSize=(40, 40)),
+                "haar": lambda g=grey8: haar.detectMultiScale(g),
+            },
+            args.repeats,
+        )
         print(
-            f"  {name:34s} {t_det * 1000:9.0f} ms {t_haar40 * 1000:9.0f} ms {t_haar * 1000:10.0f} ms"
-            f"  Haar(40)/CNN = {t_haar40 / t_det:.2f}"
+            f"  {name:30s} {t['cnn'] * 1000:8.0f} ms {t['plain'] * 1000:8.0f} ms "
+            f"{t['haar40'] * 1000:8.0f} ms {t['haar'] * 1000:9.0f} ms  {t['haar40'] / t['cnn']:.2f}"
         )
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory after the detector runs (max RSS of this process): {peak_mb:.0f} MB")

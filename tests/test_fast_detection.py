@@ -105,3 +105,16 @@ def test_block_mean_fast_case_equals_the_reshaped_mean():
     got = block_mean(frame, 2)
     assert got.shape == (78, 106)
     assert np.max(np.abs(got - expected)) <= 1e-7
+
+
+def test_levels_in_parallel_give_the_same_windows(detector):
+    """torch_threads=2 scores the pyramid levels on two threads: same boxes, same scores,
+    same order as one thread."""
+    import dataclasses
+
+    frame = _scene(240, 320)
+    one = detector.score_levels(frame)
+    two = detector.score_levels(frame, dataclasses.replace(detector.config, torch_threads=2))
+    assert len(one[1]) > 20
+    np.testing.assert_array_equal(one[0], two[0])
+    np.testing.assert_array_equal(one[1], two[1])

@@ -278,8 +278,36 @@ class Detector:
                 f"({min_rows:.0f}×{min_face:.0f} px at min_face={min_face:g}); give a "
                 "bigger image or a smaller min_face"
             )
+        if cfg.torch_threads > 1 and self._use_cascade(cfg):
+            # Levels in parallel, one thread each: the per-level tensors are small, so this
+            # uses the cores far better than splitting every operation (intra-op threads).
+            with _torch_threads(1):
+                return self._score_levels_parallel(frame, cfg)
         with _torch_threads(cfg.torch_threads):
             return self._score_levels(frame, cfg)
+
+    def _score_levels_parallel(self, frame: np.ndarray, cfg: DetectConfig):
+        """``_score_levels`` for the cascade with the levels scored on ``cfg.torch_threads``
+        threads (largest levels first); the same boxes and scores, in the same order."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        levels, source = [], frame
+        for face in pyramid_face_widths(frame.shape, cfg):
+            level = self._level(frame, face, self.model.config.stem_pool, source)
+            levels.append(level)
+            source = level[0]
+        if not levels:
+            return np.zeros((0, 4)), np.zeros(0)
+
+        def score(level):
+            torch.set_num_threads(1)  # OpenMP's thread count is per calling thread
+            return self._cascade_scores(*level, cfg.cascade_threshold)
+
+        order = sorted(range(len(levels)), key=lambda i: -levels[i][0].size)
+        with ThreadPoolExecutor(min(cfg.torch_threads, len(levels))) as pool:
+            futures = {i: pool.submit(score, levels[i]) for i in order}
+            results = [futures[i].result() for i in range(len(levels))]
+        return np.concatenate([b for b, _ in results]), np.concatenate([s for _, s in results])
 
     def _score_levels(self, frame: np.ndarray, cfg: DetectConfig):
         boxes, scores = [], []
@@ -329,8 +357,12 @@ class Detector:
 
     def _cascade_level(self, frame: np.ndarray, face: float, threshold: float, source=None):
         """(boxes, scores, level image) of one pyramid level through both stages."""
+        level, ky, kx = self._level(frame, face, self.model.config.stem_pool, source)
+        return (*self._cascade_scores(level, ky, kx, threshold), level)
+
+    def _cascade_scores(self, level: np.ndarray, ky: float, kx: float, threshold: float):
+        """(boxes, scores) of one level image (at the deep net's resolution, scale ky, kx)."""
         mc = self.model.config
-        level, ky, kx = self._level(frame, face, mc.stem_pool, source)  # deep resolution
         coarse = block_mean(level, 2)  # the proposal net's resolution
         first = conv_score_map(self.proposal, coarse[None])[0]
         win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
@@ -341,7 +373,7 @@ class Detector:
         n_c = (level.shape[1] - win_c) // step + 1
         ii, jj = np.nonzero(first[:n_r, :n_c] >= threshold)
         if len(ii) == 0:
-            return np.zeros((0, 4)), np.zeros(0), level
+            return np.zeros((0, 4)), np.zeros(0)
         if USE_SPARSE_SECOND_STAGE and n_r * n_c >= SPARSE_MIN_WINDOWS:
             # Only what the proposed windows read (see windows.deep_scores_at); same scores.
             second = deep_scores_at(self.model, level, ii, jj)
@@ -359,7 +391,7 @@ class Detector:
                     for k in range(0, len(ii), 256)
                 ]
             )
-        return self._grid_boxes(ii, jj, step, win_r, win_c, ky, kx), second, level
+        return self._grid_boxes(ii, jj, step, win_r, win_c, ky, kx), second
 
     def _paper_level(self, frame: np.ndarray, face: float, stride):
         k = WINDOW_COLS / face
