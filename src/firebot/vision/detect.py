@@ -104,7 +104,8 @@ class DetectConfig:
     torch_threads: int = 1
     """CPU threads for inference. One: the per-level tensors are small, and on a busy 2-core
     machine thread hand-offs cost more than they gain (measured: 1.4 ms vs 41 ms for the
-    first convolution of a 208×156 level)."""
+    first convolution of a 208×156 level). More than one (with the cascade): the pyramid
+    levels are scored on that many threads, one torch thread each; the same outputs."""
 
 
 def nms(
