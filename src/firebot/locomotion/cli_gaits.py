@@ -174,6 +174,15 @@ def _progress_bar(total: int, desc: str):
     return tqdm(total=total, desc=desc, file=sys.stderr, disable=not sys.stderr.isatty())
 
 
+def _add_seed_out_episodes(p: argparse.ArgumentParser, episodes_help: str) -> None:
+    episodes = PatternQConfig().episodes
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument(
+        "--episodes", type=int, default=episodes, help=f"{episodes_help} (default {episodes})"
+    )
+
+
 def _add_gait_limits(p: argparse.ArgumentParser) -> None:
     defaults = GaitParams()
     p.add_argument(
@@ -607,14 +616,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``learn``, ``reference`` and ``recover`` to the ``firebot gait`` group."""
     defaults = PatternQConfig()
     p = subparsers.add_parser("learn", help="learn a whole-body gait over the 64 support patterns")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=defaults.episodes,
-        help=f"learning episodes (default {defaults.episodes})",
-    )
+    _add_seed_out_episodes(p, "learning episodes")
     p.add_argument(
         "--steps-per-episode",
         type=int,
@@ -647,14 +649,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--fault", required=True, help="dead-leg:LEG (e.g. dead-leg:R2), obstacle, slippery or pit"
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument(
-        "--episodes",
-        type=int,
-        default=defaults.episodes,
-        help=f"intact learning episodes before the fault (default {defaults.episodes})",
-    )
+    _add_seed_out_episodes(p, "intact learning episodes before the fault")
     p.add_argument(
         "--budget-s",
         type=float,

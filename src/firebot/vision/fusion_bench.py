@@ -149,27 +149,22 @@ def markdown_means(
     head = "| method | " + " | ".join(metrics) + " |"
     sep = "|---|" + "---|" * len(metrics)
     lines = [head, sep]
+
+    def row(values: dict, method: str, pool: dict) -> str:
+        cells = []
+        for metric in metrics:
+            value = values.get((method, metric))
+            cells.append(
+                "" if value is None else f"{value:.4g} (#{rank_among(value, metric, pool)[0]})"
+            )
+        return " | ".join(cells)
+
     for method in methods:
-        cells = []
-        for metric in metrics:
-            value = ours.get((method, metric))
-            if value is None:
-                cells.append("")
-                continue
-            rank, _ = rank_among(value, metric, published)
-            cells.append(f"{value:.4g} (#{rank})")
-        lines.append(f"| **{method}** (ours) | " + " | ".join(cells) + " |")
+        lines.append(f"| **{method}** (ours) | " + row(ours, method, published) + " |")
     for method in reference_methods:
-        cells = []
-        for metric in metrics:
-            value = published.get((method, metric))
-            if value is None:
-                cells.append("")
-                continue
-            others = {k: v for k, v in published.items() if k[0] != method}
-            rank, _ = rank_among(value, metric, others)
-            cells.append(f"{value:.4g} (#{rank})")
-        lines.append(f"| {method} (VIFB) | " + " | ".join(cells) + " |")
+        # a published method's rank is among the other published methods
+        others = {k: v for k, v in published.items() if k[0] != method}
+        lines.append(f"| {method} (VIFB) | " + row(published, method, others) + " |")
     lines.append("")
     lines.append(
         f"Means over the images; (#k) = rank among VIFB's {n} published methods (1 = best; CE and "
