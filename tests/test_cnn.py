@@ -112,3 +112,22 @@ def test_shipped_weights_are_small_and_load(path):
     assert card.metrics["val"]["clean"]["accuracy"] > 0.9
     assert np.isfinite(card.metrics["val"]["clean"]["accuracy"])
     assert isinstance(model, (PaperCNN, DeepCNN))
+
+
+def test_mining_rounds_and_cosine_step_size():
+    """Mining runs after the first round's epoch and every `mine_every` after, never after the
+    last epoch; the cosine step size falls from the base rate to 2 % of it."""
+    from firebot.vision.train import TrainConfig, _mines_after, _step_size
+
+    cfg = TrainConfig(epochs=10, mine_after_epoch=2, mine_every=3)
+    assert [e for e in range(1, 11) if _mines_after(cfg, e)] == [2, 5, 8]
+    once = TrainConfig(epochs=10, mine_after_epoch=2, mine_every=0)
+    assert [e for e in range(1, 11) if _mines_after(once, e)] == [2]
+    never = TrainConfig(epochs=10, mine_after_epoch=0)
+    assert not any(_mines_after(never, e) for e in range(1, 11))
+    steps = [_step_size(cfg, p) for p in np.linspace(0, 1, 11)]
+    assert steps[0] == pytest.approx(cfg.learning_rate)
+    assert steps[-1] == pytest.approx(0.02 * cfg.learning_rate)
+    assert all(a > b for a, b in zip(steps, steps[1:], strict=False))
+    with pytest.raises(ValueError, match="lr_schedule"):
+        _step_size(TrainConfig(lr_schedule="linear"), 0.5)

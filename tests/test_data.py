@@ -111,3 +111,44 @@ def test_load_face_windows_validation_sample(shared_data):
     )
     assert windows.shape == (18, 150, 130) and windows.dtype == np.float32
     assert labels.sum() == 6 and 0 <= windows.min() and windows.max() <= 1
+
+
+def test_context_negative_boxes_overlap_no_face():
+    """Context negatives keep below the IoU limit with every face window, and are window-shaped."""
+    faces = np.array([[40.0, 30.0, 100.0, 99.0], [150.0, 60.0, 190.0, 106.0]])
+    boxes = vdata.context_negative_boxes((240, 320), faces, 200, np.random.default_rng(3))
+    assert len(boxes) == 200
+    assert all(vdata._iou_with(b, faces) < vdata.CONTEXT_NEGATIVE_MAX_IOU for b in boxes)
+    aspect = (boxes[:, 3] - boxes[:, 1]) / (boxes[:, 2] - boxes[:, 0])
+    np.testing.assert_allclose(aspect, 150 / 130)
+    # The limit is not vacuous: some random boxes of the same frame do overlap a face more.
+    rand = vdata.random_scene_boxes((240, 320), 400, np.random.default_rng(3), min_width=16.0)
+    assert max(vdata._iou_with(b, faces) for b in rand) > vdata.CONTEXT_NEGATIVE_MAX_IOU
+
+
+@pytest.mark.shared_data
+def test_lfw_mosaics_place_every_face_in_its_tile(shared_data):
+    """A g×g mosaic of LFW photos lists g² face windows, each inside its own tile."""
+    files = vdata.lfw_files(shared_data, "train", 4 + 9)
+    mosaics = vdata.lfw_mosaics(files, np.random.default_rng(0), grids=(2, 3))
+    assert sorted(len(faces) for _, _, faces in mosaics) == [4, 9]
+    for image, _name, faces in mosaics:
+        g = int(round(np.sqrt(len(faces))))
+        side = vdata.MOSAIC_SIDE // g
+        assert image.shape == (side * g, side * g) and image.dtype == np.float32
+        tiles = {(int(x0 // side), int(y0 // side)) for x0, y0, _, _ in faces}
+        assert len(tiles) == g * g  # one face per tile
+        assert np.all(faces[:, 2:] - faces[:, :2] > 0.5 * side)  # the face fills its photo
+
+
+@pytest.mark.shared_data
+def test_people_photos_hold_no_validation_subject(shared_data):
+    """Photos used for context negatives and mining come from the training split only."""
+    val_stems = {f.stem for f in vdata.lfw_files(shared_data, "val")}
+    photos = vdata.people_photos(shared_data, lfw_limit=30, thermal_limit=30, mosaic_limit=3)
+    names = [name for _, name, _ in photos]
+    assert sum(n.startswith("lfw/") for n in names) == 30
+    assert sum(n.startswith("mosaic/") for n in names) == 3
+    thermal = [n.split("/", 1)[1] for n in names if n.startswith("thermal/")]
+    assert len(thermal) == 30 and all(vdata.is_thermal_train_file(s) for s in thermal)
+    assert not {n.split("/", 1)[1] for n in names if n.startswith("lfw/")} & val_stems

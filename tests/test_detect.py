@@ -252,7 +252,8 @@ def test_cli_detect_errors(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.shared_data
 def test_train_smoke_resume_equals_uninterrupted(shared_data, tmp_path):
-    """A tiny `detector train` writes weights + card; 1 epoch + resume = 2 epochs straight."""
+    """A tiny `detector train` writes weights + card; crashed in epoch 2 and resumed = 2 epochs
+    straight (the cosine schedule depends on the planned epochs, so a crash is simulated)."""
     from safetensors.torch import load_file
 
     args = [
@@ -290,8 +291,20 @@ def test_train_smoke_resume_equals_uninterrupted(shared_data, tmp_path):
         b.mkdir()
         for name in ("windows_train.npz", "windows_val.npz"):
             shutil.copy(a / name, b / name)
-        assert main(["detector", "train", "--out", str(b), "--epochs", "1", *args]) == 0
+        # A crash in epoch 2 (after epoch 1's checkpoint), then the same command again.
+        evaluate, calls = train_mod.evaluate_model, []
+
+        def crash_in_epoch_2(*a, **kw):
+            calls.append(1)
+            if len(calls) == 2:
+                raise KeyboardInterrupt("simulated crash")
+            return evaluate(*a, **kw)
+
+        monkey.setattr(train_mod, "evaluate_model", crash_in_epoch_2)
+        with pytest.raises(KeyboardInterrupt):
+            main(["detector", "train", "--out", str(b), "--epochs", "2", *args])
         assert json.loads((b / "checkpoint.json").read_text())["epoch"] == 1
+        monkey.setattr(train_mod, "evaluate_model", evaluate)
         assert main(["detector", "train", "--out", str(b), "--epochs", "2", *args]) == 0
     finally:
         monkey.undo()

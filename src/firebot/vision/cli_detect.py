@@ -47,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="deep",
         help="network: deep (default detector) or paper (the paper's exactly)",
     )
-    tr.add_argument("--epochs", type=int, default=None, help="epochs (default 8)")
+    tr.add_argument("--epochs", type=int, default=None, help="epochs (default 10)")
     tr.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
     tr.add_argument("--n-negatives", type=int, default=None, help="random scene negatives")
     tr.add_argument("--lfw-limit", type=int, default=None, help="faces_lfw photos used")
@@ -58,6 +58,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         help="mine hard negatives after this epoch (0 = never)",
+    )
+    tr.add_argument(
+        "--mine-every",
+        type=int,
+        default=None,
+        help="mine again every this many epochs (default 2; 0 = one round)",
+    )
+    tr.add_argument(
+        "--context-per-photo",
+        type=int,
+        default=None,
+        help="context negatives per training photo of people (default 2)",
     )
     tr.add_argument(
         "--windows-per-epoch",
@@ -90,6 +102,8 @@ def run_train(args: argparse.Namespace) -> int:
         "web_limit": args.web_limit,
         "hard_negatives": args.hard_negatives,
         "mine_after_epoch": args.mine_after_epoch,
+        "mine_every": args.mine_every,
+        "context_per_photo": args.context_per_photo,
         "windows_per_epoch": args.windows_per_epoch,
     }
     config = TrainConfig(**{k: v for k, v in overrides.items() if v is not None})

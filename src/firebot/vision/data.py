@@ -12,8 +12,11 @@ box (the head, forehead to chin, ear to ear) stretched to the whole window. Posi
 
 Negatives: random crops at every scale of scenes without faces — VIFB (visible, infrared, fused),
 the TNO fire sequence (visible, thermal, fused), scikit-image's sample images (the astronaut's
-face region and the cameraman are left out) and ``lfw_subset``'s non-faces — plus hard
-negatives mined from false detections during training (see ``train.py``).
+face region and the cameraman are left out) and ``lfw_subset``'s non-faces; context negatives
+from photos of people whose faces are known (the faces_lfw photos and the training
+participants' thermal scenes: shoulders, clothing, hair, parts of faces, windows that overlap
+no face by IoU 0.25 or more); and hard negatives mined from false detections on both kinds of
+image during training (see ``train.py``).
 
 The split rules below are constants that the evaluation code imports, so a validation subject
 or a held-out participant never reaches training.
@@ -294,22 +297,159 @@ def thermal_box_face_windows(root=None, split: str = "train", min_size: float = 
 
 def lfw_face_windows(root=None, split: str = "train", limit: int | None = None):
     """faces_lfw: the middle 110 px (the face) of each 180×180 photo."""
+    files = lfw_files(root, split, limit)
+    return [(crop_to_window(g, lfw_face_box(g.shape)), "lfw") for g in map(_grey, files)]
+
+
+def lfw_files(root=None, split: str = "train", limit: int | None = None) -> list[Path]:
+    """faces_lfw photos of ``split`` (sorted; every LFW_VAL_MODULUS-th is validation)."""
     _check_split(split)
     files = sorted((_root(root) / "faces_lfw").glob("*.jpg"))
     files = [f for i, f in enumerate(files) if (i % LFW_VAL_MODULUS == 0) == (split == "val")]
-    if limit is not None:
-        files = files[:limit]
+    return files[:limit] if limit is not None else files
+
+
+def lfw_face_box(shape: tuple[int, int]) -> tuple[float, float, float, float]:
+    """The face window (x0, y0, x1, y1) of a faces_lfw photo: its middle 110 px (of 180),
+    a little below the centre, stretched to the window's 130:150 shape."""
+    c_r, c_c = shape[0] / 2 + 4, shape[1] / 2
+    half = 55 * shape[1] / 180
+    return (c_c - half, c_r - half * 1.1, c_c + half, c_r + half * 1.05)
+
+
+def _iou_with(box, faces: np.ndarray) -> float:
+    """Largest IoU of one box (x0, y0, x1, y1) with the rows of ``faces`` (K, 4)."""
+    if len(faces) == 0:
+        return 0.0
+    x0, y0, x1, y1 = box
+    w = np.clip(np.minimum(x1, faces[:, 2]) - np.maximum(x0, faces[:, 0]), 0, None)
+    h = np.clip(np.minimum(y1, faces[:, 3]) - np.maximum(y0, faces[:, 1]), 0, None)
+    inter = w * h
+    union = (x1 - x0) * (y1 - y0) + (faces[:, 2] - faces[:, 0]) * (faces[:, 3] - faces[:, 1])
+    return float(np.max(inter / np.maximum(union - inter, 1e-12)))
+
+
+CONTEXT_NEGATIVE_MAX_IOU = 0.25
+"""A window counts as a non-face when its IoU with every face window is below this."""
+
+
+def context_negative_boxes(
+    shape: tuple[int, int], faces: np.ndarray, n: int, rng, min_width: float = 16.0
+) -> np.ndarray:
+    """``n`` random window-shaped boxes of a photo with people whose IoU with every face
+    window in ``faces`` (K, 4) is below CONTEXT_NEGATIVE_MAX_IOU: shoulders, clothing, hair,
+    parts of a face, background — what a face detector must learn to reject in real photos."""
     out = []
-    for f in files:
+    for box in random_scene_boxes(shape, 4 * n, rng, min_width=min_width):
+        if _iou_with(box, faces) < CONTEXT_NEGATIVE_MAX_IOU:
+            out.append(box)
+            if len(out) == n:
+                break
+    return np.array(out).reshape(-1, 4)
+
+
+def thermal_train_scenes(
+    root=None, limit: int | None = None
+) -> list[tuple[np.ndarray, str, np.ndarray]]:
+    """Training participants' thermal scenes: (grey image, name, face windows (K, 4) pixels,
+    the YOLO boxes widened by THERMAL_BOX_CONTEXT as for the positives)."""
+    base = _root(root) / "thermal_faces_boxes"
+    out = []
+    for stem, boxes in load_thermal_boxes(root).items():
+        img_path = base / "images" / f"{stem}.jpeg"
+        if not is_thermal_train_file(stem) or not img_path.exists():
+            continue
+        if limit is not None and len(out) >= limit:
+            break
+        grey = _grey(img_path)
+        px = yolo_to_pixel_boxes(boxes, grey.shape[1], grey.shape[0])
+        centre, half = (px[:, :2] + px[:, 2:]) / 2, (px[:, 2:] - px[:, :2]) / 2
+        half = half * THERMAL_BOX_CONTEXT
+        faces = np.concatenate([centre - half, centre + half], axis=1)
+        out.append((grey, f"thermal/{stem}", faces))
+    return out
+
+
+def people_photos(
+    root=None,
+    lfw_limit: int | None = None,
+    thermal_limit: int | None = None,
+    mosaic_limit: int | None = None,
+) -> list[tuple[np.ndarray, str, np.ndarray]]:
+    """Training photos with people whose faces are known: (grey image, name, face windows).
+
+    The first ``lfw_limit`` faces_lfw training photos (one face each, ``lfw_face_box``), group
+    pictures made of the remaining ones (``lfw_mosaics``, at most ``mosaic_limit``) and the
+    training participants' thermal scenes. Their non-face windows are the context negatives
+    and the second mining ground of ``train.py``.
+    """
+    files = lfw_files(root, "train")
+    single = files[:lfw_limit] if lfw_limit is not None else files
+    out = []
+    for f in single:
         g = _grey(f)
-        c_r, c_c = g.shape[0] / 2 + 4, g.shape[1] / 2  # the face sits a little below centre
-        half = 55 * g.shape[1] / 180
-        out.append(
-            (
-                crop_to_window(g, (c_c - half, c_r - half * 1.1, c_c + half, c_r + half * 1.05)),
-                "lfw",
+        out.append((g, f"lfw/{f.stem}", np.array([lfw_face_box(g.shape)])))
+    rest = files[len(single) :]
+    if mosaic_limit is not None:
+        rest = rest[: mosaic_limit * 16]  # enough photos for the biggest grid
+    mosaics = lfw_mosaics(rest, np.random.default_rng(len(rest)))[:mosaic_limit]
+    return out + mosaics + thermal_train_scenes(root, thermal_limit)
+
+
+MOSAIC_SIDE = 360
+"""Side in pixels of a ``lfw_mosaics`` picture."""
+
+
+def lfw_mosaics(
+    files: list[Path], rng, grids=(2, 3, 4)
+) -> list[tuple[np.ndarray, str, np.ndarray]]:
+    """Group pictures made of faces_lfw photos: each a g×g grid (g from ``grids``) of photos
+    shrunk to MOSAIC_SIDE / g pixels; (grey image, name, the g² face windows (K, 4)).
+
+    Real group photos put many small faces, with their shoulders and clothing, inside a
+    window a detector also scores; a single 180×180 LFW photo has no window much bigger than
+    its face, so these pictures are where windows that hold a face too small (or several
+    people) become negatives."""
+    import cv2
+
+    out = []
+    i = 0
+    while i < len(files):
+        g = int(grids[len(out) % len(grids)])
+        tiles = files[i : i + g * g]
+        i += g * g
+        if len(tiles) < g * g:
+            break
+        side = MOSAIC_SIDE // g
+        canvas = np.zeros((side * g, side * g), np.float32)
+        faces = []
+        for k, f in enumerate(tiles):
+            r, c = divmod(k, g)
+            photo = _grey(f)
+            small = cv2.resize(photo, (side, side), interpolation=cv2.INTER_AREA)
+            canvas[r * side : (r + 1) * side, c * side : (c + 1) * side] = small
+            x0, y0, x1, y1 = lfw_face_box(photo.shape)
+            k_s = side / photo.shape[1]
+            faces.append(
+                (c * side + x0 * k_s, r * side + y0 * k_s, c * side + x1 * k_s, r * side + y1 * k_s)
             )
-        )
+        out.append((canvas, f"mosaic/{tiles[0].stem}", np.array(faces)))
+    order = rng.permutation(len(out))
+    return [out[j] for j in order]
+
+
+def context_negative_windows(
+    root=None, per_photo: int = 2, rng=None, lfw_limit=None, thermal_limit=None
+):
+    """``per_photo`` context negatives (see ``context_negative_boxes``) from every photo of
+    ``people_photos``; list of (window, source)."""
+    rng = np.random.default_rng(rng)
+    out = []
+    for img, name, faces in people_photos(root, lfw_limit, thermal_limit, thermal_limit):
+        # The 160×120 thermal faces are 6–60 px wide: smaller windows than in the photos.
+        min_width = 10.0 if name.startswith("thermal/") else 20.0
+        for box in context_negative_boxes(img.shape, faces, per_photo, rng, min_width):
+            out.append((crop_to_window(img, box), name.split("/")[0] + "_context"))
     return out
 
 
@@ -468,12 +608,14 @@ def build_window_set(
     include_extra_faces: bool | None = None,
     rgbt_limit: int | None = None,
     scene_limit: int | None = None,
+    context_per_photo: int = 0,
 ) -> WindowSet:
     """The positives and negatives of ``split`` (see the module doc) as a WindowSet.
 
     Validation (``split="val"``) positives are the validation subjects' faces_rgbt windows only
     (fused, visible and thermal), negatives the held-out scenes' crops, as many as positives,
-    unless ``n_negatives`` is given.
+    unless ``n_negatives`` is given. ``context_per_photo`` > 0 adds that many context
+    negatives per training photo with people (``context_negative_windows``).
     """
     _check_split(split)
     rng = np.random.default_rng(seed)
@@ -492,6 +634,10 @@ def build_window_set(
     if split == "train":
         _, nonfaces = skimage_lfw_subset()
         neg += [(w, "skimage_lfw_nonface") for w in nonfaces]
+        if context_per_photo > 0:
+            neg += context_negative_windows(
+                root, context_per_photo, rng, lfw_limit, thermal_limit=scene_limit
+            )
     windows = (
         np.stack([_to_u8(w) for w, _ in pos + neg])
         if pos or neg

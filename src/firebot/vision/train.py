@@ -5,8 +5,10 @@
 1. builds (or loads from ``out_dir/windows_{train,val}.npz``) the window sets of ``data.py``;
 2. trains with Adam on class-weighted cross-entropy; every batch is freshly augmented (flips,
    shifts, zoom, contrast, brightness, sensor and salt-and-pepper noise);
-3. after epoch ``mine_after_epoch`` runs the detector on the training scenes (which hold no
-   faces) and adds its highest-scoring false detections as hard negatives;
+3. after epoch ``mine_after_epoch`` (and every ``mine_every`` epochs after it) runs the
+   detector on the face-free training scenes and on the training photos of people whose faces
+   are known (faces_lfw, the training participants' thermal scenes), and adds its
+   highest-scoring false detections on each as hard negatives;
 4. checkpoints atomically after every epoch (``checkpoint.safetensors`` + ``checkpoint.json``)
    and resumes from it; each epoch's randomness is seeded from (seed, epoch), so an interrupted
    and resumed run gives the same weights as an uninterrupted one;
@@ -38,7 +40,7 @@ class TrainConfig:
 
     arch: str = "deep"
     """Network: "deep" (the default detector) or "paper" (the paper's network exactly)."""
-    epochs: int = 8
+    epochs: int = 10
     """Passes over the training windows."""
     batch_size: int = 64
     """Windows per optimisation step."""
@@ -58,12 +60,23 @@ class TrainConfig:
     """Negative scenes used (None = all); small values are for smoke tests."""
     windows_per_epoch: int | None = None
     """Train on a random subset of this many windows per epoch (None = all)."""
-    mine_after_epoch: int = 3
+    context_per_photo: int = 2
+    """Context negatives per training photo of people (``data.context_negative_windows``)."""
+    mine_after_epoch: int = 2
     """Mine hard negatives after this epoch (1-based; 0 = never)."""
-    hard_negatives: int = 3000
-    """Most hard negatives added."""
+    mine_every: int = 2
+    """Mine again every this many epochs after the first round (0 = one round only)."""
+    hard_negatives: int = 5000
+    """Most hard negatives added per round (at most half from face-free scenes, the rest
+    from photos of people)."""
     mine_min_face: float = 40.0
-    """Smallest face width searched when mining (the paper net is slow on small faces)."""
+    """Smallest face width searched when mining the scenes (the paper net is slow on small
+    faces); the 180×180 LFW photos and 160×120 thermal scenes are searched from
+    ``mine_min_face / 2`` and ``mine_min_face / 4``."""
+    lr_schedule: str = "cosine"
+    """"cosine": the step size decays per batch to 2 % of ``learning_rate`` over the run, so
+    the last epoch's weights are the settled ones (they are what ships; no epoch is picked
+    on the validation set). "constant": no decay."""
     val_noise_density: float = 0.3
     """Salt-and-pepper density of the noisy validation accuracy (issue: 30%)."""
     torch_threads: int = 2
@@ -85,7 +98,8 @@ def _data_meta(config: TrainConfig, split: str, seed: int) -> dict:
         "web_limit": config.web_limit,
         "rgbt_limit": config.rgbt_limit,
         "scene_limit": config.scene_limit,
-        "version": 2,
+        "context_per_photo": config.context_per_photo if split == "train" else None,
+        "version": 4,
     }
 
 
@@ -108,6 +122,9 @@ def load_or_build_windows(
             lfw_limit=config.lfw_limit,
             web_limit=config.web_limit,
             seed=seed,
+            rgbt_limit=config.rgbt_limit,
+            scene_limit=config.scene_limit,
+            context_per_photo=config.context_per_photo,
         )
     else:
         ws = vdata.build_window_set("val", data_root, seed=seed + 10_000)
@@ -158,31 +175,82 @@ def evaluate_model(model, val: vdata.WindowSet, noise_density: float, seed: int)
 
 
 def mine_hard_negatives(model, config: TrainConfig, data_root, seed: int) -> np.ndarray:
-    """False detections on the face-free training scenes, as uint8 windows (best first)."""
+    """False detections as uint8 windows: the best (at most ``hard_negatives / 2``) on the
+    face-free training scenes, the rest of ``hard_negatives`` from the training photos of people
+    (a detection there is false when its IoU with every known face window is below
+    ``CONTEXT_NEGATIVE_MAX_IOU``)."""
     from firebot.vision.detect import DetectConfig, Detector
 
-    detector = Detector(
-        model,
-        config=DetectConfig(
-            min_face=config.mine_min_face, nms_iou=0.5, score_threshold=0.3, max_detections=60
-        ),
-    )
-    found = []
+    def detector(min_face: float) -> Detector:
+        return Detector(
+            model,
+            config=DetectConfig(
+                min_face=min_face,
+                nms_iou=0.5,
+                score_threshold=0.3,
+                max_detections=60,
+                torch_threads=config.torch_threads,
+            ),
+        )
+
+    def best(found: list, n: int) -> list:
+        found.sort(key=lambda t: -t[0])
+        return found[:n]
+
+    scene_detector = detector(config.mine_min_face)
+    on_scenes = []
     for img, _name, exclude in vdata.scene_images(data_root, "train", config.scene_limit):
         if img.shape[0] < config.mine_min_face * 1.16 or img.shape[1] < config.mine_min_face:
             continue
-        for d in detector.detect_frame(img):
+        for d in scene_detector.detect_frame(img):
             if exclude is not None:
                 ex0, ey0, ex1, ey1 = exclude
                 x0, y0, x1, y1 = d.box
                 if x0 < ex1 and x1 > ex0 and y0 < ey1 and y1 > ey0:
                     continue
-            found.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
-    found.sort(key=lambda t: -t[0])
-    found = found[: config.hard_negatives]
+            on_scenes.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
+    photo_detector = detector(config.mine_min_face / 2)
+    thermal_detector = detector(config.mine_min_face / 4)
+    on_people = []
+    people = vdata.people_photos(
+        data_root, config.lfw_limit, config.scene_limit, config.scene_limit
+    )
+    for img, name, faces in people:
+        found = (thermal_detector if name.startswith("thermal/") else photo_detector).detect_frame(
+            img
+        )
+        for d in found:
+            if vdata._iou_with(d.box, faces) < vdata.CONTEXT_NEGATIVE_MAX_IOU:
+                on_people.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
+    from_scenes = best(on_scenes, config.hard_negatives // 2)
+    found = from_scenes + best(on_people, config.hard_negatives - len(from_scenes))
+    _log(
+        f"mined {len(found)} hard negatives ({len(on_scenes)} false detections on scenes, "
+        f"{len(on_people)} on photos of people)"
+    )
     if not found:
         return np.zeros((0, vdata.WINDOW_ROWS, vdata.WINDOW_COLS), np.uint8)
     return np.stack([w for _, w in found])
+
+
+def _mines_after(config: TrainConfig, epoch: int) -> bool:
+    """Whether hard negatives are mined after (1-based) ``epoch``."""
+    first = config.mine_after_epoch
+    if not first or epoch < first or epoch >= config.epochs:
+        return False  # nothing would train on negatives mined after the last epoch
+    if epoch == first:
+        return True
+    return bool(config.mine_every) and (epoch - first) % config.mine_every == 0
+
+
+def _step_size(config: TrainConfig, progress: float) -> float:
+    """Adam's step size at ``progress`` (0 → 1) through the run."""
+    if config.lr_schedule == "constant":
+        return config.learning_rate
+    if config.lr_schedule != "cosine":
+        raise ValueError(f"lr_schedule must be 'cosine' or 'constant', got {config.lr_schedule!r}")
+    floor = 0.02 * config.learning_rate
+    return floor + (config.learning_rate - floor) * 0.5 * (1 + np.cos(np.pi * progress))
 
 
 def _state_blob(model, optimizer) -> dict[str, torch.Tensor]:
@@ -269,6 +337,7 @@ def train_detector(
             dtype=torch.float32,
         )
         order = rng.permutation(len(labels))[: config.windows_per_epoch]
+        batches_per_epoch = -(-len(order) // config.batch_size)
         model.train()
         total, correct, seen = 0.0, 0, 0
         bar = tqdm(
@@ -278,7 +347,12 @@ def train_detector(
             file=sys.stderr,
             leave=False,
         )
-        for start in bar:
+        for batch, start in enumerate(bar):
+            # Progress through the run in epochs: hard negatives make later epochs longer,
+            # and a resumed run must see the same step sizes.
+            progress = (epoch + batch / batches_per_epoch) / config.epochs
+            for group in optimizer.param_groups:
+                group["lr"] = _step_size(config, progress)
             idx = np.sort(order[start : start + config.batch_size])
             x = torch.from_numpy(vdata.augment_windows(windows[idx], rng, aug))[:, None]
             y = torch.from_numpy(labels[idx])
@@ -292,10 +366,10 @@ def train_detector(
             seen += len(idx)
             bar.set_postfix(loss=f"{total / seen:.4f}", acc=f"{correct / seen:.3f}")
         bar.close()
-        if config.mine_after_epoch and epoch + 1 == config.mine_after_epoch:
+        if _mines_after(config, epoch + 1):
+            model.eval()
             mined = mine_hard_negatives(model, config, data_root, seed)
             hard = np.concatenate([hard, mined]) if len(hard) else mined
-            _log(f"mined {len(mined)} hard negatives")
         metrics = evaluate_model(model, val, config.val_noise_density, seed)
         history.append(
             {
