@@ -73,6 +73,11 @@ class TrainConfig:
     """Smallest face width searched when mining the scenes (the paper net is slow on small
     faces); the 180×180 LFW photos and 160×120 thermal scenes are searched from
     ``mine_min_face / 2`` and ``mine_min_face / 4``."""
+    mine_scale_step: float = 1.4
+    """Pyramid step when mining (detection uses 1.2): half the levels, and the false
+    detections it misses in one round are near those it finds."""
+    mine_people_every: int = 2
+    """Each mining round searches every this-many-th photo of people (rotating)."""
     lr_schedule: str = "cosine"
     """"cosine": the step size decays per batch to 2 % of ``learning_rate`` over the run, so
     the last epoch's weights are the settled ones (they are what ships; no epoch is picked
@@ -174,11 +179,15 @@ def evaluate_model(model, val: vdata.WindowSet, noise_density: float, seed: int)
     return out
 
 
-def mine_hard_negatives(model, config: TrainConfig, data_root, seed: int) -> np.ndarray:
+def mine_hard_negatives(
+    model, config: TrainConfig, data_root, seed: int, round_index: int = 0
+) -> np.ndarray:
     """False detections as uint8 windows: the best (at most ``hard_negatives / 2``) on the
     face-free training scenes, the rest of ``hard_negatives`` from the training photos of people
     (a detection there is false when its IoU with every known face window is below
-    ``CONTEXT_NEGATIVE_MAX_IOU``)."""
+    ``CONTEXT_NEGATIVE_MAX_IOU``). Round ``round_index`` searches every
+    ``mine_people_every``-th photo of people, starting at ``round_index % mine_people_every``,
+    so consecutive rounds see different photos."""
     from firebot.vision.detect import DetectConfig, Detector
 
     def detector(min_face: float) -> Detector:
@@ -189,6 +198,7 @@ def mine_hard_negatives(model, config: TrainConfig, data_root, seed: int) -> np.
                 nms_iou=0.5,
                 score_threshold=0.3,
                 max_detections=60,
+                scale_step=config.mine_scale_step,
                 torch_threads=config.torch_threads,
             ),
         )
@@ -212,16 +222,22 @@ def mine_hard_negatives(model, config: TrainConfig, data_root, seed: int) -> np.
     photo_detector = detector(config.mine_min_face / 2)
     thermal_detector = detector(config.mine_min_face / 4)
     on_people = []
+    every = max(config.mine_people_every, 1)
     people = vdata.people_photos(
         data_root, config.lfw_limit, config.scene_limit, config.scene_limit
-    )
-    for img, name, faces in people:
-        found = (thermal_detector if name.startswith("thermal/") else photo_detector).detect_frame(
-            img
+    )[round_index % every :: every]
+    by_shape: dict[tuple, list] = {}
+    for photo in people:
+        by_shape.setdefault((photo[1].split("/")[0], photo[0].shape), []).append(photo)
+    for (kind, _shape), photos in by_shape.items():
+        # Equal-size photos (LFW, mosaics, thermal frames) are scored in batches.
+        found = (thermal_detector if kind == "thermal" else photo_detector).detect_frames(
+            np.stack([img for img, _, _ in photos])
         )
-        for d in found:
-            if vdata._iou_with(d.box, faces) < vdata.CONTEXT_NEGATIVE_MAX_IOU:
-                on_people.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
+        for (img, _name, faces), detections in zip(photos, found, strict=True):
+            for d in detections:
+                if vdata._iou_with(d.box, faces) < vdata.CONTEXT_NEGATIVE_MAX_IOU:
+                    on_people.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
     from_scenes = best(on_scenes, config.hard_negatives // 2)
     found = from_scenes + best(on_people, config.hard_negatives - len(from_scenes))
     _log(
@@ -368,7 +384,8 @@ def train_detector(
         bar.close()
         if _mines_after(config, epoch + 1):
             model.eval()
-            mined = mine_hard_negatives(model, config, data_root, seed)
+            round_index = sum(_mines_after(config, e) for e in range(1, epoch + 1))
+            mined = mine_hard_negatives(model, config, data_root, seed, round_index)
             hard = np.concatenate([hard, mined]) if len(hard) else mined
         metrics = evaluate_model(model, val, config.val_noise_density, seed)
         history.append(
