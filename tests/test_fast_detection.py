@@ -118,3 +118,24 @@ def test_levels_in_parallel_give_the_same_windows(detector):
     assert len(one[1]) > 20
     np.testing.assert_array_equal(one[0], two[0])
     np.testing.assert_array_equal(one[1], two[1])
+
+
+def test_detect_frames_equals_frame_by_frame(detector):
+    """The batched pyramid of equal-size frames gives each frame's own detections."""
+    import cv2
+    from skimage import data
+
+    plain = Detector(detector.model, config=detect.DetectConfig(min_face=24, score_threshold=0.05))
+    frames = [_scene(150, 200), cv2.resize(data.camera().astype(np.float32) / 255, (200, 150))]
+    frames.append(np.ascontiguousarray(frames[0][:, ::-1]))
+    batched = plain.detect_frames(np.stack(frames), batch=2)
+    assert sum(map(len, batched)) > 10
+    for frame, found in zip(frames, batched, strict=True):
+        single = plain.detect_frame(frame)
+        assert len(found) == len(single)
+        np.testing.assert_allclose([d.box for d in found], [d.box for d in single], atol=1e-6)
+        np.testing.assert_allclose([d.score for d in found], [d.score for d in single], atol=1e-5)
+    with pytest.raises(ValueError, match="stack"):
+        plain.detect_frames(frames[0])
+    with pytest.raises(ValueError, match="smaller than one detection window"):
+        plain.detect_frames(np.zeros((2, 20, 20), np.float32))
