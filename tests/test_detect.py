@@ -97,6 +97,32 @@ def test_box_scale_shrinks_boxes_about_their_centres():
         )
 
 
+def test_thermal_alone_reports_the_thermal_training_box_convention():
+    """A thermal image alone gets boxes 1/THERMAL_BOX_CONTEXT of the window (the skin-tight
+    convention its training faces were widened from); visible keeps the window; an explicit
+    box_scale wins; a non-positive one is refused."""
+    from skimage import data
+
+    from firebot.vision.data import THERMAL_BOX_CONTEXT
+
+    det = Detector.load()
+    grey = data.camera()
+    options = {"score_threshold": 0.0, "max_detections": 5}
+    visible = det.detect(visible=grey, **options)
+    thermal = det.detect(thermal=grey, **options)
+    assert [d.score for d in visible] == [d.score for d in thermal]
+    for v, t in zip(visible, thermal, strict=True):
+        np.testing.assert_allclose(
+            np.subtract(t.box[2:], t.box[:2]),
+            np.subtract(v.box[2:], v.box[:2]) / THERMAL_BOX_CONTEXT,
+            rtol=1e-9,
+        )
+    same = det.detect(thermal=grey, box_scale=1.0, **options)
+    assert [d.box for d in same] == [d.box for d in visible]
+    with pytest.raises(ValueError, match="box_scale must be positive"):
+        det.detect(visible=grey, box_scale=0.0)
+
+
 def test_pyramid_spans_min_face_to_whole_frame():
     """Face widths grow by scale_step from min_face up to the largest window that fits."""
     widths = pyramid_face_widths((480, 640), DetectConfig(min_face=40, scale_step=1.2))

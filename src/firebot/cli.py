@@ -53,8 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         if parent not in groups:
             group = top.add_parser(parent, help=_GROUP_HELP.get(parent))
-            groups[parent] = group.add_subparsers(dest=f"{parent}_command", metavar="COMMAND",
-                                                  required=True)
+            groups[parent] = group.add_subparsers(
+                dest=f"{parent}_command", metavar="COMMAND", required=True
+            )
         module.register(groups[parent])
     return parser
 

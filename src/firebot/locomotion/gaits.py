@@ -271,9 +271,7 @@ class PatternStepController:
         )
         offsets = np.zeros((N_LEGS, 3))
         offsets[:, :2] = along[:, None] * self.strokes
-        offsets[:, 2] = np.where(
-            self._stance, 0.0, swing_lift(np.array(s), self._step_height)
-        )
+        offsets[:, 2] = np.where(self._stance, 0.0, swing_lift(np.array(s), self._step_height))
         return self.neutral_feet + offsets
 
     def end_step(self) -> None:

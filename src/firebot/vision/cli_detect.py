@@ -63,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--mine-every",
         type=int,
         default=None,
-        help="mine again every this many epochs (default 2; 0 = one round)",
+        help="mine again every this many epochs (default 1; 0 = one round)",
     )
     tr.add_argument(
         "--context-per-photo",

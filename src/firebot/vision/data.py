@@ -15,7 +15,7 @@ the TNO fire sequence (visible, thermal, fused), scikit-image's sample images (t
 face region and the cameraman are left out) and ``lfw_subset``'s non-faces; context negatives
 from photos of people whose faces are known (the faces_lfw photos and the training
 participants' thermal scenes: shoulders, clothing, hair, parts of faces, windows that overlap
-no face by IoU 0.25 or more); and hard negatives mined from false detections on both kinds of
+no face by IoU 0.45 or more); and hard negatives mined from false detections on both kinds of
 image during training (see ``train.py``).
 
 The split rules below are constants that the evaluation code imports, so a validation subject
@@ -329,8 +329,10 @@ def _iou_with(box, faces: np.ndarray) -> float:
     return float(np.max(inter / np.maximum(union - inter, 1e-12)))
 
 
-CONTEXT_NEGATIVE_MAX_IOU = 0.25
-"""A window counts as a non-face when its IoU with every face window is below this."""
+CONTEXT_NEGATIVE_MAX_IOU = 0.45
+"""A window counts as a non-face when its IoU with every face window is below this. 0.45:
+a window 1.5× the face about the same centre (IoU 0.44) is a non-face, so the network learns
+to frame the face rather than the head and shoulders; augmented positives keep IoU ≥ ~0.75."""
 
 
 def context_negative_boxes(
@@ -379,9 +381,9 @@ def people_photos(
     """Training photos with people whose faces are known: (grey image, name, face windows).
 
     The first ``lfw_limit`` faces_lfw training photos (one face each, ``lfw_face_box``), group
-    pictures made of the remaining ones (``lfw_mosaics``, at most ``mosaic_limit``) and the
-    training participants' thermal scenes. Their non-face windows are the context negatives
-    and the second mining ground of ``train.py``.
+    pictures made of all of them in a fixed shuffled order (``lfw_mosaics``, at most
+    ``mosaic_limit``) and the training participants' thermal scenes. Their non-face windows
+    are the context negatives and the second mining ground of ``train.py``.
     """
     files = lfw_files(root, "train")
     single = files[:lfw_limit] if lfw_limit is not None else files
@@ -389,10 +391,10 @@ def people_photos(
     for f in single:
         g = _grey(f)
         out.append((g, f"lfw/{f.stem}", np.array([lfw_face_box(g.shape)])))
-    rest = files[len(single) :]
+    shuffled = [files[i] for i in np.random.default_rng(len(files)).permutation(len(files))]
     if mosaic_limit is not None:
-        rest = rest[: mosaic_limit * 16]  # enough photos for the biggest grid
-    mosaics = lfw_mosaics(rest, np.random.default_rng(len(rest)))[:mosaic_limit]
+        shuffled = shuffled[: mosaic_limit * 16]  # enough photos for the biggest grid
+    mosaics = lfw_mosaics(shuffled, np.random.default_rng(len(files)))[:mosaic_limit]
     return out + mosaics + thermal_train_scenes(root, thermal_limit)
 
 

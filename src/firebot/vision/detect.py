@@ -90,9 +90,12 @@ class DetectConfig:
     nms_containment: float = 0.6
     """Also drop a box when more than this fraction of it lies inside a better box (face
     parts found at a smaller scale inside a detected face)."""
-    box_scale: float = 1.0
-    """Scale each returned box about its centre. 1 = the window (the whole head, as the
-    faces_rgbt crops); about 0.8 matches tight face boxes (YOLO thermal boxes, dlib's)."""
+    box_scale: float | None = None
+    """Scale each returned box about its centre. 1 = the window, which is the face box of the
+    visible and fused training faces (faces_rgbt, LFW, web crops: forehead to chin). None:
+    1, except for a thermal image alone, where the boxes follow the thermal training faces'
+    convention: their windows are the skin-tight YOLO boxes widened by
+    ``data.THERMAL_BOX_CONTEXT`` (1.25), so the face box is the window × 1/1.25 = 0.8."""
     max_detections: int = 200
     """Keep at most this many boxes after NMS (best first)."""
     paper_stride: tuple[int, int] = (PAPER_STRIDE_ROWS, PAPER_STRIDE_COLS)
@@ -459,9 +462,12 @@ class Detector:
         keep = scores >= thr
         boxes, scores = boxes[keep], scores[keep]
         idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections, cfg.nms_containment)
-        if cfg.box_scale != 1.0:
+        box_scale = 1.0 if cfg.box_scale is None else float(cfg.box_scale)
+        if box_scale <= 0:
+            raise ValueError(f"box_scale must be positive, got {box_scale}")
+        if box_scale != 1.0:
             centre = (boxes[:, :2] + boxes[:, 2:]) / 2
-            half = (boxes[:, 2:] - boxes[:, :2]) / 2 * cfg.box_scale
+            half = (boxes[:, 2:] - boxes[:, :2]) / 2 * box_scale
             boxes = np.concatenate([centre - half, centre + half], axis=1)
         return [Detection(tuple(float(v) for v in boxes[i]), float(scores[i])) for i in idx]
 
@@ -471,7 +477,12 @@ class Detector:
         Keyword overrides are ``DetectConfig`` fields (e.g. ``min_face=24``,
         ``score_threshold=0.05`` for a precision–recall sweep).
         """
-        return self.detect_frame(prepare_frame(visible, thermal), **overrides)
+        frame = prepare_frame(visible, thermal)
+        if visible is None and overrides.get("box_scale", self.config.box_scale) is None:
+            from firebot.vision.data import THERMAL_BOX_CONTEXT
+
+            overrides = {**overrides, "box_scale": 1.0 / THERMAL_BOX_CONTEXT}
+        return self.detect_frame(frame, **overrides)
 
 
 def _check_frame_size(shape: tuple[int, int], cfg: DetectConfig) -> None:

@@ -50,10 +50,10 @@ class TrainConfig:
     """L2 penalty (Adam's weight_decay)."""
     n_negatives: int = 12000
     """Random scene crops used as negatives."""
-    lfw_limit: int = 2500
-    """faces_lfw training photos used (of about 4600)."""
-    web_limit: int = 1000
-    """faces_web tight crops used."""
+    lfw_limit: int | None = None
+    """faces_lfw training photos used (None = all, about 4600)."""
+    web_limit: int | None = None
+    """faces_web tight crops used (None = all near-square ones, about 1060)."""
     rgbt_limit: int | None = None
     """faces_rgbt training pairs used (None = all); small values are for smoke tests."""
     scene_limit: int | None = None
@@ -64,7 +64,7 @@ class TrainConfig:
     """Context negatives per training photo of people (``data.context_negative_windows``)."""
     mine_after_epoch: int = 2
     """Mine hard negatives after this epoch (1-based; 0 = never)."""
-    mine_every: int = 2
+    mine_every: int = 1
     """Mine again every this many epochs after the first round (0 = one round only)."""
     hard_negatives: int = 5000
     """Most hard negatives added per round (at most half from face-free scenes, the rest
@@ -104,7 +104,7 @@ def _data_meta(config: TrainConfig, split: str, seed: int) -> dict:
         "rgbt_limit": config.rgbt_limit,
         "scene_limit": config.scene_limit,
         "context_per_photo": config.context_per_photo if split == "train" else None,
-        "version": 4,
+        "version": 6,
     }
 
 
