@@ -51,7 +51,8 @@ def main(argv=None) -> int:
         for windows in sets.values():
             probs = face_probability(model, torch.from_numpy(windows)[:, None]).numpy()
             cells.append(accuracy(probs, model.config.threshold))
-        rows.append((f"{name} ({n_params:,})".replace(",", " "), cells))
+        grouped = f"{n_params:,}".replace(",", " ")
+        rows.append((f"{name} ({grouped})", cells))
     cascade = Detector.load()
     cells = [accuracy(cascade.classify_windows(w), cascade.threshold) for w in sets.values()]
     rows.append(("cascade: proposal ≥ 0.3, then deep (what `detect` runs)", cells))
