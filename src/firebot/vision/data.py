@@ -319,14 +319,11 @@ def lfw_face_box(shape: tuple[int, int]) -> tuple[float, float, float, float]:
 
 def _iou_with(box, faces: np.ndarray) -> float:
     """Largest IoU of one box (x0, y0, x1, y1) with the rows of ``faces`` (K, 4)."""
+    from firebot.vision.evaluation import box_iou
+
     if len(faces) == 0:
         return 0.0
-    x0, y0, x1, y1 = box
-    w = np.clip(np.minimum(x1, faces[:, 2]) - np.maximum(x0, faces[:, 0]), 0, None)
-    h = np.clip(np.minimum(y1, faces[:, 3]) - np.maximum(y0, faces[:, 1]), 0, None)
-    inter = w * h
-    union = (x1 - x0) * (y1 - y0) + (faces[:, 2] - faces[:, 0]) * (faces[:, 3] - faces[:, 1])
-    return float(np.max(inter / np.maximum(union - inter, 1e-12)))
+    return float(box_iou(np.asarray(box, np.float64)[None], faces).max())
 
 
 CONTEXT_NEGATIVE_MAX_IOU = 0.45
