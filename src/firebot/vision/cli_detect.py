@@ -43,9 +43,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     tr.add_argument("--out", required=True, help="output folder (checkpoints, cache, weights)")
     tr.add_argument(
         "--arch",
-        choices=["deep", "paper", "proposal"],
+        choices=["deep", "paper", "proposal", "box"],
         default="deep",
-        help="network: deep (default detector) or paper (the paper's exactly)",
+        help="network: deep (default detector), paper (the paper's exactly), proposal (the "
+        "cascade's first stage) or box (the box refiner; writes box.safetensors)",
     )
     tr.add_argument("--epochs", type=int, default=None, help="epochs (default 10)")
     tr.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
@@ -75,7 +76,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--windows-per-epoch",
         type=int,
         default=None,
-        help="random subset of windows per epoch (default: all)",
+        help="random subset of windows per epoch (default: all; box: jittered windows drawn, 40000)",
     )
     tr.add_argument(
         "--mine-min-face",
@@ -91,8 +92,48 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             cli_eval.register_detector_commands(sub)
 
 
+def run_train_box(args: argparse.Namespace) -> int:
+    from firebot.vision.box_refine import BoxTrainConfig, train_box_refiner
+
+    ignored = [
+        flag
+        for flag, value in (
+            ("--n-negatives", args.n_negatives),
+            ("--web-limit", args.web_limit),
+            ("--hard-negatives", args.hard_negatives),
+            ("--mine-after-epoch", args.mine_after_epoch),
+            ("--mine-every", args.mine_every),
+            ("--context-per-photo", args.context_per_photo),
+            ("--mine-min-face", args.mine_min_face),
+        )
+        if value is not None
+    ]
+    if ignored:
+        raise ValueError(f"{', '.join(ignored)} do not apply to --arch box")
+    overrides = {
+        "epochs": args.epochs,
+        "lfw_limit": args.lfw_limit,
+        "samples_per_epoch": args.windows_per_epoch,
+    }
+    config = BoxTrainConfig(**{k: v for k, v in overrides.items() if v is not None})
+    _model, card = train_box_refiner(
+        config, args.out, seed=args.seed, data_root=args.data, resume=not args.no_resume
+    )
+    val = card.metrics["val"]
+    print(
+        f"wrote {Path(args.out) / 'box.safetensors'}: validation windows at IoU >= 0.5 with "
+        f"their face {val['iou_at_least_0.5_before']:.3f} -> "
+        f"{val['iou_at_least_0.5_after']:.3f} after refinement (mean IoU "
+        f"{val['mean_iou_before']:.3f} -> {val['mean_iou_after']:.3f})"
+    )
+    return 0
+
+
 def run_train(args: argparse.Namespace) -> int:
     from firebot.vision.train import TrainConfig, train_detector
+
+    if args.arch == "box":
+        return run_train_box(args)
 
     overrides = {
         "arch": args.arch,

@@ -5,6 +5,8 @@ high) and return two logits (non-face, face); ``face_probability`` applies the s
 
 - ``PaperCNN`` is the paper's seven-layer network: input 1×150×130 → convolution with 20 kernels
   of 5×5 → ReLU → 2×2 max pooling → fully connected to 2 → softmax → threshold.
+- ``BoxCNN`` (``box_refine.py``) has ``DeepCNN``'s layers with a 4-number head: how far the
+  face it sees lies from the window's centre and how much bigger or smaller it is.
 - ``DeepCNN`` (the default detector) first averages 5×5 blocks (the window becomes 30×26, which is
   what lets the pyramid find 40 px faces without upscaling the frame), then three 3×3
   convolution + ReLU stages with two 2×2 max poolings and a final convolution whose kernel covers
@@ -112,6 +114,23 @@ class ProposalCNNConfig:
         return self.stem_pool * 2
 
 
+@dataclass
+class BoxCNNConfig:
+    """The box refinement network (not in the paper): ``DeepCNN``'s layers, 4 outputs."""
+
+    window_rows: int = WINDOW_ROWS
+    """Input window height (the detector's window: 150 rows)."""
+    window_cols: int = WINDOW_COLS
+    """Input window width (the detector's window: 130 columns)."""
+    stem_pool: int = 5
+    """Average-pool the window by this factor first (150×130 → 30×26)."""
+    channels: tuple[int, int, int] = (24, 48, 96)
+    """Channels of the three 3×3 convolution stages."""
+
+    def head_kernel(self) -> tuple[int, int]:
+        return DeepCNNConfig(self.window_rows, self.window_cols, self.stem_pool).head_kernel()
+
+
 def max_pool2(x: torch.Tensor) -> torch.Tensor:
     """2×2 max pooling, stride 2, floor — the same values as ``F.max_pool2d(x, 2)``, written as
     two strided maxima because that is about 10× faster on CPU for these small maps."""
@@ -206,15 +225,40 @@ class ProposalCNN(nn.Module):
         return self.score_map(x).flatten(1)  # (B, 2)
 
 
+class BoxCNN(nn.Module):
+    """Box offsets of a window; ``forward`` takes (B, 1, 150, 130) and returns (B, 4):
+    (face centre − window centre) / window size in x and y, and log(face size / window
+    size) in x and y (``box_refine.apply_offsets`` turns them into a box)."""
+
+    arch = "box"
+
+    def __init__(self, config: BoxCNNConfig | None = None):
+        super().__init__()
+        self.config = config = config or BoxCNNConfig()
+        c1, c2, c3 = config.channels
+        self.conv1 = nn.Conv2d(1, c1, 3)
+        self.conv2 = nn.Conv2d(c1, c2, 3)
+        self.conv3 = nn.Conv2d(c2, c3, 3)
+        self.head = nn.Conv2d(c3, 4, config.head_kernel())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = F.avg_pool2d(x, self.config.stem_pool)  # (B, 1, 30, 26)
+        x = max_pool2(F.relu(self.conv1(x)))  # (B, c1, 14, 12)
+        x = max_pool2(F.relu(self.conv2(x)))  # (B, c2, 6, 5)
+        x = F.relu(self.conv3(x))  # (B, c3, 4, 3)
+        return self.head(x).flatten(1)  # (B, 4)
+
+
 ARCHITECTURES: dict[str, tuple[type, type]] = {
     "paper": (PaperCNN, PaperCNNConfig),
     "deep": (DeepCNN, DeepCNNConfig),
     "proposal": (ProposalCNN, ProposalCNNConfig),
+    "box": (BoxCNN, BoxCNNConfig),
 }
 
 
 def build_model(arch: str, config: dict | None = None) -> nn.Module:
-    """A fresh model of architecture ``arch`` ("paper" or "deep") from a config dict."""
+    """A fresh model of architecture ``arch`` (a key of ``ARCHITECTURES``) from a config dict."""
     if arch not in ARCHITECTURES:
         raise ValueError(f"unknown architecture {arch!r}; choose one of {sorted(ARCHITECTURES)}")
     model_cls, config_cls = ARCHITECTURES[arch]
@@ -258,7 +302,10 @@ def save_model(model: nn.Module, path: str | Path, card: ModelCard) -> Path:
     from firebot._io import atomic_write_bytes, write_json
 
     state = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
-    blob = save(state, metadata={"arch": card.arch, "config": json.dumps(card.config)})
+    # One metadata entry: safetensors writes several in a random order, and the same weights
+    # should give the same bytes (and sha256) on every run.
+    model_info = json.dumps({"arch": card.arch, "config": card.config}, sort_keys=True)
+    blob = save(state, metadata={"firebot_model": model_info})
     atomic_write_bytes(path, blob)
     card = dataclasses.replace(card, weights_sha256=hashlib.sha256(blob).hexdigest())
     write_json(card_path(path), dataclasses.asdict(card))

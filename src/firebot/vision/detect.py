@@ -7,8 +7,11 @@ pyramid scale 130/f. The default (deep) network averages 5×5 blocks first, so a
 the frame resized by 26/f: 40 px faces need no upscaling of the frame. The paper's network needs
 the frame at 130/f (3.25× for 40 px faces) and is much slower on small faces.
 
-Boxes are (x0, y0, x1, y1) pixels in the input image, x = column; a box is the window (face box
-stretched to 130:150, width : height), ``score`` its softmax face probability.
+Boxes are (x0, y0, x1, y1) pixels in the input image, x = column; ``score`` is the window's
+softmax face probability. With a box refiner (``box_refine.py``, shipped beside the default
+model) every window that passes the threshold is moved onto the face inside it before
+non-maximum suppression; without one a box is the window itself (face box stretched to 130:150,
+width : height).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import torch
 from firebot.vision.cnn import (
     WINDOW_COLS,
     WINDOW_ROWS,
+    BoxCNN,
     DeepCNN,
     PaperCNN,
     ProposalCNN,
@@ -56,6 +60,8 @@ fixed cost (index bookkeeping, ~0.6 ms) exceeds what it saves (measured crossove
 level pixels, 551 windows)."""
 PROPOSAL_NAME = "proposal.safetensors"
 """The cascade's first stage, looked up beside a deep model's weights."""
+BOX_NAME = "box.safetensors"
+"""The box refiner, looked up beside a deep model's weights."""
 PAPER_WEIGHTS = WEIGHTS_DIR / "paper_cnn.safetensors"
 """The shipped paper network (same command, ``--arch paper``)."""
 
@@ -90,6 +96,9 @@ class DetectConfig:
     nms_containment: float = 0.6
     """Also drop a box when more than this fraction of it lies inside a better box (face
     parts found at a smaller scale inside a detected face)."""
+    refine_boxes: bool = True
+    """Move each window that passes the threshold onto its face with the box refiner (when
+    the detector has one) before non-maximum suppression."""
     box_scale: float | None = None
     """Scale each returned box about its centre. 1 = the window, which is the face box of the
     visible and fused training faces (faces_rgbt, LFW, web crops: forehead to chin). None:
@@ -210,6 +219,7 @@ class Detector:
         card=None,
         config: DetectConfig | None = None,
         proposal: ProposalCNN | None = None,
+        box_refiner: BoxCNN | None = None,
     ):
         if not isinstance(model, (PaperCNN, DeepCNN, ProposalCNN)):
             raise TypeError(
@@ -223,27 +233,48 @@ class Detector:
             ):
                 raise ValueError("the proposal net must read 2×2 means of the deep net's level")
             proposal.eval()
+        if box_refiner is not None:
+            if not isinstance(box_refiner, BoxCNN):
+                raise TypeError(f"box_refiner must be a BoxCNN, got {type(box_refiner).__name__}")
+            box_refiner.eval()
+        self.box_refiner = box_refiner
         self.model = model.eval()
         self.proposal = proposal
         self.card = card
         self.config = config or DetectConfig()
 
     @classmethod
-    def load(cls, path=None, config: DetectConfig | None = None, proposal_path="auto") -> Detector:
+    def load(
+        cls,
+        path=None,
+        config: DetectConfig | None = None,
+        proposal_path="auto",
+        box_path="auto",
+    ) -> Detector:
         """Load weights (None → the shipped default model); errors name the bad file.
 
         A deep model gets the ``proposal.safetensors`` beside it as its cascade's first stage
-        when that file exists (``proposal_path="auto"``); pass a path or None to choose.
+        and the ``box.safetensors`` beside it as its box refiner when those files exist
+        (``"auto"``); pass a path or None to choose.
         """
         path = DEFAULT_WEIGHTS if path is None else Path(path)
         model, card = load_model(path)
-        proposal = None
-        if proposal_path == "auto":
-            auto = path.with_name(PROPOSAL_NAME)
-            proposal_path = auto if isinstance(model, DeepCNN) and auto.exists() else None
-        if proposal_path is not None:
-            proposal, _ = load_model(proposal_path)
-        return cls(model, card, config, proposal)
+
+        def companion(given, name):
+            if given == "auto":
+                auto = path.with_name(name)
+                given = auto if isinstance(model, DeepCNN) and auto.exists() else None
+            return None if given is None else load_model(given)[0]
+
+        proposal = companion(proposal_path, PROPOSAL_NAME)
+        box_refiner = companion(box_path, BOX_NAME)
+        if proposal is not None and not isinstance(proposal, ProposalCNN):
+            raise ValueError(
+                f"{proposal_path!s} is a {type(proposal).__name__}, not a proposal net"
+            )
+        if box_refiner is not None and not isinstance(box_refiner, BoxCNN):
+            raise ValueError(f"{box_path!s} is a {type(box_refiner).__name__}, not a box refiner")
+        return cls(model, card, config, proposal, box_refiner)
 
     @property
     def threshold(self) -> float:
@@ -407,7 +438,7 @@ class Detector:
         frame = np.asarray(frame, dtype=np.float32)
         if frame.ndim != 2:
             raise ValueError(f"frame must be grey rows × columns, got shape {frame.shape}")
-        return self._merge(*self.score_levels(frame, cfg), cfg)
+        return self._merge(*self.score_levels(frame, cfg), cfg, frame)
 
     def detect_frames(self, frames, batch: int = 32, **overrides) -> list[list[Detection]]:
         """``detect_frame`` for a stack of equal-size grey frames (N, rows, columns).
@@ -434,11 +465,11 @@ class Detector:
                     for k, (b, sc) in enumerate(zip(boxes, scores, strict=True)):
                         per_frame[k][0].append(b)
                         per_frame[k][1].append(sc)
-                for b, sc in per_frame:
+                for (b, sc), frame in zip(per_frame, chunk, strict=True):
                     if not b:
                         out.append([])
                         continue
-                    out.append(self._merge(np.concatenate(b), np.concatenate(sc), cfg))
+                    out.append(self._merge(np.concatenate(b), np.concatenate(sc), cfg, frame))
         return out
 
     def _conv_levels(self, frames: np.ndarray, face: float):
@@ -456,11 +487,19 @@ class Detector:
         boxes = self._grid_boxes(ii.ravel(), jj.ravel(), step, win_r, win_c, ky, kx)
         return [boxes] * len(frames), [m.ravel() for m in maps]
 
-    def _merge(self, boxes: np.ndarray, scores: np.ndarray, cfg: DetectConfig) -> list[Detection]:
-        """Threshold, non-maximum suppression and box scaling of a frame's scored windows."""
+    def _merge(
+        self, boxes: np.ndarray, scores: np.ndarray, cfg: DetectConfig, frame: np.ndarray
+    ) -> list[Detection]:
+        """Threshold, box refinement, non-maximum suppression and box scaling of a frame's
+        scored windows."""
         thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
         keep = scores >= thr
         boxes, scores = boxes[keep], scores[keep]
+        if self.box_refiner is not None and cfg.refine_boxes and len(boxes):
+            from firebot.vision.box_refine import refine_boxes
+
+            with _torch_threads(cfg.torch_threads):
+                boxes = refine_boxes(self.box_refiner, frame, boxes)
         idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections, cfg.nms_containment)
         box_scale = 1.0 if cfg.box_scale is None else float(cfg.box_scale)
         if box_scale <= 0:

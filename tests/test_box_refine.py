@@ -1,0 +1,199 @@
+"""The box refiner: geometry, crops, the shipped network on held-out faces, training, detection."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from firebot.cli import main
+from firebot.vision import box_refine as br
+from firebot.vision import data as vdata
+from firebot.vision.cnn import BoxCNN, build_model, load_model
+from firebot.vision.detect import BOX_NAME, DEFAULT_WEIGHTS, DetectConfig, Detector
+from firebot.vision.evaluation import box_iou
+
+
+def test_offsets_round_trip_and_known_values():
+    rng = np.random.default_rng(0)
+    corner = rng.uniform(0, 100, (50, 2))
+    windows = np.concatenate([corner, corner + rng.uniform(5, 80, (50, 2))], axis=1)
+    corner = rng.uniform(0, 100, (50, 2))
+    faces = np.concatenate([corner, corner + rng.uniform(5, 80, (50, 2))], axis=1)
+    offsets = br.box_offsets(windows, faces)
+    np.testing.assert_allclose(br.apply_offsets(windows, offsets), faces, atol=1e-9)
+    # A face half the window's size, a quarter window to the right of its centre.
+    got = br.box_offsets([[0, 0, 100, 200]], [[50, 50, 100, 150]])
+    np.testing.assert_allclose(got, [[0.25, 0.0, np.log(0.5), np.log(0.5)]])
+
+
+def test_geometry_rejects_bad_boxes():
+    with pytest.raises(ValueError, match=r"\(N, 4\)"):
+        br.apply_offsets(np.zeros((3, 3)), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="x1 > x0"):
+        br.box_offsets([[10, 0, 5, 10]], [[0, 0, 10, 10]])
+    with pytest.raises(ValueError, match="must match"):
+        br.apply_offsets([[0, 0, 10, 10]], np.zeros((2, 4)))
+
+
+def test_crop_region_matches_a_crop_of_the_whole_image():
+    from skimage import data as skdata
+
+    grey = skdata.camera().astype(np.float32) / 255
+    # Upscaled crops (box smaller than the window) read only interior pixels: identical.
+    for box in [(100.3, 50.7, 165.0, 125.1), (-20.0, -10.0, 40.0, 60.0), (480, 470, 530, 530)]:
+        np.testing.assert_allclose(
+            br.crop_region(grey, box), vdata.crop_to_window(grey, box), atol=1e-5
+        )
+    # A downscaled crop is area-filtered from a slightly different pixel grid: close.
+    box = (60.0, 40.0, 380.0, 409.0)
+    diff = np.abs(br.crop_region(grey, box) - vdata.crop_to_window(grey, box))
+    assert diff.mean() < 0.01
+
+
+def test_jittered_windows_follow_the_configured_ranges():
+    rng = np.random.default_rng(3)
+    face = np.array([100.0, 100.0, 160.0, 170.0])
+    cfg = br.BoxJitterConfig(scale_range=(0.8, 1.25), max_shift=0.2)
+    windows = np.array([br.jittered_window(face, rng, cfg) for _ in range(500)])
+    width = windows[:, 2] - windows[:, 0]
+    base = np.sqrt(60 * 70 / br.WINDOW_ASPECT)
+    assert width.min() >= 0.8 * base - 1e-9 and width.max() <= 1.25 * base + 1e-9
+    np.testing.assert_allclose((windows[:, 3] - windows[:, 1]) / width, br.WINDOW_ASPECT)
+    dx = (windows[:, 0] + windows[:, 2]) / 2 - 130
+    assert np.abs(dx).max() <= 0.2 * 60 + 1e-9
+
+
+def test_samples_targets_point_at_the_face():
+    """A synthetic bright square on black: the target box of every sample is the square."""
+    img = np.zeros((200, 200), np.float32)
+    img[60:140, 70:140] = 1.0
+    face = np.array([[70.0, 60.0, 140.0, 140.0]])
+    windows, targets = br.jittered_samples([[(img, face)]], 40, np.random.default_rng(0))
+    unit = np.tile([[0.0, 0.0, 130.0, 150.0]], (40, 1))
+    boxes = br.apply_offsets(unit, targets.astype(np.float64))
+    rows, cols = np.mgrid[0:150, 0:130]
+    for w, b in zip(windows, boxes, strict=True):
+        x0, y0, x1, y1 = b
+        inside = (cols > x0 + 3) & (cols < x1 - 4) & (rows > y0 + 3) & (rows < y1 - 4)
+        outside = (cols < x0 - 3) | (cols > x1 + 2) | (rows < y0 - 3) | (rows > y1 + 2)
+        assert w[inside].min() >= 200 and w[outside].max(initial=0) <= 55
+    with pytest.raises(ValueError, match="no face windows"):
+        br.jittered_samples([[(img, np.zeros((0, 4)))]], 5, np.random.default_rng(0))
+
+
+def test_shipped_refiner_is_a_box_cnn_with_a_card():
+    model, card = load_model(DEFAULT_WEIGHTS.with_name(BOX_NAME))
+    assert isinstance(model, BoxCNN) and card.arch == "box" and card.seed is not None
+    val = card.metrics["val"]
+    assert val["iou_at_least_0.5_after"] > val["iou_at_least_0.5_before"]
+    assert isinstance(Detector.load().box_refiner, BoxCNN)
+
+
+@pytest.mark.shared_data
+def test_shipped_refiner_moves_held_out_windows_onto_faces(shared_data):
+    """faces_lfw validation photos (never trained on): windows drawn around each face at
+    0.6–1.6× its size and ±30 % off-centre mostly land on the face after refinement."""
+    model, _card = load_model(DEFAULT_WEIGHTS.with_name(BOX_NAME))
+    groups = br.validation_groups(shared_data, limit=150)
+    windows, targets = br.jittered_samples(list(groups.values()), 600, np.random.default_rng(7))
+    m = br.refinement_metrics(model, windows, targets)
+    assert m["iou_at_least_0.5_after"] >= m["iou_at_least_0.5_before"] + 0.25
+    assert m["mean_iou_after"] >= m["mean_iou_before"] + 0.12
+
+
+@pytest.mark.shared_data
+def test_refinement_improves_detector_boxes_in_group_pictures(shared_data):
+    """Group pictures tiled from held-out faces_lfw photos: the detector's boxes overlap the
+    known faces better with the refiner than with the raw windows."""
+    files = vdata.lfw_files(shared_data, "val", 64)
+    pictures = vdata.lfw_mosaics(files, np.random.default_rng(1), grids=(3, 4))
+    det = Detector.load(config=DetectConfig(min_face=24))
+    best = {True: [], False: []}
+    for img, _name, faces in pictures:
+        for refine in (True, False):
+            boxes = np.array([d.box for d in det.detect_frame(img, refine_boxes=refine)])
+            iou = box_iou(faces, boxes.reshape(-1, 4))
+            best[refine].extend(iou.max(axis=1) if iou.size else np.zeros(len(faces)))
+    refined, raw = np.array(best[True]), np.array(best[False])
+    assert refined.mean() > raw.mean() + 0.03
+    assert (refined >= 0.5).mean() >= (raw >= 0.5).mean()
+
+
+def test_detector_refuses_a_wrong_companion(tmp_path):
+    from firebot.vision.cnn import ModelCard, save_model
+
+    path = save_model(
+        build_model("proposal"), tmp_path / "p.safetensors", ModelCard("proposal", {})
+    )
+    with pytest.raises(ValueError, match="not a box refiner"):
+        Detector.load(box_path=path)
+    with pytest.raises(TypeError, match="BoxCNN"):
+        Detector(build_model("deep"), box_refiner=build_model("proposal"))
+
+
+def test_cli_rejects_classifier_flags_for_the_box_refiner(tmp_path, capsys):
+    argv = ["detector", "train", "--arch", "box", "--out", str(tmp_path), "--hard-negatives", "3"]
+    assert main(argv) == 2
+    assert "--hard-negatives do not apply to --arch box" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_box_training_resume_equals_uninterrupted(shared_data, tmp_path):
+    """``detector train --arch box``: a crash in epoch 2 and a resume give the same weights as
+    an uninterrupted run; the file has a card and loads as a detector's refiner."""
+    from safetensors.torch import load_file
+
+    small = dict(
+        thermal_limit=6,
+        mosaic_limit=3,
+        val_samples=64,
+        val_lfw_limit=10,
+        batch_size=32,
+    )
+    original = br.BoxTrainConfig
+    monkey = pytest.MonkeyPatch()
+    monkey.setattr(br, "BoxTrainConfig", lambda **kw: original(**{**small, **kw}))
+    args = [
+        "--arch",
+        "box",
+        "--seed",
+        "2",
+        "--data",
+        str(shared_data),
+        "--epochs",
+        "2",
+        "--lfw-limit",
+        "12",
+        "--windows-per-epoch",
+        "96",
+    ]
+    try:
+        a, b = tmp_path / "a", tmp_path / "b"
+        assert main(["detector", "train", "--out", str(a), *args]) == 0
+        metrics, calls = br.refinement_metrics, []
+
+        def crash_in_epoch_2(*x, **kw):
+            calls.append(1)
+            if len(calls) == 2:
+                raise KeyboardInterrupt("simulated crash")
+            return metrics(*x, **kw)
+
+        monkey.setattr(br, "refinement_metrics", crash_in_epoch_2)
+        with pytest.raises(KeyboardInterrupt):
+            main(["detector", "train", "--out", str(b), *args])
+        assert json.loads((b / "checkpoint.json").read_text())["epoch"] == 1
+        monkey.setattr(br, "refinement_metrics", metrics)
+        assert main(["detector", "train", "--out", str(b), *args]) == 0
+    finally:
+        monkey.undo()
+    wa, wb = load_file(a / "box.safetensors"), load_file(b / "box.safetensors")
+    assert all(np.array_equal(wa[k].numpy(), wb[k].numpy()) for k in wa)
+    assert (a / "box.safetensors").read_bytes() == (b / "box.safetensors").read_bytes()
+    card = json.loads((a / "box.json").read_text())
+    assert card["arch"] == "box" and card["seed"] == 2
+    assert set(card["data"]["train_faces"]) == {"lfw", "mosaic", "thermal"}
+    det = Detector.load(DEFAULT_WEIGHTS, box_path=a / "box.safetensors")
+    assert isinstance(det.box_refiner, BoxCNN)
