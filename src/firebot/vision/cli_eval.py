@@ -26,7 +26,8 @@ import numpy as np
 
 from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write_json
 
-METHODS = ("cnn", "paper_cnn", "haar_cascade", "haar_cascade_n1", "lbp_cascade")
+METHODS = ("cnn", "cnn_windows", "paper_cnn", "haar_cascade", "haar_cascade_n1", "lbp_cascade")
+"""``cnn_windows`` is the default detector without its box refiner (the raw windows)."""
 EVAL_DATASETS = (
     "a_dlib",
     "b_thermal",
@@ -157,12 +158,23 @@ def method_fingerprint(method) -> dict:
 
     if isinstance(method, CNNMethod):
         card = method.detector.card
+        refiner = method.detector.box_refiner
         return {
             "weights_sha256": getattr(card, "weights_sha256", None),
+            "box_refiner": None if refiner is None else _module_digest(refiner),
             "detect_config": dataclasses.asdict(method.detector.config),
             "sweep_threshold": method.sweep_threshold,
         }
     return {"config": dataclasses.asdict(method.detector.config)}
+
+
+def _module_digest(module) -> str:
+    """sha256 (16 hex digits) of a network's parameters, in state-dict order."""
+    digest = hashlib.sha256()
+    for name, tensor in module.state_dict().items():
+        digest.update(name.encode())
+        digest.update(tensor.detach().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
 
 
 class PredictionCache:
@@ -237,6 +249,10 @@ def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
     for name in names:
         if name == "cnn":
             methods.append(load_cnn_method(weights, sweep_threshold, "cnn"))
+        elif name == "cnn_windows":
+            method = load_cnn_method(weights, sweep_threshold, "cnn_windows")
+            method.detector.config.refine_boxes = False
+            methods.append(method)
         elif name == "paper_cnn":
             from firebot.vision.detect import PAPER_WEIGHTS
 
@@ -258,7 +274,7 @@ def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
 def _weights_path(name: str, weights) -> Path | None:
     from firebot.vision.detect import DEFAULT_WEIGHTS, PAPER_WEIGHTS
 
-    if name == "cnn":
+    if name in ("cnn", "cnn_windows"):
         return Path(weights) if weights else DEFAULT_WEIGHTS
     if name == "paper_cnn":
         return PAPER_WEIGHTS

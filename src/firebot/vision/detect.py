@@ -100,11 +100,12 @@ class DetectConfig:
     """Move each window that passes the threshold onto its face with the box refiner (when
     the detector has one) before non-maximum suppression."""
     box_scale: float | None = None
-    """Scale each returned box about its centre. 1 = the window, which is the face box of the
-    visible and fused training faces (faces_rgbt, LFW, web crops: forehead to chin). None:
-    1, except for a thermal image alone, where the boxes follow the thermal training faces'
-    convention: their windows are the skin-tight YOLO boxes widened by
-    ``data.THERMAL_BOX_CONTEXT`` (1.25), so the face box is the window × 1/1.25 = 0.8."""
+    """Scale each returned box about its centre. 1 = the box as found: the refined box (the
+    facial region, brow to chin, of the refiner's LFW training faces) or, without refinement,
+    the window. None: 1, except for a thermal image alone, where the boxes follow the thermal
+    training faces' convention: their windows (and the refiner's thermal targets) are the
+    skin-tight YOLO boxes widened by ``data.THERMAL_BOX_CONTEXT`` (1.25), so the face box is
+    the box × 1/1.25 = 0.8."""
     max_detections: int = 200
     """Keep at most this many boxes after NMS (best first)."""
     paper_stride: tuple[int, int] = (PAPER_STRIDE_ROWS, PAPER_STRIDE_COLS)
