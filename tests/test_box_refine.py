@@ -104,21 +104,24 @@ def test_shipped_refiner_moves_held_out_windows_onto_faces(shared_data):
 
 
 @pytest.mark.shared_data
-def test_refinement_improves_detector_boxes_in_group_pictures(shared_data):
-    """Group pictures tiled from held-out faces_lfw photos: the detector's boxes overlap the
-    known faces better with the refiner than with the raw windows."""
-    files = vdata.lfw_files(shared_data, "val", 64)
-    pictures = vdata.lfw_mosaics(files, np.random.default_rng(1), grids=(3, 4))
-    det = Detector.load(config=DetectConfig(min_face=24))
-    best = {True: [], False: []}
-    for img, _name, faces in pictures:
-        for refine in (True, False):
-            boxes = np.array([d.box for d in det.detect_frame(img, refine_boxes=refine)])
-            iou = box_iou(faces, boxes.reshape(-1, 4))
-            best[refine].extend(iou.max(axis=1) if iou.size else np.zeros(len(faces)))
-    refined, raw = np.array(best[True]), np.array(best[False])
-    assert refined.mean() > raw.mean() + 0.03
-    assert (refined >= 0.5).mean() >= (raw >= 0.5).mean()
+def test_refinement_puts_more_held_out_thermal_faces_at_iou_half(shared_data):
+    """Held-out thermal scenes (participants 5, 6 and the group shots, upscaled ×4 as in the
+    evaluation): more faces get a detection at IoU ≥ 0.5 with the refiner than with the raw
+    windows (measured 48 vs 41 of 68 faces)."""
+    from firebot.vision.eval_datasets import load_thermal_scenes
+
+    det = Detector.load()
+    found = {}
+    for refine in (True, False):
+        best = []
+        for scene in load_thermal_scenes(shared_data, every=15):
+            dets = det.detect(thermal=scene.thermal, refine_boxes=refine)
+            iou = box_iou(scene.boxes, np.array([d.box for d in dets]).reshape(-1, 4))
+            best.extend(iou.max(axis=1) if iou.size else np.zeros(len(scene.boxes)))
+        found[refine] = np.array(best)
+    assert len(found[True]) >= 60
+    assert (found[True] >= 0.5).mean() >= (found[False] >= 0.5).mean() + 0.05
+    assert found[True].mean() > found[False].mean()
 
 
 def test_detector_refuses_a_wrong_companion(tmp_path):

@@ -29,6 +29,15 @@ def _iou(a, b) -> float:
     return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
 
 
+def _points_at(found, head) -> bool:
+    """A refined box (the facial region) lies on a pasted head crop: its centre inside the
+    crop and its area 30–100 % of the crop's."""
+    x0, y0, x1, y1 = found
+    area, head_area = (x1 - x0) * (y1 - y0), (head[2] - head[0]) * (head[3] - head[1])
+    centre_inside = head[0] < (x0 + x1) / 2 < head[2] and head[1] < (y0 + y1) / 2 < head[3]
+    return centre_inside and 0.3 * head_area <= area <= head_area
+
+
 def _planted_pair(shared_data, face_width: int, at=(150, 90), scene="manCall", face_index=0):
     """A validation-subject face pair pasted into a held-out VIFB scene pair; (vis, ir, box)."""
     import cv2
@@ -135,23 +144,34 @@ def test_pyramid_spans_min_face_to_whole_frame():
 def test_planted_fused_face_is_found_at_its_place(shared_data, face_width):
     """A validation face pasted into a held-out scene pair is found (IoU ≥ 0.5) and the top
     detection lies on it; fewer than 10 false alarms in the 614×450 scene (5–8 measured:
-    bushes and the grass texture — precision is what the AP evaluation measures)."""
+    bushes and the grass texture — precision is what the AP evaluation measures).
+
+    The pasted faces_rgbt crop is the whole head (the classifier's window for these crops), so
+    the raw windows are checked against it; the refined box is the facial region (LFW's
+    convention), for this profile the face in front of the ear: it must point at the head.
+    (It runs past the nose into the background by about a fifth of its width: faces_lfw has
+    few profiles to learn that box from.)"""
     vis, ir, box = _planted_pair(shared_data, face_width)
-    dets = detect(vis, ir)
+    dets = detect(vis, ir, refine_boxes=False)
     assert dets, "no detection"
     assert max(_iou(d.box, box) for d in dets) >= 0.5
     top = max(dets, key=lambda d: d.score)
     assert _iou(top.box, box) >= 0.4  # the 20 px window grid shifts the smallest faces a little
     assert sum(_iou(d.box, box) < 0.1 for d in dets) < 10
+    refined = max(detect(vis, ir), key=lambda d: d.score)
+    x0, y0, x1, y1 = refined.box
+    assert _points_at(refined.box, box)
 
 
 @pytest.mark.shared_data
 def test_either_image_alone_also_works(shared_data):
-    """Visible alone and thermal alone both find the planted face."""
+    """Visible alone and thermal alone both find the planted face: a raw window at IoU ≥ 0.5
+    with the pasted head, and a refined box on it."""
     vis, ir, box = _planted_pair(shared_data, 90, at=(300, 120), scene="fight", face_index=3)
     for kwargs in ({"visible": vis}, {"thermal": ir}):
-        dets = detect(**kwargs)
+        dets = detect(**kwargs, refine_boxes=False)
         assert any(_iou(d.box, box) >= 0.5 for d in dets), kwargs.keys()
+        assert any(_points_at(d.box, box) for d in detect(**kwargs)), kwargs.keys()
 
 
 @pytest.mark.shared_data
@@ -231,7 +251,7 @@ def test_cli_detect_single_and_batch(shared_data, tmp_path):
         == 0
     )
     result = json.loads((out / "detections.json").read_text())
-    assert any(_iou(d["box"], box) >= 0.5 for d in result["detections"])
+    assert any(_points_at(d["box"], box) for d in result["detections"])
     assert load_image(out / "overlay.png").shape == vis.shape
     out_b = tmp_path / "batch"
     assert (

@@ -501,6 +501,9 @@ class Detector:
 
             with _torch_threads(cfg.torch_threads):
                 boxes = refine_boxes(self.box_refiner, frame, boxes)
+            # A face at the border may be predicted to run past it: keep boxes in the image.
+            rows, cols = frame.shape
+            boxes = np.clip(boxes, 0.0, [cols, rows, cols, rows])
         idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections, cfg.nms_containment)
         box_scale = 1.0 if cfg.box_scale is None else float(cfg.box_scale)
         if box_scale <= 0:
