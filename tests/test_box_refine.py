@@ -11,7 +11,7 @@ from firebot.cli import main
 from firebot.vision import box_refine as br
 from firebot.vision import data as vdata
 from firebot.vision.cnn import BoxCNN, build_model, load_model
-from firebot.vision.detect import BOX_NAME, DEFAULT_WEIGHTS, DetectConfig, Detector
+from firebot.vision.detect import BOX_NAME, DEFAULT_WEIGHTS, Detector
 from firebot.vision.evaluation import box_iou
 
 
