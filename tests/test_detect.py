@@ -252,6 +252,11 @@ def test_cli_detect_single_and_batch(shared_data, tmp_path):
     )
     result = json.loads((out / "detections.json").read_text())
     assert any(_points_at(d["box"], box) for d in result["detections"])
+    raw = tmp_path / "raw"
+    argv = ["detect", "--visible", str(vis_dir / "frame0.png"), "--out", str(raw), "--no-refine"]
+    assert main([*argv, "--thermal", str(th_dir / "frame0.png")]) == 0
+    raw_boxes = [d["box"] for d in json.loads((raw / "detections.json").read_text())["detections"]]
+    assert any(_iou(b, box) >= 0.5 for b in raw_boxes)  # the window frames the pasted head
     assert load_image(out / "overlay.png").shape == vis.shape
     out_b = tmp_path / "batch"
     assert (

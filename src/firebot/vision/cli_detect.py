@@ -29,10 +29,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         help="smallest face width, px (default 40, or a tenth of a small frame's "
-        "shorter side, at least 12",
+        "shorter side, at least 12)",
     )
     det.add_argument(
         "--threshold", type=float, default=None, help="score threshold (default: the model's, 0.5)"
+    )
+    det.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="report the raw pyramid windows, without the box refiner",
     )
     det.set_defaults(func=run_detect)
 
@@ -191,7 +196,9 @@ def run_detect(args: argparse.Namespace) -> int:
             "give --visible and/or --thermal (one image) or --visible-dir and/or --thermal-dir "
             "(folders), not both and not neither"
         )
-    config = DetectConfig(min_face=args.min_face, score_threshold=args.threshold)
+    config = DetectConfig(
+        min_face=args.min_face, score_threshold=args.threshold, refine_boxes=not args.no_refine
+    )
     detector = Detector.load(args.weights, config)  # loaded once for every image
     out = prepare_out_dir(args.out)
     if single:
