@@ -152,8 +152,29 @@ def _file_digest(path: Path | None) -> str | None:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
+PREDICTION_CODE = (
+    "baselines_cascade.py",
+    "box_refine.py",
+    "cnn.py",
+    "data.py",
+    "detect.py",
+    "eval_methods.py",
+    "fusion.py",
+    "imageio.py",
+    "windows.py",
+)
+"""The modules whose code a method's predictions depend on: an edit invalidates the cache."""
+
+
+def _code_digest() -> str:
+    digest = hashlib.sha256()
+    for name in PREDICTION_CODE:
+        digest.update((Path(__file__).with_name(name)).read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def method_fingerprint(method) -> dict:
-    """What a method's predictions depend on (its settings, or its weights' digest)."""
+    """What a method's predictions depend on: its settings or weights, and the code."""
     from firebot.vision.eval_methods import CNNMethod
 
     if isinstance(method, CNNMethod):
@@ -164,8 +185,9 @@ def method_fingerprint(method) -> dict:
             "box_refiner": None if refiner is None else _module_digest(refiner),
             "detect_config": dataclasses.asdict(method.detector.config),
             "sweep_threshold": method.sweep_threshold,
+            "code": _code_digest(),
         }
-    return {"config": dataclasses.asdict(method.detector.config)}
+    return {"config": dataclasses.asdict(method.detector.config), "code": _code_digest()}
 
 
 def _module_digest(module) -> str:
