@@ -200,3 +200,30 @@ def test_box_training_resume_equals_uninterrupted(shared_data, tmp_path):
     assert set(card["data"]["train_faces"]) == {"lfw", "mosaic", "thermal"}
     det = Detector.load(DEFAULT_WEIGHTS, box_path=a / "box.safetensors")
     assert isinstance(det.box_refiner, BoxCNN)
+
+
+def test_fast_and_plain_refiner_paths_agree():
+    """The oneDNN path of ``predict_offsets`` equals the plain module on real windows."""
+    from skimage import data as skdata
+
+    from firebot.vision import windows
+
+    model, _card = load_model(DEFAULT_WEIGHTS.with_name(BOX_NAME))
+    grey = skdata.astronaut().mean(axis=2).astype(np.float32) / 255
+    rng = np.random.default_rng(0)
+    crops = np.stack(
+        [
+            br.crop_region(grey, br.jittered_window((180, 40, 330, 230), rng, br.BoxJitterConfig()))
+            for _ in range(40)
+        ]
+    )
+    flag = windows.USE_MKLDNN
+    try:
+        windows.USE_MKLDNN = False
+        plain = br.predict_offsets(model, crops)
+        windows.USE_MKLDNN = True
+        fast = br.predict_offsets(model, crops, batch=16)
+    finally:
+        windows.USE_MKLDNN = flag
+    np.testing.assert_allclose(fast, plain, atol=1e-5)
+    assert np.abs(plain).max() > 0.01  # real offsets, not zeros

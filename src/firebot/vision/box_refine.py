@@ -101,12 +101,24 @@ def crop_region(grey: np.ndarray, box) -> np.ndarray:
     return vdata.crop_to_window(grey[r0:r1, c0:c1], (x0 - c0, y0 - r0, x1 - c0, y1 - r0))
 
 
-@torch.no_grad()
+@torch.inference_mode()
 def predict_offsets(model: BoxCNN, windows: np.ndarray, batch: int = 256) -> np.ndarray:
-    """(N, 4) offsets for grey float windows (N, 150, 130)."""
+    """(N, 4) offsets for grey float windows (N, 150, 130).
+
+    Runs the layers through oneDNN when ``windows.USE_MKLDNN`` (as the detector's nets: about
+    5× faster on these small maps; equal to the plain module to float rounding, tested)."""
+    from firebot.vision import windows as fast
+
     model.eval()
     x = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))[:, None]
-    out = [model(x[i : i + batch]) for i in range(0, len(x), batch)]
+    layers = fast._mkldnn_layers(model) if fast.USE_MKLDNN else None
+    out = []
+    for i in range(0, len(x), batch):
+        if layers is None:
+            out.append(model(x[i : i + batch]))
+        else:
+            pooled = F.avg_pool2d(x[i : i + batch], model.config.stem_pool)
+            out.append(fast._mkldnn_logits(layers, pooled).flatten(1))
     return torch.cat(out).double().numpy() if out else np.zeros((0, 4))
 
 

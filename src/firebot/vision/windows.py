@@ -154,7 +154,7 @@ def _weights_key(model) -> tuple:
     # so a cached copy is rebuilt whenever the model's weights change. Read straight from
     # the convolutions (model.parameters() costs ~0.3 ms a call, twice per pyramid level).
     layers = [model.conv1, model.conv2, model.head]
-    if isinstance(model, DeepCNN):
+    if hasattr(model, "conv3"):
         layers.append(model.conv3)
     return tuple((t.data_ptr(), t._version) for m in layers for t in (m.weight, m.bias))
 
@@ -174,11 +174,12 @@ class _OneDnnConv:
 
 
 def _mkldnn_layers(model):
-    """The layers of ``model.score_map`` as oneDNN modules, in order, or None when the model
-    is not one of the two fully convolutional nets (then the plain path runs)."""
-    from firebot.vision.cnn import ProposalCNN
+    """The layers of ``model.score_map`` (or of ``BoxCNN`` after its stem) as oneDNN modules,
+    in order, or None when the model is not one of the fully convolutional nets (then the
+    plain path runs)."""
+    from firebot.vision.cnn import BoxCNN, ProposalCNN
 
-    if not isinstance(model, (DeepCNN, ProposalCNN)) or model.training:
+    if not isinstance(model, (DeepCNN, ProposalCNN, BoxCNN)) or model.training:
         return None
     key = _weights_key(model)
     cached = _MKLDNN_CACHE.get(model)
@@ -190,7 +191,7 @@ def _mkldnn_layers(model):
 
     # ReLU after the 2×2 max pooling instead of before: equal values (ReLU is monotone),
     # a quarter of the work.
-    if isinstance(model, DeepCNN):
+    if isinstance(model, (DeepCNN, BoxCNN)):
         plan = [(conv(model.conv1), True), (conv(model.conv2), True), (conv(model.conv3), False)]
     else:
         plan = [(conv(model.conv1), True), (conv(model.conv2), False)]
