@@ -31,7 +31,7 @@ def test_offsets_round_trip_and_known_values():
 def test_geometry_rejects_bad_boxes():
     with pytest.raises(ValueError, match=r"\(N, 4\)"):
         br.apply_offsets(np.zeros((3, 3)), np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="x1 > x0"):
+    with pytest.raises(ValueError, match=r"x1 >=? x0"):
         br.box_offsets([[10, 0, 5, 10]], [[0, 0, 10, 10]])
     with pytest.raises(ValueError, match="must match"):
         br.apply_offsets([[0, 0, 10, 10]], np.zeros((2, 4)))

@@ -37,7 +37,6 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -56,10 +55,11 @@ WINDOW_ASPECT = WINDOW_ROWS / WINDOW_COLS
 
 
 def _check_boxes(boxes, name: str = "boxes") -> np.ndarray:
-    boxes = np.asarray(boxes, dtype=np.float64)
-    if boxes.ndim != 2 or boxes.shape[1] != 4:
-        raise ValueError(f"{name} must be (N, 4) rows of x0, y0, x1, y1, got shape {boxes.shape}")
-    if len(boxes) and not (np.all(boxes[:, 2] > boxes[:, 0]) and np.all(boxes[:, 3] > boxes[:, 1])):
+    """``evaluation.as_boxes`` with a positive width and height (offsets take their log)."""
+    from firebot.vision.evaluation import as_boxes
+
+    boxes = as_boxes(boxes, name)
+    if np.any(boxes[:, 2] <= boxes[:, 0]) or np.any(boxes[:, 3] <= boxes[:, 1]):
         raise ValueError(f"{name} must have x1 > x0 and y1 > y0 in every row")
     return boxes
 
@@ -300,7 +300,7 @@ def train_box_refiner(
 
     from firebot._io import prepare_out_dir
     from firebot.seeding import set_seed
-    from firebot.vision.train import _restore, _state_blob, _step_size
+    from firebot.vision.train import _restore, _step_size, save_checkpoint
 
     if config.epochs < 1 or config.samples_per_epoch < 1 or config.batch_size < 1:
         raise ValueError("epochs, samples_per_epoch and batch_size must be >= 1")
@@ -371,7 +371,7 @@ def train_box_refiner(
             f"{metrics['mean_iou_before']:.3f} -> {metrics['mean_iou_after']:.3f}, IoU >= 0.5 "
             f"{metrics['iou_at_least_0.5_before']:.3f} -> {metrics['iou_at_least_0.5_after']:.3f}"
         )
-        _save_checkpoint(out_dir, model, optimizer, epoch + 1, history, _state_blob)
+        save_checkpoint(out_dir, model, optimizer, epoch + 1, history)
 
     model.eval()
     metrics = history[-1]["val"] if history else refinement_metrics(model, val_windows, val_targets)
@@ -383,7 +383,6 @@ def train_box_refiner(
             "train_faces": counts,
             "val": "faces_lfw validation photos and group pictures tiled from them",
             "split_rules": {
-                "faces_rgbt_train_subjects": f"subject % {vdata.RGBT_VAL_MODULUS} != 0",
                 "thermal_train_participants": list(vdata.THERMAL_TRAIN_PARTICIPANTS),
                 "lfw_val": f"sorted index % {vdata.LFW_VAL_MODULUS} == 0",
             },
@@ -393,13 +392,3 @@ def train_box_refiner(
     )
     save_model(model, out_dir / "box.safetensors", card)
     return model, card
-
-
-def _save_checkpoint(out_dir: Path, model, optimizer, epoch: int, history: list, state_blob):
-    from safetensors.torch import save
-
-    from firebot._io import atomic_write_bytes
-
-    atomic_write_bytes(out_dir / "checkpoint.safetensors", save(state_blob(model, optimizer)))
-    # The JSON is written last: it names the epoch the tensors above belong to.
-    write_json(out_dir / "checkpoint.json", {"epoch": epoch, "history": history})

@@ -290,13 +290,16 @@ def _restore(model, optimizer, state: dict[str, torch.Tensor]) -> None:
     optimizer.load_state_dict(opt_state)
 
 
-def save_checkpoint(out_dir: Path, model, optimizer, epoch: int, history: list, hard) -> None:
+def save_checkpoint(out_dir: Path, model, optimizer, epoch: int, history: list, hard=None) -> None:
+    """Model and optimiser tensors, the hard negatives (when given), then the JSON naming the
+    epoch: each file atomic, so a crash leaves the previous epoch's checkpoint whole."""
     from safetensors.torch import save
 
     from firebot._io import atomic_write_bytes
 
     atomic_write_bytes(out_dir / "checkpoint.safetensors", save(_state_blob(model, optimizer)))
-    save_npz(out_dir / "checkpoint_hard_negatives.npz", windows=hard)
+    if hard is not None:
+        save_npz(out_dir / "checkpoint_hard_negatives.npz", windows=hard)
     # The JSON is written last: it names the epoch the tensors above belong to.
     write_json(out_dir / "checkpoint.json", {"epoch": epoch, "history": history})
 
