@@ -227,3 +227,12 @@ def test_fast_and_plain_refiner_paths_agree():
         windows.USE_MKLDNN = flag
     np.testing.assert_allclose(fast, plain, atol=1e-5)
     assert np.abs(plain).max() > 0.01  # real offsets, not zeros
+
+
+def test_paired_iou_is_the_diagonal_of_box_iou():
+    rng = np.random.default_rng(5)
+    corner = rng.uniform(0, 50, (100, 2))
+    a = np.concatenate([corner, corner + rng.uniform(1, 40, (100, 2))], axis=1)
+    corner = rng.uniform(0, 50, (100, 2))
+    b = np.concatenate([corner, corner + rng.uniform(1, 40, (100, 2))], axis=1)
+    np.testing.assert_allclose(br._paired_iou(a, b), np.diag(box_iou(a, b)), atol=1e-12)

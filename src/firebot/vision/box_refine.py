@@ -221,18 +221,24 @@ def validation_groups(root=None, limit: int | None = None):
     return {"lfw": single, "mosaic": mosaics}
 
 
+def _paired_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """IoU of row i of ``a`` with row i of ``b`` (both (N, 4)): the diagonal of
+    ``evaluation.box_iou`` without the N × N matrix."""
+    width = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0, None)
+    height = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0, None)
+    inter = width * height
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    return inter / (area_a + area_b - inter)
+
+
 def refinement_metrics(model: BoxCNN, windows_u8: np.ndarray, targets: np.ndarray) -> dict:
     """Mean IoU with the face and fraction at IoU ≥ 0.5 of the jittered windows, before and
     after refinement (the window is the unit box frame: only relative geometry matters)."""
-    from firebot.vision.evaluation import box_iou
-
     unit = np.tile([[0.0, 0.0, 1.0, WINDOW_ASPECT]], (len(targets), 1))
     faces = apply_offsets(unit, targets)
     refined = apply_offsets(unit, predict_offsets(model, windows_u8.astype(np.float32) / 255))
-    before = np.array([box_iou(unit[i : i + 1], faces[i : i + 1])[0, 0] for i in range(len(unit))])
-    after = np.array(
-        [box_iou(refined[i : i + 1], faces[i : i + 1])[0, 0] for i in range(len(unit))]
-    )
+    before, after = _paired_iou(unit, faces), _paired_iou(refined, faces)
     return {
         "mean_iou_before": float(before.mean()),
         "mean_iou_after": float(after.mean()),

@@ -261,20 +261,19 @@ class Detector:
         path = DEFAULT_WEIGHTS if path is None else Path(path)
         model, card = load_model(path)
 
-        def companion(given, name):
+        def companion(given, name: str, kind: type, what: str):
             if given == "auto":
                 auto = path.with_name(name)
                 given = auto if isinstance(model, DeepCNN) and auto.exists() else None
-            return None if given is None else load_model(given)[0]
+            if given is None:
+                return None
+            net = load_model(given)[0]
+            if not isinstance(net, kind):
+                raise ValueError(f"{given!s} is a {type(net).__name__}, not {what}")
+            return net
 
-        proposal = companion(proposal_path, PROPOSAL_NAME)
-        box_refiner = companion(box_path, BOX_NAME)
-        if proposal is not None and not isinstance(proposal, ProposalCNN):
-            raise ValueError(
-                f"{proposal_path!s} is a {type(proposal).__name__}, not a proposal net"
-            )
-        if box_refiner is not None and not isinstance(box_refiner, BoxCNN):
-            raise ValueError(f"{box_path!s} is a {type(box_refiner).__name__}, not a box refiner")
+        proposal = companion(proposal_path, PROPOSAL_NAME, ProposalCNN, "a proposal net")
+        box_refiner = companion(box_path, BOX_NAME, BoxCNN, "a box refiner")
         return cls(model, card, config, proposal, box_refiner)
 
     @property
