@@ -105,8 +105,8 @@ def crop_region(grey: np.ndarray, box) -> np.ndarray:
 def predict_offsets(model: BoxCNN, windows: np.ndarray, batch: int = 256) -> np.ndarray:
     """(N, 4) offsets for grey float windows (N, 150, 130).
 
-    Runs the layers through oneDNN when ``windows.USE_MKLDNN`` (as the detector's nets: about
-    5× faster on these small maps; equal to the plain module to float rounding, tested)."""
+    Runs the layers through oneDNN when ``windows.USE_MKLDNN``, as the detector's nets do
+    (measured 15 % faster for 24 windows; the same offsets as the plain module, tested)."""
     from firebot.vision import windows as fast
 
     model.eval()
