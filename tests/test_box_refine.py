@@ -15,12 +15,16 @@ from firebot.vision.detect import BOX_NAME, DEFAULT_WEIGHTS, Detector
 from firebot.vision.evaluation import box_iou
 
 
+def _random_boxes(rng, n: int, corner_max: float, sizes: tuple[float, float]) -> np.ndarray:
+    """``n`` boxes (x0, y0, x1, y1): corners uniform in [0, corner_max), sides in ``sizes``."""
+    corner = rng.uniform(0, corner_max, (n, 2))
+    return np.concatenate([corner, corner + rng.uniform(*sizes, (n, 2))], axis=1)
+
+
 def test_offsets_round_trip_and_known_values():
     rng = np.random.default_rng(0)
-    corner = rng.uniform(0, 100, (50, 2))
-    windows = np.concatenate([corner, corner + rng.uniform(5, 80, (50, 2))], axis=1)
-    corner = rng.uniform(0, 100, (50, 2))
-    faces = np.concatenate([corner, corner + rng.uniform(5, 80, (50, 2))], axis=1)
+    windows = _random_boxes(rng, 50, 100, (5, 80))
+    faces = _random_boxes(rng, 50, 100, (5, 80))
     offsets = br.box_offsets(windows, faces)
     np.testing.assert_allclose(br.apply_offsets(windows, offsets), faces, atol=1e-9)
     # A face half the window's size, a quarter window to the right of its centre.
@@ -231,8 +235,6 @@ def test_fast_and_plain_refiner_paths_agree():
 
 def test_paired_iou_is_the_diagonal_of_box_iou():
     rng = np.random.default_rng(5)
-    corner = rng.uniform(0, 50, (100, 2))
-    a = np.concatenate([corner, corner + rng.uniform(1, 40, (100, 2))], axis=1)
-    corner = rng.uniform(0, 50, (100, 2))
-    b = np.concatenate([corner, corner + rng.uniform(1, 40, (100, 2))], axis=1)
+    a = _random_boxes(rng, 100, 50, (1, 40))
+    b = _random_boxes(rng, 100, 50, (1, 40))
     np.testing.assert_allclose(br._paired_iou(a, b), np.diag(box_iou(a, b)), atol=1e-12)
