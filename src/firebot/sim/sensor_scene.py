@@ -45,8 +45,8 @@ class SensorSceneConfig:
     """Painted plaster, LWIR (0.9–0.95)."""
     fire_c: float = 800.0
     """The hot box: a flame / glowing embers, °C."""
-    wall_heating_c: float = 120.0
-    """Extra wall temperature at the point nearest the fire, falling off with a 0.8 m Gaussian."""
+    wall_heating_c: float = 60.0
+    """Extra temperature of heated surfaces at the fire, falling off with a 0.5 m Gaussian."""
     body_c: float = 31.0
     """Clothed body surface, °C."""
 
@@ -100,7 +100,7 @@ class SensorTestScene:
     def surface_temperature_c(self, points: np.ndarray, t: float) -> np.ndarray:
         """Temperature (N,) °C of heated surfaces at world ``points`` (N, 3): a warm spot by the fire."""
         distance2 = np.sum((np.asarray(points) - self.fire_position) ** 2, axis=-1)
-        return self.config.wall_c + self.config.wall_heating_c * np.exp(-distance2 / (2 * 0.8**2))
+        return self.config.wall_c + self.config.wall_heating_c * np.exp(-distance2 / (2 * 0.5**2))
 
     def place_person(self, data: mujoco.MjData, distance_m: float, lateral_m: float = 0.0) -> None:
         """Put the person's face plate ``distance_m`` ahead of the world origin along +x

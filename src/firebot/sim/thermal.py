@@ -309,7 +309,7 @@ def agc(counts: np.ndarray, config: ThermalCameraConfig | None = None, valid=Non
     if counts.ndim != 2:
         raise ValueError(f"counts must be a 2-D image (rows × columns), got shape {counts.shape}")
     values = counts.astype(np.int64)
-    sample = values if valid is None else values[valid]
+    sample = values.reshape(-1) if valid is None else values[valid]
     display = np.zeros(counts.shape, np.uint8)
     if sample.size == 0:
         return display
