@@ -274,7 +274,7 @@ def _draw(config: BuildingConfig, faces: FaceCatalog, rng: np.random.Generator) 
     x0, x1 = -1.0, length - 1.0  # start 1 m from the corridor's west end
     yc = corridor_w / 2
     extent = (x0, -yc - south_depth, x1, yc + north_depth)
-    t, half_t = fc.wall_thickness_m, fc.wall_thickness_m / 2
+    half_t = fc.wall_thickness_m / 2
 
     rooms: list[Room] = []
     doorways: list[Doorway] = []
