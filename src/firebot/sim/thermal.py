@@ -163,8 +163,9 @@ class ThermalCameraConfig:
     fpn_offset_netd: float = 0.5
     """Fixed-pattern offset noise per pixel, std in NETD units (residual after the Lepton's
     flat-field correction; an assumption: the datasheet does not give it)."""
-    fpn_gain_std: float = 0.002
-    """Fixed-pattern gain (responsivity) non-uniformity per pixel, relative std (assumption)."""
+    fpn_gain_std: float = 0.0005
+    """Fixed-pattern gain (responsivity) non-uniformity per pixel, relative std (assumption; at
+    30 °C it adds ≈ 34 mK of spatial noise, at 800 °C ≈ 2 K)."""
     fpn_seed: int = 0
     """Seeds this camera's fixed pattern: constant over frames, different per camera."""
     noise: bool = True
