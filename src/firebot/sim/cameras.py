@@ -539,7 +539,9 @@ class SensorHead:
             temperature[heated] = _heated_surface_temperature(scene, points, t)
         if grey is not None:
             textured = textured_of[index]
-            temperature[textured] = low_of[index][textured] + grey[textured] * span_of[index][textured]
+            temperature[textured] = (
+                low_of[index][textured] + grey[textured] * span_of[index][textured]
+            )
         return temperature, emissivity_of[index]
 
     def register(self, frame: FrameSet, fill_holes: bool = True) -> RegisteredPair:
@@ -594,7 +596,9 @@ def register_frame(
     )
     counts = np.rint(np.nan_to_num(counts, nan=0.0)).astype(np.uint16)
     display = agc(counts, thermal_config, valid=inside)
-    return RegisteredPair(rgb=frame.rgb, thermal_c=thermal_c, thermal_display=display, inside=inside)
+    return RegisteredPair(
+        rgb=frame.rgb, thermal_c=thermal_c, thermal_display=display, inside=inside
+    )
 
 
 def _kalman_fuse():
@@ -613,7 +617,9 @@ def fuse_colour(visible_rgb: np.ndarray, thermal_grey: np.ndarray) -> np.ndarray
 
     visible_rgb = np.asarray(visible_rgb)
     if visible_rgb.ndim != 3 or visible_rgb.shape[2] != 3 or visible_rgb.dtype != np.uint8:
-        raise ValueError(f"visible image must be (H, W, 3) uint8, got {visible_rgb.dtype} {visible_rgb.shape}")
+        raise ValueError(
+            f"visible image must be (H, W, 3) uint8, got {visible_rgb.dtype} {visible_rgb.shape}"
+        )
     thermal_grey = np.asarray(thermal_grey)
     if thermal_grey.shape != visible_rgb.shape[:2]:
         raise ValueError(
@@ -625,3 +631,130 @@ def fuse_colour(visible_rgb: np.ndarray, thermal_grey: np.ndarray) -> np.ndarray
     fused = _kalman_fuse()(luminance, thermal_grey)  # (H, W) float32 [0, 1]
     ycrcb[..., 0] = np.clip(np.rint(fused * 255.0), 0, 255).astype(np.uint8)
     return cv2.cvtColor(ycrcb, cv2.COLOR_YCrCb2RGB)
+
+
+# ---------------------------------------------------------------------------- viewpoint images
+
+
+def _png_bytes(image: np.ndarray) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def _tiff16_bytes(counts: np.ndarray) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(counts, dtype=np.uint16)).save(buffer, format="TIFF")
+    return buffer.getvalue()
+
+
+def depth_colour(depth: np.ndarray, max_m: float = 10.0) -> np.ndarray:
+    """(H, W) depth m → (H, W, 3) uint8 through 'viridis' over 0…max_m; missing (0) is black."""
+    from matplotlib import colormaps
+
+    table = (colormaps["viridis"](np.linspace(0, 1, 256))[:, :3] * 255 + 0.5).astype(np.uint8)
+    index = np.clip(np.rint(np.asarray(depth) / max_m * 255), 0, 255).astype(np.uint8)
+    image = table[index]
+    image[np.asarray(depth) <= 0] = 0
+    return image
+
+
+def viewpoint_poses(
+    building: ThermalScene, data: mujoco.MjData, n: int = 4, seed: int = 0
+) -> list[tuple[np.ndarray, float, float]]:
+    """Up to ``n`` robot poses (torso position (3,), yaw rad, head tilt rad): the current
+    (start) pose, then poses 1.5–2.5 m from survivors' faces, facing them."""
+    from firebot.sim.model import STANDING_HEIGHT
+
+    rng = np.random.default_rng(seed)
+    mujoco.mj_forward(building.model, data)
+    torso = mujoco.mj_name2id(building.model, mujoco.mjtObj.mjOBJ_BODY, "torso")
+    start = data.xpos[torso].copy()
+    heading = data.xmat[torso].reshape(3, 3)[:, 0]
+    poses = [(start, float(np.arctan2(heading[1], heading[0])), 0.25)]
+    camera_height = 0.43  # the head's cameras above the floor when standing (HeadConfig default)
+    for geom_id in list(building.face_geoms)[: max(0, n - 1)]:
+        face = data.geom_xpos[geom_id].copy()
+        away = start[:2] - face[:2]
+        if np.linalg.norm(away) < 1e-6:
+            away = np.array([-1.0, 0.0])
+        away /= np.linalg.norm(away)
+        distance = rng.uniform(1.5, 2.5)
+        position = np.array([*(face[:2] + distance * away), STANDING_HEIGHT])
+        yaw = float(np.arctan2(-away[1], -away[0]) + rng.uniform(-0.1, 0.1))
+        tilt = float(np.clip(np.arctan2(camera_height - face[2], distance), -0.5, 1.2))
+        poses.append((position, yaw, tilt))
+    return poses[:n]
+
+
+def write_viewpoints(building: ThermalScene, out_dir, n: int = 4, seed: int = 0):
+    """Write each viewpoint's images and an ``index.html`` showing them; returns the index path.
+
+    Per viewpoint ``view_<k>/``: visible.png, depth.png (colour-mapped, missing black),
+    thermal.png (false colour), thermal.tiff (14-bit radiometric counts, 16-bit TIFF; the gain
+    is in index.html), registered_thermal.png (AGC on the colour pixels), fused.png
+    (:func:`fuse_colour`). The robot is placed by editing the root joint's qpos.
+    """
+    from pathlib import Path
+
+    from firebot._io import atomic_write_bytes
+    from firebot.report import html_table, image, write_report
+    from firebot.sim.physics import HexapodPhysics
+    from firebot.sim.thermal import false_colour
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    physics = HexapodPhysics(building.model)
+    head = SensorHead(building.model, physics.data, SensorHeadConfig())
+    sections, rows = [], []
+    try:
+        for k, (position, yaw, tilt) in enumerate(viewpoint_poses(building, physics.data, n, seed)):
+            physics.set_torso_pose(position, np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]))
+            head.set_head(0.0, tilt)
+            frame = head.capture(building, rng=np.random.default_rng(seed + k))
+            pair = head.register(frame)
+            folder = out / f"view_{k}"
+            folder.mkdir(exist_ok=True)
+            files = {
+                "visible.png": _png_bytes(frame.rgb),
+                "depth.png": _png_bytes(depth_colour(frame.depth)),
+                "thermal.png": _png_bytes(false_colour(frame.thermal_display)),
+                "thermal.tiff": _tiff16_bytes(frame.thermal_counts),
+                "registered_thermal.png": _png_bytes(pair.thermal_display),
+                "fused.png": _png_bytes(fuse_colour(frame.rgb, pair.thermal_display)),
+            }
+            for name, payload in files.items():
+                atomic_write_bytes(folder / name, payload)
+            body = "".join(
+                image(f"view_{k}/{name}", name) for name in files if name.endswith(".png")
+            )
+            sections.append(
+                (
+                    f"viewpoint {k}",
+                    body + f"<p><a href='view_{k}/thermal.tiff'>thermal.tiff</a></p>",
+                )
+            )
+            rows.append(
+                [
+                    k,
+                    *np.round(position, 2).tolist(),
+                    round(float(np.degrees(yaw)), 1),
+                    round(float(np.degrees(tilt)), 1),
+                    frame.thermal_gain,
+                    float(np.nanmax(frame.thermal_c)),
+                ]
+            )
+    finally:
+        head.close()
+        physics.close()
+    header = ["view", "x m", "y m", "z m", "yaw °", "tilt ° (down)", "thermal gain", "max °C"]
+    sections.insert(0, ("viewpoints", html_table(header, rows)))
+    return write_report(out / "index.html", "firebot sensor viewpoints", sections)
