@@ -1,1 +1,0 @@
-"""Seeing survivors: visible + thermal Kalman fusion and the CNN face detector."""
