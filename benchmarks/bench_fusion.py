@@ -17,13 +17,13 @@ import time
 
 import numpy as np
 
-from firebot.vision.fusion import (
+from firebot.fusion.baselines import average_fuse
+from firebot.fusion.kalman import (
     KalmanFusionConfig,
     KalmanFusionStream,
     KalmanStreamConfig,
     kalman_fuse,
 )
-from firebot.vision.fusion_baselines import average_fuse
 
 ROWS, COLS = 480, 640
 

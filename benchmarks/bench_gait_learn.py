@@ -12,10 +12,10 @@ import time
 
 import mujoco
 
-from firebot.locomotion.cli_gaits import learn_gait
-from firebot.locomotion.gaits import GaitParams, pattern_label
-from firebot.locomotion.walker import MeasureConfig, Walker
-from firebot.locomotion.whole_body import PatternQConfig
+from firebot.locomotion.gaits.cli import learn_gait
+from firebot.locomotion.gaits.generator import GaitParams, pattern_label
+from firebot.locomotion.gaits.walker import MeasureConfig, Walker
+from firebot.locomotion.gaits.whole_body import PatternQConfig
 from firebot.sim.model import load_model, standing_targets
 
 BUDGET_S = 600.0

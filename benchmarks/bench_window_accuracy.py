@@ -17,9 +17,9 @@ import torch
 
 
 def main(argv=None) -> int:
-    from firebot.vision import data as vdata
-    from firebot.vision.cnn import face_probability, load_model
-    from firebot.vision.detect import PAPER_WEIGHTS, WEIGHTS_DIR, Detector
+    from firebot.detection.cnn import face_probability, load_model
+    from firebot.detection.detector import PAPER_WEIGHTS, WEIGHTS_DIR, Detector
+    from firebot.detection.training import data as vdata
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=None, help="shared data folder")

@@ -25,13 +25,13 @@ def _frame() -> np.ndarray:
     scikit-image astronaut resized."""
     import cv2
 
-    from firebot.vision.data import default_data_root
+    from firebot.detection.training.data import default_data_root
 
     root = default_data_root()
     vis = root / "vifb" / "visible" / "labMan.jpg"
     if vis.exists():
-        from firebot.vision.fusion import kalman_fuse
-        from firebot.vision.imageio import load_image
+        from firebot.fusion.kalman import kalman_fuse
+        from firebot.imageio import load_image
 
         frame = kalman_fuse(load_image(vis), load_image(root / "vifb" / "infrared" / "labMan.jpg"))
         source = "VIFB labMan, Kalman-fused"
@@ -49,15 +49,15 @@ def _frames():
     import cv2
     from skimage import data
 
-    from firebot.vision.data import default_data_root
+    from firebot.detection.training.data import default_data_root
 
     root = default_data_root()
     out = []
     for scene in ("manCall", "snow", "labMan", "fight"):
         vis = root / "vifb" / "visible" / f"{scene}.jpg"
         if vis.exists():
-            from firebot.vision.fusion import kalman_fuse
-            from firebot.vision.imageio import load_image
+            from firebot.fusion.kalman import kalman_fuse
+            from firebot.imageio import load_image
 
             fused = kalman_fuse(load_image(vis), load_image(root / "vifb" / "infrared" / vis.name))
             out.append((f"VIFB {scene} (fused)", cv2.resize(fused, (640, 480))))
@@ -104,11 +104,12 @@ def main() -> None:
 
     import cv2
 
-    from firebot.vision import detect, windows
-    from firebot.vision.cnn import load_model
-    from firebot.vision.detect import PAPER_WEIGHTS, Detector
-    from firebot.vision.imageio import to_uint8
-    from firebot.vision.windows import paper_fast_scores, reference_scores
+    from firebot.detection import detector as detect
+    from firebot.detection import windows
+    from firebot.detection.cnn import load_model
+    from firebot.detection.detector import PAPER_WEIGHTS, Detector
+    from firebot.detection.windows import paper_fast_scores, reference_scores
+    from firebot.imageio import to_uint8
 
     frame, source = _frame()
     detector = Detector.load()

@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from firebot._io import prepare_out_dir, save_npz, write_json
-from firebot.locomotion.cli_gaits import _summary, learn_gait, recover_run
-from firebot.locomotion.gaits import GaitParams, pattern_label
-from firebot.locomotion.metrics import json_safe
-from firebot.locomotion.recovery import RelearnConfig
-from firebot.locomotion.walker import MeasureConfig
-from firebot.locomotion.whole_body import PatternQConfig, PatternQLearner
+from firebot.locomotion.gaits.cli import _summary, learn_gait, recover_run
+from firebot.locomotion.gaits.generator import GaitParams, pattern_label
+from firebot.locomotion.gaits.metrics import json_safe
+from firebot.locomotion.gaits.recovery import RelearnConfig
+from firebot.locomotion.gaits.walker import MeasureConfig
+from firebot.locomotion.gaits.whole_body import PatternQConfig, PatternQLearner
 
 GAITS = ("learned", "tripod", "bipod", "ripple", "wave")
 COLUMNS = (

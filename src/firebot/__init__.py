@@ -1,8 +1,10 @@
 """firebot: a firefighting rescue hexapod.
 
 Stages (one sub-package each): ``sim`` (the MuJoCo hexapod and its Gymnasium environments),
-``locomotion`` (tabular Q-learning of gaits, reference gaits, metrics), ``vision`` (visible +
-thermal Kalman fusion, CNN face detection) and ``mission`` (walk in, look, report survivors).
+``locomotion`` (the paper's one-joint Q-learning; whole-body gaits, metrics, re-learning),
+``fusion`` (visible + thermal Kalman fusion), ``detection`` (the CNN face detector) and
+``mission`` (walk in, look, report survivors). Shared: ``imageio``, ``splits``, ``_io``,
+``config``, ``seeding``, ``report``, ``cli``.
 
 Importing ``firebot`` registers the Gymnasium environments ``firebot/HexapodJoint-v0`` and
 ``firebot/Hexapod-v0``.

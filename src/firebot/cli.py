@@ -12,12 +12,14 @@ import importlib
 import importlib.util
 import sys
 
+from firebot.cli_options import add_out, check_seed
+
 # (parent command or None for top level, module). A group's module adds sub-commands to it.
 _STAGE_MODULES: list[tuple[str | None, str]] = [
-    ("gait", "firebot.locomotion.cli_paper"),
-    ("gait", "firebot.locomotion.cli_gaits"),
-    (None, "firebot.vision.cli_fusion"),
-    (None, "firebot.vision.cli_detect"),
+    ("gait", "firebot.locomotion.paper.cli"),
+    ("gait", "firebot.locomotion.gaits.cli"),
+    (None, "firebot.fusion.cli"),
+    (None, "firebot.detection.cli"),
     (None, "firebot.mission.cli"),
 ]
 
@@ -40,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     top = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     demo = top.add_parser("demo", help="run the main job on built-in defaults")
-    demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
+    add_out(demo, default="runs/demo")
     demo.set_defaults(func=_demo)
 
     groups: dict[str, argparse._SubParsersAction] = {}
@@ -64,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        check_seed(args)
         return int(args.func(args) or 0)
     except (ValueError, TypeError, OSError) as error:
         print(f"firebot: error: {error}", file=sys.stderr)

@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 from firebot.cli import main
-from firebot.vision import box_refine as br
-from firebot.vision import data as vdata
-from firebot.vision.cnn import BoxCNN, build_model, load_model
-from firebot.vision.detect import BOX_NAME, DEFAULT_WEIGHTS, Detector
-from firebot.vision.evaluation import box_iou
+from firebot.detection import boxes as box_geometry
+from firebot.detection import refine as box_refine
+from firebot.detection.boxes import box_iou
+from firebot.detection.cnn import BoxCNN, build_model, load_model
+from firebot.detection.detector import BOX_NAME, DEFAULT_WEIGHTS, Detector
+from firebot.detection.training import refine as br
+from firebot.detection.windows import crop_to_window
 
 
 def _random_boxes(rng, n: int, corner_max: float, sizes: tuple[float, float]) -> np.ndarray:
@@ -25,20 +27,20 @@ def test_offsets_round_trip_and_known_values():
     rng = np.random.default_rng(0)
     windows = _random_boxes(rng, 50, 100, (5, 80))
     faces = _random_boxes(rng, 50, 100, (5, 80))
-    offsets = br.box_offsets(windows, faces)
-    np.testing.assert_allclose(br.apply_offsets(windows, offsets), faces, atol=1e-9)
+    offsets = box_geometry.box_offsets(windows, faces)
+    np.testing.assert_allclose(box_geometry.apply_offsets(windows, offsets), faces, atol=1e-9)
     # A face half the window's size, a quarter window to the right of its centre.
-    got = br.box_offsets([[0, 0, 100, 200]], [[50, 50, 100, 150]])
+    got = box_geometry.box_offsets([[0, 0, 100, 200]], [[50, 50, 100, 150]])
     np.testing.assert_allclose(got, [[0.25, 0.0, np.log(0.5), np.log(0.5)]])
 
 
 def test_geometry_rejects_bad_boxes():
     with pytest.raises(ValueError, match=r"\(N, 4\)"):
-        br.apply_offsets(np.zeros((3, 3)), np.zeros((3, 3)))
+        box_geometry.apply_offsets(np.zeros((3, 3)), np.zeros((3, 3)))
     with pytest.raises(ValueError, match=r"x1 >=? x0"):
-        br.box_offsets([[10, 0, 5, 10]], [[0, 0, 10, 10]])
+        box_geometry.box_offsets([[10, 0, 5, 10]], [[0, 0, 10, 10]])
     with pytest.raises(ValueError, match="must match"):
-        br.apply_offsets([[0, 0, 10, 10]], np.zeros((2, 4)))
+        box_geometry.apply_offsets([[0, 0, 10, 10]], np.zeros((2, 4)))
 
 
 def test_crop_region_matches_a_crop_of_the_whole_image():
@@ -48,11 +50,11 @@ def test_crop_region_matches_a_crop_of_the_whole_image():
     # Upscaled crops (box smaller than the window) read only interior pixels: identical.
     for box in [(100.3, 50.7, 165.0, 125.1), (-20.0, -10.0, 40.0, 60.0), (480, 470, 530, 530)]:
         np.testing.assert_allclose(
-            br.crop_region(grey, box), vdata.crop_to_window(grey, box), atol=1e-5
+            box_refine.crop_region(grey, box), crop_to_window(grey, box), atol=1e-5
         )
     # A downscaled crop is area-filtered from a slightly different pixel grid: close.
     box = (60.0, 40.0, 380.0, 409.0)
-    diff = np.abs(br.crop_region(grey, box) - vdata.crop_to_window(grey, box))
+    diff = np.abs(box_refine.crop_region(grey, box) - crop_to_window(grey, box))
     assert diff.mean() < 0.01
 
 
@@ -76,7 +78,7 @@ def test_samples_targets_point_at_the_face():
     face = np.array([[70.0, 60.0, 140.0, 140.0]])
     windows, targets = br.jittered_samples([[(img, face)]], 40, np.random.default_rng(0))
     unit = np.tile([[0.0, 0.0, 130.0, 150.0]], (40, 1))
-    boxes = br.apply_offsets(unit, targets.astype(np.float64))
+    boxes = box_geometry.apply_offsets(unit, targets.astype(np.float64))
     rows, cols = np.mgrid[0:150, 0:130]
     for w, b in zip(windows, boxes, strict=True):
         x0, y0, x1, y1 = b
@@ -112,7 +114,7 @@ def test_refinement_puts_more_held_out_thermal_faces_at_iou_half(shared_data):
     """Held-out thermal scenes (participants 5, 6 and the group shots, upscaled ×4 as in the
     evaluation): more faces get a detection at IoU ≥ 0.5 with the refiner than with the raw
     windows (measured 48 vs 41 of 68 faces)."""
-    from firebot.vision.eval_datasets import load_thermal_scenes
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
 
     det = Detector.load()
     found = {}
@@ -129,7 +131,7 @@ def test_refinement_puts_more_held_out_thermal_faces_at_iou_half(shared_data):
 
 
 def test_detector_refuses_a_wrong_companion(tmp_path):
-    from firebot.vision.cnn import ModelCard, save_model
+    from firebot.detection.cnn import ModelCard, save_model
 
     path = save_model(
         build_model("proposal"), tmp_path / "p.safetensors", ModelCard("proposal", {})
@@ -210,23 +212,23 @@ def test_fast_and_plain_refiner_paths_agree():
     """The oneDNN path of ``predict_offsets`` equals the plain module on real windows."""
     from skimage import data as skdata
 
-    from firebot.vision import windows
+    from firebot.detection import windows
 
     model, _card = load_model(DEFAULT_WEIGHTS.with_name(BOX_NAME))
     grey = skdata.astronaut().mean(axis=2).astype(np.float32) / 255
     rng = np.random.default_rng(0)
     crops = np.stack(
         [
-            br.crop_region(grey, br.jittered_window((180, 40, 330, 230), rng, br.BoxJitterConfig()))
+            box_refine.crop_region(grey, br.jittered_window((180, 40, 330, 230), rng, br.BoxJitterConfig()))
             for _ in range(40)
         ]
     )
     flag = windows.USE_MKLDNN
     try:
         windows.USE_MKLDNN = False
-        plain = br.predict_offsets(model, crops)
+        plain = box_refine.predict_offsets(model, crops)
         windows.USE_MKLDNN = True
-        fast = br.predict_offsets(model, crops, batch=16)
+        fast = box_refine.predict_offsets(model, crops, batch=16)
     finally:
         windows.USE_MKLDNN = flag
     np.testing.assert_allclose(fast, plain, atol=1e-5)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from firebot.vision.cnn import (
+from firebot.detection.cnn import (
     DeepCNN,
     DeepCNNConfig,
     ModelCard,
@@ -19,7 +19,7 @@ from firebot.vision.cnn import (
     load_model,
     save_model,
 )
-from firebot.vision.detect import DEFAULT_WEIGHTS, PAPER_WEIGHTS, Detector
+from firebot.detection.detector import DEFAULT_WEIGHTS, PAPER_WEIGHTS, Detector
 
 
 def test_paper_network_layers_match_the_paper():
@@ -117,7 +117,7 @@ def test_shipped_weights_are_small_and_load(path):
 def test_mining_rounds_and_cosine_step_size():
     """Mining runs after the first round's epoch and every `mine_every` after, never after the
     last epoch; the cosine step size falls from the base rate to 2 % of it."""
-    from firebot.vision.train import TrainConfig, _mines_after, _step_size
+    from firebot.detection.training.train import TrainConfig, _mines_after, _step_size
 
     cfg = TrainConfig(epochs=10, mine_after_epoch=2, mine_every=3)
     assert [e for e in range(1, 11) if _mines_after(cfg, e)] == [2, 5, 8]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from firebot.vision.composites import (
+from firebot.detection.evaluation.composites import (
     CompositeConfig,
     ImagePair,
     feather_mask,
@@ -17,22 +17,22 @@ pytestmark = pytest.mark.shared_data
 
 @pytest.fixture(scope="module")
 def faces(shared_data):
-    from firebot.vision.composites import load_face_pairs
+    from firebot.detection.evaluation.composites import load_face_pairs
 
     return load_face_pairs(shared_data, limit=6)
 
 
 @pytest.fixture(scope="module")
 def scenes(shared_data):
-    from firebot.vision.composites import load_scene_pairs
+    from firebot.detection.evaluation.composites import load_scene_pairs
 
     return load_scene_pairs(["vifb/fight", "tno/part_2/heli3"], shared_data)
 
 
 def test_faces_are_validation_subjects_and_scenes_held_out(shared_data, faces):
     """Pasted faces come from validation subjects; default backgrounds are held-out scenes."""
-    from firebot.vision.composites import heldout_scene_names
-    from firebot.vision.data import (
+    from firebot.detection.evaluation.composites import heldout_scene_names
+    from firebot.detection.training.data import (
         TNO_VAL_PARTS,
         VIFB_VAL_SCENES,
         is_rgbt_val_subject,

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from firebot.vision import data as vdata
+from firebot.detection.training import data as vdata
+from firebot.detection.windows import crop_to_window
 
 
 def test_yolo_parser_recovers_run_together_boxes():
@@ -57,10 +58,10 @@ def test_crop_to_window_maps_box_to_window():
     """A box crop is resized to 150×130; a constant region stays constant, borders replicate."""
     img = np.zeros((100, 100), np.float32)
     img[20:80, 30:70] = 1.0
-    win = vdata.crop_to_window(img, (30, 20, 70, 80))
+    win = crop_to_window(img, (30, 20, 70, 80))
     assert win.shape == (150, 130)
     assert win[10:-10, 10:-10].min() > 0.99
-    outside = vdata.crop_to_window(img, (-50, -50, 10, 10))  # mostly past the edge
+    outside = crop_to_window(img, (-50, -50, 10, 10))  # mostly past the edge
     assert outside.shape == (150, 130) and outside.max() == 0.0
 
 

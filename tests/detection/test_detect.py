@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 
 from firebot.cli import main
-from firebot.vision import data as vdata
-from firebot.vision.detect import (
+from firebot.detection.boxes import nms
+from firebot.detection.detector import (
     PAPER_WEIGHTS,
     DetectConfig,
     Detection,
     Detector,
     detect,
-    nms,
     pyramid_face_widths,
 )
-from firebot.vision.imageio import load_image, save_png
+from firebot.detection.training import data as vdata
+from firebot.imageio import load_image, save_png
 
 
 def _iou(a, b) -> float:
@@ -66,7 +66,7 @@ def test_nms_keeps_the_best_of_overlapping_boxes():
 
 def test_default_min_face_follows_small_frames():
     """40 px on a 640×480 frame, 12 px on the 160×120 thermal camera's frames."""
-    from firebot.vision.detect import resolved_min_face
+    from firebot.detection.detector import resolved_min_face
 
     assert resolved_min_face((480, 640), DetectConfig()) == 40
     assert resolved_min_face((120, 160), DetectConfig()) == 12
@@ -112,7 +112,7 @@ def test_thermal_alone_reports_the_thermal_training_box_convention():
     box_scale wins; a non-positive one is refused."""
     from skimage import data
 
-    from firebot.vision.data import THERMAL_BOX_CONTEXT
+    from firebot.detection.boxes import THERMAL_BOX_CONTEXT
 
     det = Detector.load()
     grey = data.camera()
@@ -328,7 +328,7 @@ def test_train_smoke_resume_equals_uninterrupted(shared_data, tmp_path):
         "120",
     ]
     small = {"rgbt_limit": 6, "scene_limit": 2}
-    import firebot.vision.train as train_mod
+    import firebot.detection.training.train as train_mod
 
     original = train_mod.TrainConfig
     # The CLI has no flags for these two smoke-test sizes: narrow the defaults for this test.

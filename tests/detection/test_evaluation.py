@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from firebot.vision.evaluation import (
+from firebot.detection.boxes import box_iou
+from firebot.detection.evaluation.metrics import (
     average_precision,
-    box_iou,
     evaluate_detections,
     match_detections,
     precision_recall_curve,
@@ -133,7 +133,7 @@ def _write_thermal_tree(root, labels: dict[str, str]):
 
 def test_thermal_loader_recovers_run_together_yolo_records(tmp_path):
     """Class glued to cx and two boxes on one line are split into boxes, not dropped."""
-    from firebot.vision.eval_datasets import load_thermal_scenes
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
 
     _write_thermal_tree(
         tmp_path,
@@ -154,7 +154,7 @@ def test_thermal_loader_recovers_run_together_yolo_records(tmp_path):
 
 def test_thermal_loader_rejects_unparseable_labels(tmp_path):
     """A label file with text that is no box is an error naming the file."""
-    from firebot.vision.eval_datasets import load_thermal_scenes
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
 
     _write_thermal_tree(tmp_path, {"6_1": "0 0.5 0.5 0.1\n"})
     with pytest.raises(ValueError, match="6_1.txt"):
@@ -164,7 +164,7 @@ def test_thermal_loader_rejects_unparseable_labels(tmp_path):
 @pytest.mark.shared_data
 def test_real_heldout_thermal_labels_parse_completely(shared_data):
     """group1_16's run-together lines give its 6 faces; group1_7's 0-px box is set aside."""
-    from firebot.vision.eval_datasets import load_thermal_scenes, thermal_scene_names
+    from firebot.detection.evaluation.datasets import load_thermal_scenes, thermal_scene_names
 
     names = thermal_scene_names(shared_data)
     assert len(names) == 535 and not any(n.split("_")[0] in "1234" for n in names)
@@ -178,7 +178,7 @@ def test_real_heldout_thermal_labels_parse_completely(shared_data):
 @pytest.mark.shared_data
 def test_dlib_scenes_have_18_faces(shared_data):
     """Dataset (a) is the 4 boxed photos with 18 faces, boxes inside each image."""
-    from firebot.vision.eval_datasets import load_dlib_scenes
+    from firebot.detection.evaluation.datasets import load_dlib_scenes
 
     scenes = load_dlib_scenes(shared_data)
     assert len(scenes) == 4 and sum(len(s.boxes) for s in scenes) == 18
@@ -192,7 +192,7 @@ def test_dlib_scenes_have_18_faces(shared_data):
 
 @pytest.fixture(scope="module")
 def dlib_scenes(shared_data):
-    from firebot.vision.eval_datasets import load_dlib_scenes
+    from firebot.detection.evaluation.datasets import load_dlib_scenes
 
     return load_dlib_scenes(shared_data)
 
@@ -200,7 +200,7 @@ def dlib_scenes(shared_data):
 @pytest.mark.shared_data
 def test_haar_cascade_finds_most_dlib_faces(dlib_scenes):
     """OpenCV's Haar cascade, run through the evaluation, scores AP > 0.5 on dataset (a)."""
-    from firebot.vision.eval_methods import evaluate_method, haar_method
+    from firebot.detection.evaluation.methods import evaluate_method, haar_method
 
     result = evaluate_method(haar_method(), dlib_scenes, "a")
     assert result.metrics.ap > 0.5 and result.metrics.recall > 0.5
@@ -212,7 +212,7 @@ def test_lbp_grouping_reproduces_scikit_image(dlib_scenes):
     from skimage.data import lbp_frontal_face_cascade_filename
     from skimage.feature import Cascade
 
-    from firebot.vision.baselines_cascade import LBPCascadeDetector
+    from firebot.detection.evaluation.cascades import LBPCascadeDetector
 
     grey = dlib_scenes[0].visible
     boxes, counts = LBPCascadeDetector()(grey)
@@ -228,7 +228,7 @@ def test_lbp_grouping_reproduces_scikit_image(dlib_scenes):
 
 def test_cascade_input_checks():
     """Cascades take a grey image; colour or out-of-range floats are named errors."""
-    from firebot.vision.baselines_cascade import grey_uint8
+    from firebot.detection.evaluation.cascades import grey_uint8
 
     with pytest.raises(ValueError, match="grey"):
         grey_uint8(np.zeros((4, 4, 3), np.float32))
@@ -243,7 +243,7 @@ def _run_cli(argv: list[str]) -> int:
     """Parse and run ``firebot detector <argv>`` with only this module's commands."""
     import argparse
 
-    from firebot.vision.cli_eval import register_detector_commands
+    from firebot.detection.evaluation.cli import register_detector_commands
 
     parser = argparse.ArgumentParser(prog="firebot detector")
     register_detector_commands(parser.add_subparsers(required=True))
@@ -304,9 +304,9 @@ def test_evaluate_cli_rejects_unknown_method(tmp_path):
 
 def test_cnn_method_checks_its_sweep_threshold():
     """The PR sweep must start at or below the model's decision threshold."""
-    from firebot.vision.cnn import build_model
-    from firebot.vision.detect import Detector
-    from firebot.vision.eval_methods import CNNMethod
+    from firebot.detection.cnn import build_model
+    from firebot.detection.detector import Detector
+    from firebot.detection.evaluation.methods import CNNMethod
 
     detector = Detector(build_model("paper"))
     assert CNNMethod(detector, 0.05).operating_threshold == detector.threshold
@@ -317,14 +317,14 @@ def test_cnn_method_checks_its_sweep_threshold():
 @pytest.mark.shared_data
 def test_cnn_method_passes_both_images_and_keeps_detect_boxes(shared_data):
     """The CNN method returns exactly ``Detector.detect`` on the fused pair at the sweep threshold."""
-    from firebot.vision.composites import (
+    from firebot.detection.detector import DEFAULT_WEIGHTS
+    from firebot.detection.evaluation.composites import (
         CompositeConfig,
         load_face_pairs,
         load_scene_pairs,
         make_composite_scenes,
     )
-    from firebot.vision.detect import DEFAULT_WEIGHTS
-    from firebot.vision.eval_methods import load_cnn_method
+    from firebot.detection.evaluation.methods import load_cnn_method
 
     if not DEFAULT_WEIGHTS.is_file():
         pytest.skip(f"no shipped detector weights at {DEFAULT_WEIGHTS} yet")
@@ -342,8 +342,8 @@ def test_cnn_method_passes_both_images_and_keeps_detect_boxes(shared_data):
 @pytest.mark.shared_data
 def test_prediction_cache_resumes_and_reuses_subsets(dlib_scenes, tmp_path):
     """Cached scenes are not recomputed; a new scene is; results equal a fresh run."""
-    from firebot.vision.cli_eval import PredictionCache
-    from firebot.vision.eval_methods import haar_method, run_method
+    from firebot.detection.evaluation.cli import PredictionCache
+    from firebot.detection.evaluation.methods import haar_method, run_method
 
     calls = []
     haar = haar_method()
@@ -369,7 +369,7 @@ def test_cli_help_texts_render():
     """``firebot detector --help`` and each sub-command's help format without error."""
     import argparse
 
-    from firebot.vision.cli_eval import register_detector_commands
+    from firebot.detection.evaluation.cli import register_detector_commands
 
     parser = argparse.ArgumentParser(prog="firebot detector")
     sub = parser.add_subparsers()

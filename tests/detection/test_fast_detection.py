@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from firebot.vision import detect, windows
-from firebot.vision.cnn import DeepCNN
-from firebot.vision.detect import Detector
-from firebot.vision.windows import block_mean, conv_score_map, deep_fast_scores, deep_scores_at
+from firebot.detection import detector as detect
+from firebot.detection import windows
+from firebot.detection.cnn import DeepCNN
+from firebot.detection.detector import Detector
+from firebot.detection.windows import block_mean, conv_score_map, deep_fast_scores, deep_scores_at
 
 
 def _scene(rows: int, cols: int) -> np.ndarray:

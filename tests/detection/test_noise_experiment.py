@@ -7,8 +7,8 @@ import csv
 import numpy as np
 import pytest
 
-from firebot.vision.eval_datasets import BoxedScene
-from firebot.vision.noise_experiment import (
+from firebot.detection.evaluation.datasets import BoxedScene
+from firebot.detection.evaluation.noise import (
     PAPER_DENSITIES,
     NoiseExperimentConfig,
     degrade_scenes,
@@ -24,7 +24,7 @@ def test_paper_densities_are_0_to_50_percent_in_5_percent_steps():
 
 @pytest.fixture(scope="module")
 def real_scene(shared_data):
-    from firebot.vision.eval_datasets import load_dlib_scenes
+    from firebot.detection.evaluation.datasets import load_dlib_scenes
 
     return load_dlib_scenes(shared_data)[0]
 
@@ -91,14 +91,14 @@ def test_noise_inputs_are_checked():
 @pytest.mark.shared_data
 def test_composite_ap_curve_with_haar(shared_data):
     """Haar's AP on composites, clean vs 50 % noise: one row per (density, filter); noise hurts."""
-    from firebot.vision.composites import (
+    from firebot.detection.evaluation.composites import (
         CompositeConfig,
         load_face_pairs,
         load_scene_pairs,
         make_composite_scenes,
     )
-    from firebot.vision.eval_methods import haar_method
-    from firebot.vision.noise_experiment import composite_ap_curve
+    from firebot.detection.evaluation.methods import haar_method
+    from firebot.detection.evaluation.noise import composite_ap_curve
 
     faces = load_face_pairs(shared_data, limit=8)
     backgrounds = load_scene_pairs(["vifb/snow", "tno/part_2/heli5"], shared_data)
@@ -115,7 +115,7 @@ def test_composite_ap_curve_with_haar(shared_data):
 
 
 def _detector_or_skip():
-    from firebot.vision.detect import DEFAULT_WEIGHTS, Detector
+    from firebot.detection.detector import DEFAULT_WEIGHTS, Detector
 
     if not DEFAULT_WEIGHTS.is_file():
         pytest.skip(f"no shipped detector weights at {DEFAULT_WEIGHTS} yet")
@@ -128,7 +128,7 @@ def test_noise_cli_writes_csv_plot_and_report(shared_data, tmp_path):
     """``firebot detector noise`` on a tiny budget writes the CSVs, the plot and the report."""
     import argparse
 
-    from firebot.vision.cli_eval import register_detector_commands
+    from firebot.detection.evaluation.cli import register_detector_commands
 
     _detector_or_skip()
     parser = argparse.ArgumentParser()

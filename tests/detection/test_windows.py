@@ -7,9 +7,9 @@ import pytest
 import torch
 from torch.nn import functional as F
 
-from firebot.vision.cnn import DeepCNN, PaperCNN, load_model
-from firebot.vision.detect import DEFAULT_WEIGHTS, PAPER_WEIGHTS
-from firebot.vision.windows import (
+from firebot.detection.cnn import DeepCNN, PaperCNN, load_model
+from firebot.detection.detector import DEFAULT_WEIGHTS, PAPER_WEIGHTS
+from firebot.detection.windows import (
     crop_windows,
     deep_fast_scores,
     deep_reference_scores,
@@ -100,7 +100,7 @@ def test_frame_smaller_than_a_window_is_refused():
 def test_cascade_scores_equal_the_deep_score_map():
     """With every proposal accepted, the cascade's second-stage scores equal the deep net's
     fully convolutional score map at the same boxes (the two stages share one grid)."""
-    from firebot.vision.detect import Detector
+    from firebot.detection.detector import Detector
 
     det = Detector.load()
     assert det.proposal is not None

@@ -5,22 +5,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from firebot.vision.fusion import (
-    FUSION_METHODS,
+from firebot.fusion.kalman import (
     KalmanFusionConfig,
     KalmanFusionStream,
     KalmanStreamConfig,
     _filter_pixels,
     estimate_noise_std,
-    fuse,
     kalman_fuse,
     kalman_fuse_reference,
     kalman_update,
     measurement_noise,
     prepare_pair,
 )
-from firebot.vision.fusion_metrics import qabf
-from firebot.vision.imageio import load_image, to_grey_float
+from firebot.fusion.methods import FUSION_METHODS, fuse
+from firebot.fusion.metrics import qabf
+from firebot.imageio import load_image, to_grey_float
 
 
 def _scene(rows=64, cols=80, seed=0):
@@ -200,7 +199,7 @@ def test_stream_resets_on_scene_jump_and_on_reset():
 
 def test_stream_finds_the_real_scene_cut_between_tno_parts(shared_data):
     """Run back to back, TNO part_1's end and part_2's start are cut exactly at the boundary."""
-    from firebot.vision.fusion_stream_eval import load_sequence
+    from firebot.fusion.stream_eval import load_sequence
 
     seq = shared_data / "tno_fire_sequence"
     frames = load_sequence(seq / "part_1")[-4:] + load_sequence(seq / "part_2")[:3]

@@ -9,7 +9,7 @@ import pytest
 from PIL import Image
 
 from firebot.cli import main
-from firebot.vision.imageio import load_image
+from firebot.imageio import load_image
 
 
 def _write(path, array):

@@ -8,7 +8,7 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from firebot.vision.fusion_metrics import (
+from firebot.fusion.metrics import (
     METRIC_NAMES,
     MetricEvaluator,
     compute_metrics,
@@ -18,7 +18,7 @@ from firebot.vision.fusion_metrics import (
     spatial_frequency,
     ssim,
 )
-from firebot.vision.imageio import load_image
+from firebot.imageio import load_image
 
 
 @pytest.mark.shared_data

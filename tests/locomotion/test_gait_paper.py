@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from firebot import cli
-from firebot.locomotion.paper import PaperConfig, q_table_layout, run_paper_experiment
-from firebot.locomotion.qlearning import QLearningConfig
+from firebot.locomotion.paper.experiment import PaperConfig, q_table_layout, run_paper_experiment
+from firebot.locomotion.paper.qlearning import QLearningConfig
 
 TINY = ["--episodes", "1", "--steps-per-episode", "8", "--eval-steps", "6"]
 

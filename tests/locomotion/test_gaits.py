@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from firebot.cli import main
-from firebot.locomotion.gaits import (
+from firebot.locomotion.gaits.generator import (
     PRESETS,
     GaitParams,
     PatternStepController,
@@ -22,13 +22,13 @@ from firebot.locomotion.gaits import (
     preset,
     stance_mask,
 )
-from firebot.locomotion.kinematics import (
+from firebot.locomotion.gaits.kinematics import (
     forward_kinematics,
     inverse_kinematics,
     neutral_foot_positions,
 )
-from firebot.locomotion.walker import MeasureConfig, Walker, measure_preset
-from firebot.locomotion.whole_body import (
+from firebot.locomotion.gaits.walker import MeasureConfig, Walker, measure_preset
+from firebot.locomotion.gaits.whole_body import (
     PatternQConfig,
     PatternQLearner,
     learn_patterns,
@@ -282,7 +282,7 @@ def test_cli_bad_input(tmp_path, capsys):
 @pytest.mark.slow
 def test_resume_from_checkpoint_equals_an_uninterrupted_run(tmp_path):
     """Learning 2 episodes, saving, and resuming to 4 gives the same Q-table as 4 in one go."""
-    from firebot.locomotion.whole_body import load_checkpoint, save_checkpoint
+    from firebot.locomotion.gaits.whole_body import load_checkpoint, save_checkpoint
 
     full = PatternQConfig(episodes=4, steps_per_episode=6)
     straight, _ = learn_patterns(Walker(), full, np.random.default_rng(5))

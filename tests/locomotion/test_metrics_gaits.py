@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from firebot.locomotion.metrics import (
+from firebot.locomotion.gaits.metrics import (
     GRAVITY,
     GaitTrace,
     convex_hull,

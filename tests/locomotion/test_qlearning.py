@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from firebot.locomotion.qlearning import (
+from firebot.locomotion.paper.qlearning import (
     QLearner,
     QLearningConfig,
     argmax_random,

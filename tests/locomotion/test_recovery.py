@@ -9,22 +9,22 @@ import numpy as np
 import pytest
 
 from firebot.cli import main
-from firebot.locomotion.gaits import mask_to_pattern, pattern_to_mask
-from firebot.locomotion.recovery import (
+from firebot.locomotion.gaits.generator import mask_to_pattern, pattern_to_mask
+from firebot.locomotion.gaits.recovery import (
     RelearnConfig,
     StuckMonitor,
     StuckMonitorConfig,
     walk_and_recover,
 )
-from firebot.locomotion.terrain import (
+from firebot.locomotion.gaits.terrain import (
     build_physics,
     kill_leg,
     parse_fault,
     pit_heights,
     restore_leg,
 )
-from firebot.locomotion.walker import MeasureConfig, Walker, measure_pattern_cycle
-from firebot.locomotion.whole_body import STANDING_PATTERN, PatternQConfig, PatternQLearner
+from firebot.locomotion.gaits.walker import MeasureConfig, Walker, measure_pattern_cycle
+from firebot.locomotion.gaits.whole_body import STANDING_PATTERN, PatternQConfig, PatternQLearner
 
 TRIPOD_A = mask_to_pattern(np.array([1, 0, 1, 0, 1, 0], bool))
 TRIPOD_B = mask_to_pattern(np.array([0, 1, 0, 1, 0, 1], bool))
@@ -123,7 +123,7 @@ def test_terrain_faults_build():
 def _planted_intact_learner(walker: Walker, rng: np.random.Generator) -> PatternQLearner:
     """Intact experience of the tripod and of every other 3/3 split, walked in rhythm."""
     learner = PatternQLearner(PatternQConfig(), rng)
-    from firebot.locomotion.whole_body import step_reward
+    from firebot.locomotion.gaits.whole_body import step_reward
 
     splits = [p for p in range(64) if bin(p).count("1") == 3 and p < 63 - p]
     for first in splits:

@@ -7,6 +7,8 @@ import importlib
 import importlib.util
 from pathlib import Path
 
+from firebot.cli_options import add_out, add_resume, add_seed
+
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
 
 
@@ -22,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     det.add_argument("--thermal", help="thermal image file (same size as --visible)")
     det.add_argument("--visible-dir", help="folder of visible images (batch mode)")
     det.add_argument("--thermal-dir", help="folder of thermal images (batch mode)")
-    det.add_argument("--out", required=True, help="output folder")
+    add_out(det)
     det.add_argument("--weights", help="weights file (default: the shipped model)")
     det.add_argument(
         "--min-face",
@@ -44,8 +46,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     group = subparsers.add_parser("detector", help="train and evaluate the face detector")
     sub = group.add_subparsers(dest="detector_command", metavar="COMMAND", required=True)
     tr = sub.add_parser("train", help="train the face/non-face CNN on the real data")
-    tr.add_argument("--seed", type=int, default=0, help="random seed (0)")
-    tr.add_argument("--out", required=True, help="output folder (checkpoints, cache, weights)")
+    add_seed(tr)
+    add_out(tr, "output folder (checkpoints, cache, weights)")
     tr.add_argument(
         "--arch",
         choices=["deep", "paper", "proposal", "box"],
@@ -89,16 +91,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="smallest face width searched when mining (default 40; paper 80)",
     )
-    tr.add_argument("--no-resume", action="store_true", help="ignore an existing checkpoint")
+    add_resume(tr, "an existing checkpoint", on_by_default=True)
     tr.set_defaults(func=run_train)
-    if importlib.util.find_spec("firebot.vision.cli_eval") is not None:
-        cli_eval = importlib.import_module("firebot.vision.cli_eval")
+    if importlib.util.find_spec("firebot.detection.evaluation.cli") is not None:
+        cli_eval = importlib.import_module("firebot.detection.evaluation.cli")
         if hasattr(cli_eval, "register_detector_commands"):
             cli_eval.register_detector_commands(sub)
 
 
 def run_train_box(args: argparse.Namespace) -> int:
-    from firebot.vision.box_refine import BoxTrainConfig, train_box_refiner
+    from firebot.detection.training.refine import BoxTrainConfig, train_box_refiner
 
     ignored = [
         flag
@@ -122,7 +124,7 @@ def run_train_box(args: argparse.Namespace) -> int:
     }
     config = BoxTrainConfig(**{k: v for k, v in overrides.items() if v is not None})
     _model, card = train_box_refiner(
-        config, args.out, seed=args.seed, data_root=args.data, resume=not args.no_resume
+        config, args.out, seed=args.seed, data_root=args.data, resume=args.resume
     )
     val = card.metrics["val"]
     print(
@@ -135,7 +137,7 @@ def run_train_box(args: argparse.Namespace) -> int:
 
 
 def run_train(args: argparse.Namespace) -> int:
-    from firebot.vision.train import TrainConfig, train_detector
+    from firebot.detection.training.train import TrainConfig, train_detector
 
     if args.arch == "box":
         return run_train_box(args)
@@ -158,7 +160,7 @@ def run_train(args: argparse.Namespace) -> int:
     elif config.arch == "paper":
         config.mine_min_face = 80.0  # the paper net upscales the frame for small faces: slow
     _model, card = train_detector(
-        config, args.out, seed=args.seed, data_root=args.data, resume=not args.no_resume
+        config, args.out, seed=args.seed, data_root=args.data, resume=args.resume
     )
     val = card.metrics["val"]
     noisy = next(v for k, v in val.items() if k.startswith("salt_pepper"))
@@ -186,8 +188,8 @@ def _write_detections(path: Path, detections) -> None:
 
 def run_detect(args: argparse.Namespace) -> int:
     from firebot._io import prepare_out_dir
-    from firebot.vision.detect import DetectConfig, Detector, draw_detections, prepare_frame
-    from firebot.vision.imageio import load_image, save_png
+    from firebot.detection.detector import DetectConfig, Detector, draw_detections, prepare_frame
+    from firebot.imageio import load_image, save_png
 
     single = args.visible is not None or args.thermal is not None
     batch = args.visible_dir is not None or args.thermal_dir is not None

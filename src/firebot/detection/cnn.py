@@ -228,7 +228,7 @@ class ProposalCNN(nn.Module):
 class BoxCNN(nn.Module):
     """Box offsets of a window; ``forward`` takes (B, 1, 150, 130) and returns (B, 4):
     (face centre − window centre) / window size in x and y, and log(face size / window
-    size) in x and y (``box_refine.apply_offsets`` turns them into a box)."""
+    size) in x and y (``boxes.apply_offsets`` turns them into a box)."""
 
     arch = "box"
 

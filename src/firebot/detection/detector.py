@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from firebot.vision.cnn import (
+from firebot.detection.boxes import THERMAL_BOX_CONTEXT, nms
+from firebot.detection.cnn import (
     WINDOW_COLS,
     WINDOW_ROWS,
     BoxCNN,
@@ -34,7 +35,7 @@ from firebot.vision.cnn import (
     face_probability,
     load_model,
 )
-from firebot.vision.windows import (
+from firebot.detection.windows import (
     PAPER_STRIDE_COLS,
     PAPER_STRIDE_ROWS,
     block_mean,
@@ -104,7 +105,7 @@ class DetectConfig:
     facial region, brow to chin, of the refiner's LFW training faces) or, without refinement,
     the window. None: 1, except for a thermal image alone, where the boxes follow the thermal
     training faces' convention: their windows (and the refiner's thermal targets) are the
-    skin-tight YOLO boxes widened by ``data.THERMAL_BOX_CONTEXT`` (1.25), so the face box is
+    skin-tight YOLO boxes widened by ``boxes.THERMAL_BOX_CONTEXT`` (1.25), so the face box is
     the box × 1/1.25 = 0.8."""
     max_detections: int = 200
     """Keep at most this many boxes after NMS (best first)."""
@@ -119,34 +120,6 @@ class DetectConfig:
     machine thread hand-offs cost more than they gain (measured: 1.4 ms vs 41 ms for the
     first convolution of a 208×156 level). More than one (with the cascade): the pyramid
     levels are scored on that many threads, one torch thread each; the same outputs."""
-
-
-def nms(
-    boxes: np.ndarray,
-    scores: np.ndarray,
-    iou: float,
-    limit: int | None = None,
-    containment: float = 1.0,
-) -> np.ndarray:
-    """Greedy non-maximum suppression; indices of the kept boxes, best first.
-
-    A box is also dropped when more than ``containment`` of its own area lies inside a better
-    box (a nose-and-mouth window inside a detected face has a small IoU with it)."""
-    order = np.argsort(-scores, kind="stable")
-    x0, y0, x1, y1 = boxes.T
-    area = (x1 - x0) * (y1 - y0)
-    keep = []
-    while order.size and (limit is None or len(keep) < limit):
-        i = order[0]
-        keep.append(i)
-        rest = order[1:]
-        w = np.clip(np.minimum(x1[i], x1[rest]) - np.maximum(x0[i], x0[rest]), 0, None)
-        h = np.clip(np.minimum(y1[i], y1[rest]) - np.maximum(y0[i], y0[rest]), 0, None)
-        inter = w * h
-        union = area[i] + area[rest] - inter
-        inside = inter / np.maximum(area[rest], 1e-12)
-        order = rest[(inter / np.maximum(union, 1e-12) <= iou) & (inside <= containment)]
-    return np.array(keep, dtype=np.int64)
 
 
 SMALLEST_FACE = 12.0
@@ -184,12 +157,12 @@ def _resize(frame: np.ndarray, out_rows: int, out_cols: int) -> np.ndarray:
 
 def prepare_frame(visible=None, thermal=None) -> np.ndarray:
     """Grey float32 [0, 1] frame: the Kalman fusion of both images, or either one alone."""
-    from firebot.vision.imageio import check_image, to_grey_float
+    from firebot.imageio import check_image, to_grey_float
 
     if visible is None and thermal is None:
         raise ValueError("give a visible image, a thermal image, or both")
     if visible is not None and thermal is not None:
-        from firebot.vision.fusion import kalman_fuse
+        from firebot.fusion.kalman import kalman_fuse
 
         v, t = check_image(visible, "visible image"), check_image(thermal, "thermal image")
         if v.shape[:2] != t.shape[:2]:
@@ -496,7 +469,7 @@ class Detector:
         keep = scores >= thr
         boxes, scores = boxes[keep], scores[keep]
         if self.box_refiner is not None and cfg.refine_boxes and len(boxes):
-            from firebot.vision.box_refine import refine_boxes
+            from firebot.detection.refine import refine_boxes
 
             with _torch_threads(cfg.torch_threads):
                 boxes = refine_boxes(self.box_refiner, frame, boxes)
@@ -521,8 +494,6 @@ class Detector:
         """
         frame = prepare_frame(visible, thermal)
         if visible is None and overrides.get("box_scale", self.config.box_scale) is None:
-            from firebot.vision.data import THERMAL_BOX_CONTEXT
-
             overrides = {**overrides, "box_scale": 1.0 / THERMAL_BOX_CONTEXT}
         return self.detect_frame(frame, **overrides)
 
@@ -576,7 +547,7 @@ def draw_detections(frame: np.ndarray, detections: list[Detection]) -> np.ndarra
     """RGB uint8 picture of the frame with each box and its score drawn."""
     import cv2
 
-    from firebot.vision.imageio import to_uint8
+    from firebot.imageio import to_uint8
 
     rgb = np.repeat(to_uint8(frame)[:, :, None], 3, axis=2).copy()
     thick = max(1, int(round(min(frame.shape) / 240)))

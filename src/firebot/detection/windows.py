@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from firebot.vision.cnn import WINDOW_COLS, WINDOW_ROWS, DeepCNN, PaperCNN, max_pool2
+from firebot.detection.cnn import WINDOW_COLS, WINDOW_ROWS, DeepCNN, PaperCNN, max_pool2
 
 PAPER_STRIDE_ROWS = 15
 """Rows per window step (paper: 15)."""
@@ -177,7 +177,7 @@ def _mkldnn_layers(model):
     """The layers of ``model.score_map`` (or of ``BoxCNN`` after its stem) as oneDNN modules,
     in order, or None when the model is not one of the fully convolutional nets (then the
     plain path runs)."""
-    from firebot.vision.cnn import BoxCNN, ProposalCNN
+    from firebot.detection.cnn import BoxCNN, ProposalCNN
 
     if not isinstance(model, (DeepCNN, ProposalCNN, BoxCNN)) or model.training:
         return None
@@ -383,3 +383,27 @@ def block_mean(frame: np.ndarray, factor: int) -> np.ndarray:
         .reshape(r // factor, factor, c // factor, factor)
         .mean(axis=(1, 3), dtype=np.float32)
     )
+
+
+def crop_to_window(grey: np.ndarray, box, out_shape=(WINDOW_ROWS, WINDOW_COLS)) -> np.ndarray:
+    """Crop box (x0, y0, x1, y1) pixels (may run past the edges: replicated) and resize to
+    ``out_shape`` (rows × columns) with area/linear interpolation; float32 [0, 1]."""
+    import cv2
+
+    x0, y0, x1, y1 = (float(v) for v in box)
+    rows, cols = out_shape
+    # An affine map box → window keeps sub-pixel placement and handles borders in one call.
+    sx, sy = cols / max(x1 - x0, 1e-6), rows / max(y1 - y0, 1e-6)
+    M = np.array([[sx, 0, -x0 * sx], [0, sy, -y0 * sy]], dtype=np.float64)
+    shrink = sx < 1 and sy < 1
+    src = np.asarray(grey, np.float32)
+    if shrink and min(sx, sy) < 0.7:
+        # Pre-blur by area resize so downsampling does not alias (warpAffine has no INTER_AREA).
+        f = min(sx, sy) * 1.25
+        small = cv2.resize(src, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
+        M[:, :2] /= f
+        src = small
+    out = cv2.warpAffine(
+        src, M, (cols, rows), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
+    return np.clip(out, 0.0, 1.0)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from firebot.vision.fusion import guided_filter, kalman_update, prepare_pair
+from firebot.fusion.kalman import guided_filter, kalman_update, prepare_pair
 
 
 def _clip01(x: np.ndarray) -> np.ndarray:

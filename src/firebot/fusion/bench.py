@@ -18,18 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from firebot.vision.fusion_metrics import LOWER_IS_BETTER
+from firebot.fusion.metrics import LOWER_IS_BETTER
 
 DUPLICATE_PUBLISHED = {"LP_SR": "MST_SR"}
 """Published rows that repeat another method's values exactly (left out of the ranking)."""
 
-
-def default_shared_data() -> Path:
-    """``$FIREBOT_SHARED_DATA`` or ``../shared/data`` next to the project root."""
-    env = os.environ.get("FIREBOT_SHARED_DATA")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[3].parent / "shared" / "data"
 
 
 @dataclass

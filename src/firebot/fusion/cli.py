@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from firebot._io import prepare_out_dir, write_csv, write_json
+from firebot.cli_options import add_out, add_resume
 from firebot.config import to_dict
-from firebot.vision.fusion import FUSION_METHODS, fuse
-from firebot.vision.imageio import load_image, resize_to, save_png, to_grey_float
+from firebot.fusion.methods import FUSION_METHODS, fuse
+from firebot.imageio import load_image, resize_to, save_png, to_grey_float
 
 BENCH_METRICS = ("EN", "MI", "Qabf", "SSIM", "SD", "SF", "AG", "EI", "CE", "PSNR", "RMSE")
 RANK_METRICS = ("EN", "MI", "Qabf")
@@ -121,9 +122,9 @@ def run_bench(
     """Fuse every pair with every method, score, rank; write all files into ``out``."""
     from tqdm import tqdm
 
+    from firebot.fusion import bench as fb
+    from firebot.fusion.metrics import MetricEvaluator
     from firebot.report import html_table, image, write_report
-    from firebot.vision import fusion_bench as fb
-    from firebot.vision.fusion_metrics import MetricEvaluator
 
     out = prepare_out_dir(out)
     (out / "fused").mkdir(exist_ok=True)
@@ -201,8 +202,8 @@ def run_bench(
 
 
 def _method_configs() -> dict:
-    from firebot.vision.fusion import KalmanFusionConfig
-    from firebot.vision.fusion_baselines import GFFConfig, KalmanPyramidConfig
+    from firebot.fusion.baselines import GFFConfig, KalmanPyramidConfig
+    from firebot.fusion.kalman import KalmanFusionConfig
 
     return {
         "kalman": to_dict(KalmanFusionConfig()),
@@ -213,12 +214,12 @@ def _method_configs() -> dict:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from firebot.vision.fusion_bench import default_shared_data
+    from firebot.splits import default_data_root
 
-    vifb = Path(args.vifb) if args.vifb else default_shared_data() / "vifb"
+    vifb = Path(args.vifb) if args.vifb else default_data_root() / "vifb"
     methods = _parse_methods(args.methods)
     images = [s for s in args.images.split(",") if s] if args.images else None
-    result = run_bench(vifb, Path(args.out), methods, images, resume=not args.no_resume)
+    result = run_bench(vifb, Path(args.out), methods, images, resume=args.resume)
     print(result["markdown"])
     print(f"wrote {args.out}/metrics.csv, means.csv, means.md, montage.png, report.html")
     return 0
@@ -228,10 +229,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_stream(args: argparse.Namespace) -> int:
-    from firebot.vision.fusion_bench import default_shared_data
-    from firebot.vision.fusion_stream_eval import run_sequences
+    from firebot.fusion.stream_eval import run_sequences
+    from firebot.splits import default_data_root
 
-    seq = Path(args.sequence) if args.sequence else default_shared_data() / "tno_fire_sequence"
+    seq = Path(args.sequence) if args.sequence else default_data_root() / "tno_fire_sequence"
     result = run_sequences(seq, prepare_out_dir(args.out), write_frames=args.frames)
     print(json.dumps(result["summary"], indent=2))
     return 0
@@ -242,7 +243,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--visible", required=True, help="visible image file (RGB or grey)")
     p.add_argument("--thermal", required=True, help="thermal image file (8- or 16-bit)")
     p.add_argument("--method", default="kalman", choices=FUSION_METHODS, help="fusion method")
-    p.add_argument("--out", required=True, help="output PNG file")
+    add_out(p, "output PNG file")
     p.add_argument(
         "--register", default="none", choices=("none", "resize"),
         help="how to handle different sizes: none = error, resize = rescale thermal to visible",
@@ -257,14 +258,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sub = group.add_subparsers(dest="fusion_command", metavar="COMMAND", required=True)
     b = sub.add_parser("bench", help="fuse all VIFB pairs with every method, score and rank")
     b.add_argument("--vifb", default=None, help="VIFB folder (default: ../shared/data/vifb)")
-    b.add_argument("--out", required=True, help="output folder")
+    add_out(b)
     b.add_argument("--methods", default=",".join(FUSION_METHODS), help="comma-separated methods")
     b.add_argument("--images", default="", help="comma-separated subset of image names")
-    b.add_argument("--no-resume", action="store_true", help="recompute pairs already done")
+    add_resume(b, "the pairs already done", on_by_default=True)
     b.set_defaults(func=_cmd_bench)
 
     s = sub.add_parser("stream", help="temporal Kalman fusion of the TNO fire sequences")
     s.add_argument("--sequence", default=None, help="folder of part_*/{visible,thermal}/ frames")
-    s.add_argument("--out", required=True, help="output folder")
+    add_out(s)
     s.add_argument("--frames", action="store_true", help="also write every fused frame")
     s.set_defaults(func=_cmd_stream)

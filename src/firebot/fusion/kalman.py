@@ -62,18 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from firebot.vision.imageio import check_image, to_grey_float
-
-FUSION_METHODS: tuple[str, ...] = (
-    "kalman",
-    "kalman_global",
-    "kalman_pyramid",
-    "average",
-    "max",
-    "laplacian",
-    "dwt",
-    "gff",
-)
+from firebot.imageio import check_image, to_grey_float
 
 _NOISE_MODELS = ("global", "activity")
 
@@ -608,28 +597,3 @@ class KalmanFusionStream:
         self.frames = 1
         self.last_moving_fraction = 1.0
         return np.clip(self.x, 0.0, 1.0)
-
-
-# ---------------------------------------------------------------------------- dispatch
-
-
-def fuse(visible: np.ndarray, thermal: np.ndarray, method: str = "kalman", **kw) -> np.ndarray:
-    """Fuse with any of ``FUSION_METHODS``; keyword options go to that method."""
-    from firebot.vision import fusion_baselines as fb
-
-    if method == "kalman":
-        return kalman_fuse(visible, thermal, kw.pop("config", None), **kw)
-    if method == "kalman_global":
-        config = kw.pop("config", None) or KalmanFusionConfig(noise_model="global")
-        return kalman_fuse(visible, thermal, config, **kw)
-    table = {
-        "kalman_pyramid": fb.kalman_pyramid_fuse,
-        "average": fb.average_fuse,
-        "max": fb.max_fuse,
-        "laplacian": fb.laplacian_fuse,
-        "dwt": fb.dwt_fuse,
-        "gff": fb.gff_fuse,
-    }
-    if method not in table:
-        raise ValueError(f"unknown fusion method {method!r}; choose one of {list(FUSION_METHODS)}")
-    return table[method](visible, thermal, **kw)

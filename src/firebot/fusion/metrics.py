@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from firebot.vision.imageio import LUMA_WEIGHTS, check_image
+from firebot.imageio import LUMA_WEIGHTS, check_image
 
 METRIC_NAMES: tuple[str, ...] = (
     "EN", "MI", "SD", "SF", "AG", "EI", "SSIM", "Qabf", "CE", "PSNR", "RMSE",

@@ -27,12 +27,12 @@ import numpy as np
 
 from firebot._io import write_csv, write_json
 from firebot.config import to_dict
-from firebot.vision.fusion import (
+from firebot.fusion.kalman import (
     KalmanFusionStream,
     KalmanStreamConfig,
     kalman_fuse,
 )
-from firebot.vision.imageio import load_image, save_png
+from firebot.imageio import load_image, save_png
 
 
 def _frame_index(path: Path) -> int:

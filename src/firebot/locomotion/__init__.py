@@ -1,1 +1,2 @@
-"""Learning and measuring gaits: the paper's tabular Q-learning, reference gaits, gait metrics."""
+"""Locomotion: ``paper/`` (the paper's one-joint Q-learning experiment) and ``gaits/`` (whole-body
+gaits, metrics, re-learning when stranded)."""

@@ -2,7 +2,7 @@
 
 The model is ``assets/hexapod.xml`` (MJCF written for firebot, SI units, angles in radians).
 :class:`HexapodGeometry` mirrors the numbers in that file for inverse-kinematics code that should
-not parse XML; ``tests/test_sim_model.py`` checks the two agree by reading the compiled model.
+not parse XML; ``tests/sim/test_sim_model.py`` checks the two agree by reading the compiled model.
 
 Sign conventions (identical for left and right legs, so mirrored legs mirror each other):
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write_json
+from firebot.cli_options import add_out, add_seed
 
 METHODS = ("cnn", "cnn_windows", "paper_cnn", "haar_cascade", "haar_cascade_n1", "lbp_cascade")
 """``cnn_windows`` is the default detector without its box refiner (the raw windows)."""
@@ -120,8 +121,8 @@ def register_detector_commands(sub: argparse._SubParsersAction) -> None:
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--seed", type=int, default=0, help="seeds composites and noise (0)")
+    add_out(parser)
+    add_seed(parser, "seeds composites and noise")
     parser.add_argument(
         "--data",
         default=None,
@@ -153,29 +154,32 @@ def _file_digest(path: Path | None) -> str | None:
 
 
 PREDICTION_CODE = (
-    "baselines_cascade.py",
-    "box_refine.py",
-    "cnn.py",
-    "data.py",
-    "detect.py",
-    "eval_methods.py",
-    "fusion.py",
-    "imageio.py",
-    "windows.py",
+    "firebot.detection.evaluation.cascades",
+    "firebot.detection.refine",
+    "firebot.detection.boxes",
+    "firebot.detection.cnn",
+    "firebot.detection.training.data",
+    "firebot.detection.detector",
+    "firebot.detection.evaluation.methods",
+    "firebot.fusion.kalman",
+    "firebot.imageio",
+    "firebot.detection.windows",
 )
 """The modules whose code a method's predictions depend on: an edit invalidates the cache."""
 
 
 def _code_digest() -> str:
+    import importlib.util
+
     digest = hashlib.sha256()
     for name in PREDICTION_CODE:
-        digest.update((Path(__file__).with_name(name)).read_bytes())
+        digest.update(Path(importlib.util.find_spec(name).origin).read_bytes())
     return digest.hexdigest()[:16]
 
 
 def method_fingerprint(method) -> dict:
     """What a method's predictions depend on: its settings or weights, and the code."""
-    from firebot.vision.eval_methods import CNNMethod
+    from firebot.detection.evaluation.methods import CNNMethod
 
     if isinstance(method, CNNMethod):
         card = method.detector.card
@@ -264,8 +268,8 @@ class PredictionCache:
 
 
 def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
-    from firebot.vision.baselines_cascade import HaarCascadeConfig
-    from firebot.vision.eval_methods import haar_method, lbp_method, load_cnn_method
+    from firebot.detection.evaluation.cascades import HaarCascadeConfig
+    from firebot.detection.evaluation.methods import haar_method, lbp_method, load_cnn_method
 
     methods = []
     for name in names:
@@ -276,7 +280,7 @@ def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
             method.detector.config.refine_boxes = False
             methods.append(method)
         elif name == "paper_cnn":
-            from firebot.vision.detect import PAPER_WEIGHTS
+            from firebot.detection.detector import PAPER_WEIGHTS
 
             if not PAPER_WEIGHTS.is_file():
                 print(f"firebot: paper_cnn skipped: {PAPER_WEIGHTS} not found", file=sys.stderr)
@@ -294,7 +298,7 @@ def _build_methods(names: list[str], weights, sweep_threshold: float) -> list:
 
 
 def _weights_path(name: str, weights) -> Path | None:
-    from firebot.vision.detect import DEFAULT_WEIGHTS, PAPER_WEIGHTS
+    from firebot.detection.detector import DEFAULT_WEIGHTS, PAPER_WEIGHTS
 
     if name in ("cnn", "cnn_windows"):
         return Path(weights) if weights else DEFAULT_WEIGHTS
@@ -304,7 +308,7 @@ def _weights_path(name: str, weights) -> Path | None:
 
 
 def _composites(args, n_scenes: int):
-    from firebot.vision.composites import (
+    from firebot.detection.evaluation.composites import (
         CompositeConfig,
         load_face_pairs,
         load_scene_pairs,
@@ -323,8 +327,8 @@ def _composites(args, n_scenes: int):
 
 def load_evaluation_datasets(args) -> dict[str, list]:
     """The five evaluated image sets, by name (see ``DATASET_HELP``)."""
-    from firebot.vision.eval_datasets import load_dlib_scenes, load_thermal_scenes
-    from firebot.vision.noise_experiment import degrade_scenes
+    from firebot.detection.evaluation.datasets import load_dlib_scenes, load_thermal_scenes
+    from firebot.detection.evaluation.noise import degrade_scenes
 
     for option in ("thermal_every", "paper_thermal_every", "paper_composite_every"):
         if getattr(args, option) < 1:
@@ -343,8 +347,8 @@ def load_evaluation_datasets(args) -> dict[str, list]:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from firebot.vision.composites import CompositeConfig
-    from firebot.vision.eval_methods import score_predictions
+    from firebot.detection.evaluation.composites import CompositeConfig
+    from firebot.detection.evaluation.methods import score_predictions
 
     out = prepare_out_dir(args.out)
     if args.n_composites < 1:
@@ -509,17 +513,17 @@ def _write_evaluation_report(out: Path, rows, datasets) -> None:
 
 
 def run_noise(args: argparse.Namespace) -> int:
-    from firebot.vision.data import load_face_windows
-    from firebot.vision.eval_methods import CNNMethod, haar_method
-    from firebot.vision.noise_experiment import (
+    from firebot.detection.evaluation.methods import CNNMethod, haar_method
+    from firebot.detection.evaluation.noise import (
         PAPER_DENSITIES,
         NoiseExperimentConfig,
         composite_ap_curve,
         window_accuracy_curve,
     )
+    from firebot.detection.training.data import load_face_windows
 
     out = prepare_out_dir(args.out)
-    from firebot.vision.detect import Detector
+    from firebot.detection.detector import Detector
 
     detector = Detector.load(args.weights)
     densities = PAPER_DENSITIES

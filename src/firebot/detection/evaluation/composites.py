@@ -29,8 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from firebot.vision.data import TNO_VAL_PARTS, VIFB_SCENES_WITH_FACES, VIFB_VAL_SCENES, rgbt_pairs
-from firebot.vision.eval_datasets import BoxedScene, _load_grey, shared_data_root
+from firebot.detection.evaluation.datasets import BoxedScene, _load_grey, shared_data_root
+from firebot.detection.training.data import (
+    TNO_VAL_PARTS,
+    VIFB_SCENES_WITH_FACES,
+    VIFB_VAL_SCENES,
+    rgbt_pairs,
+)
 
 
 @dataclass

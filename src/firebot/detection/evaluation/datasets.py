@@ -23,13 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from firebot.vision.data import (
+from firebot.detection.boxes import as_boxes
+from firebot.detection.training.data import (
     THERMAL_HELDOUT_PARTICIPANTS,
     default_data_root,
     parse_yolo_boxes,
     yolo_to_pixel_boxes,
 )
-from firebot.vision.evaluation import as_boxes
 
 HELDOUT_THERMAL_SCENES = (*(str(p) for p in THERMAL_HELDOUT_PARTICIPANTS), "group1")
 """thermal_faces_boxes prefixes kept out of training (data.py: participants 5, 6 and groups)."""
@@ -83,7 +83,7 @@ class BoxedScene:
 
 
 def _load_grey(path: Path, upscale: int = 1) -> np.ndarray:
-    from firebot.vision.imageio import load_image, to_grey_float
+    from firebot.imageio import load_image, to_grey_float
 
     image = load_image(path)
     if upscale != 1:

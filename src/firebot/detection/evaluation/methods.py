@@ -1,6 +1,6 @@
 """The detectors under evaluation, behind one interface, and the loop that runs them.
 
-A *method* is called on a :class:`~firebot.vision.eval_datasets.BoxedScene` and returns
+A *method* is called on a :class:`~firebot.detection.evaluation.datasets.BoxedScene` and returns
 ``(boxes (N, 4), scores (N,))``. It also names its ``operating_threshold``: detections scoring
 below it trace the rest of the precision-recall curve for AP, but are not what the method
 would report, so precision and recall leave them out.
@@ -27,14 +27,18 @@ from typing import Protocol
 
 import numpy as np
 
-from firebot.vision.baselines_cascade import (
+from firebot.detection.evaluation.cascades import (
     HaarCascadeConfig,
     HaarCascadeDetector,
     LBPCascadeConfig,
     LBPCascadeDetector,
 )
-from firebot.vision.eval_datasets import BoxedScene
-from firebot.vision.evaluation import IOU_THRESHOLD, DetectionMetrics, evaluate_detections
+from firebot.detection.evaluation.datasets import BoxedScene
+from firebot.detection.evaluation.metrics import (
+    IOU_THRESHOLD,
+    DetectionMetrics,
+    evaluate_detections,
+)
 
 
 class SceneMethod(Protocol):
@@ -96,7 +100,7 @@ class CNNMethod:
 
 def load_cnn_method(weights=None, sweep_threshold: float = 0.05, name: str = "cnn") -> CNNMethod:
     """Load a trained detector (None → the shipped default weights) as a method."""
-    from firebot.vision.detect import Detector
+    from firebot.detection.detector import Detector
 
     return CNNMethod(Detector.load(weights), sweep_threshold, name)
 

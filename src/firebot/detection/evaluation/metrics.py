@@ -25,38 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from firebot.detection.boxes import as_boxes, box_iou
+
 IOU_THRESHOLD = 0.5
 """VOC's overlap criterion for a correct detection (Everingham et al. 2010, eq. 1)."""
-
-
-def as_boxes(boxes, name: str = "boxes") -> np.ndarray:
-    """Validate and return boxes as (N, 4) float64 with x1 >= x0, y1 >= y0."""
-    arr = np.asarray(boxes, dtype=np.float64)
-    if arr.size == 0:
-        return np.zeros((0, 4))
-    if arr.ndim != 2 or arr.shape[1] != 4:
-        raise ValueError(f"{name} must have shape (N, 4) as x0, y0, x1, y1, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contain NaN or infinite coordinates")
-    if np.any(arr[:, 2] < arr[:, 0]) or np.any(arr[:, 3] < arr[:, 1]):
-        raise ValueError(f"{name} need x1 >= x0 and y1 >= y0 (x0, y0, x1, y1 order)")
-    return arr
-
-
-def box_iou(boxes_a, boxes_b) -> np.ndarray:
-    """Intersection over union of every pair: (N, 4), (M, 4) -> (N, M)."""
-    a = as_boxes(boxes_a, "boxes_a")
-    b = as_boxes(boxes_b, "boxes_b")
-    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
-    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
-    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
-    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
-    intersection = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - intersection
-    # Guard: two zero-area boxes have union 0; their IoU is 0, not NaN.
-    return np.divide(intersection, union, out=np.zeros_like(intersection), where=union > 0)
 
 
 def match_detections(boxes, scores, gt_boxes, iou_threshold: float = IOU_THRESHOLD) -> np.ndarray:

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import median_filter
 
-from firebot.vision.data import salt_and_pepper
-from firebot.vision.eval_datasets import BoxedScene
+from firebot.detection.evaluation.datasets import BoxedScene
+from firebot.detection.training.data import salt_and_pepper
 
 PAPER_DENSITIES = tuple(round(0.05 * i, 2) for i in range(11))
 """Salt-and-pepper densities of the paper's experiment: 0 to 50 % in steps of 5 %."""
@@ -148,7 +148,7 @@ def composite_ap_curve(
     ``run(method, scenes, label) -> (predictions, seconds per scene)`` runs a method (default
     ``eval_methods.run_method``; the CLI passes a cached one so a long run can resume).
     """
-    from firebot.vision.eval_methods import run_method, score_predictions
+    from firebot.detection.evaluation.methods import run_method, score_predictions
 
     if run is None:
 

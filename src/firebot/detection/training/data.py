@@ -31,6 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from firebot.detection.boxes import THERMAL_BOX_CONTEXT
+from firebot.detection.cnn import WINDOW_COLS, WINDOW_ROWS
+from firebot.detection.windows import crop_to_window
 from firebot.splits import (  # noqa: F401  (the split rules training applies)
     LFW_VAL_MODULUS,
     RGBT_VAL_MODULUS,
@@ -46,7 +49,6 @@ from firebot.splits import (  # noqa: F401  (the split rules training applies)
     thermal_participant,
 )
 from firebot.splits import data_root as _root
-from firebot.vision.cnn import WINDOW_COLS, WINDOW_ROWS
 
 # ----------------------------------------------------------------------------- YOLO boxes
 
@@ -108,30 +110,6 @@ def salt_and_pepper(img: np.ndarray, density: float, rng=None) -> np.ndarray:
 # ----------------------------------------------------------------------------- cropping
 
 
-def crop_to_window(grey: np.ndarray, box, out_shape=(WINDOW_ROWS, WINDOW_COLS)) -> np.ndarray:
-    """Crop box (x0, y0, x1, y1) pixels (may run past the edges: replicated) and resize to
-    ``out_shape`` (rows × columns) with area/linear interpolation; float32 [0, 1]."""
-    import cv2
-
-    x0, y0, x1, y1 = (float(v) for v in box)
-    rows, cols = out_shape
-    # An affine map box → window keeps sub-pixel placement and handles borders in one call.
-    sx, sy = cols / max(x1 - x0, 1e-6), rows / max(y1 - y0, 1e-6)
-    M = np.array([[sx, 0, -x0 * sx], [0, sy, -y0 * sy]], dtype=np.float64)
-    shrink = sx < 1 and sy < 1
-    src = np.asarray(grey, np.float32)
-    if shrink and min(sx, sy) < 0.7:
-        # Pre-blur by area resize so downsampling does not alias (warpAffine has no INTER_AREA).
-        f = min(sx, sy) * 1.25
-        small = cv2.resize(src, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
-        M[:, :2] /= f
-        src = small
-    out = cv2.warpAffine(
-        src, M, (cols, rows), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
-    )
-    return np.clip(out, 0.0, 1.0)
-
-
 def random_scene_boxes(
     shape: tuple[int, int], n: int, rng, min_width: float = 24.0, exclude=None
 ) -> np.ndarray:
@@ -162,13 +140,13 @@ def random_scene_boxes(
 
 
 def _grey(path: Path) -> np.ndarray:
-    from firebot.vision.imageio import load_image, to_grey_float
+    from firebot.imageio import load_image, to_grey_float
 
     return to_grey_float(load_image(path), name=str(path))
 
 
 def _fuse(visible: np.ndarray, thermal: np.ndarray) -> np.ndarray:
-    from firebot.vision.fusion import kalman_fuse
+    from firebot.fusion.kalman import kalman_fuse
 
     return kalman_fuse(visible, thermal)
 
@@ -198,7 +176,7 @@ def rgbt_face_windows(
     root=None, split: str = "train", modes=("fused", "visible", "thermal"), limit: int | None = None
 ):
     """faces_rgbt windows (whole crop = face box) for ``split``; list of (window, source)."""
-    from firebot.vision.imageio import load_image, to_grey_float
+    from firebot.imageio import load_image, to_grey_float
 
     out = []
     for vis_path, th_path in rgbt_pairs(root, split, limit):
@@ -214,10 +192,6 @@ def rgbt_face_windows(
         if "thermal" in modes:
             out.append((crop_to_window(to_grey_float(th), box), "rgbt_thermal"))
     return out
-
-
-THERMAL_BOX_CONTEXT = 1.25
-"""thermal_faces_boxes face boxes are widened by this factor to cover the whole head."""
 
 
 def thermal_box_face_windows(root=None, split: str = "train", min_size: float = 6.0):
@@ -275,7 +249,7 @@ def lfw_face_box(shape: tuple[int, int]) -> tuple[float, float, float, float]:
 
 def _iou_with(box, faces: np.ndarray) -> float:
     """Largest IoU of one box (x0, y0, x1, y1) with the rows of ``faces`` (K, 4)."""
-    from firebot.vision.evaluation import box_iou
+    from firebot.detection.boxes import box_iou
 
     if len(faces) == 0:
         return 0.0
@@ -468,7 +442,7 @@ def scene_images(
     """Face-free scenes (grey float32) for negatives: (image, name, exclusion box or None)."""
     from skimage import data as skdata
 
-    from firebot.vision.imageio import load_image, to_grey_float
+    from firebot.imageio import load_image, to_grey_float
 
     _check_split(split)
     base = _root(root)

@@ -17,7 +17,7 @@ exact because the boxes are known:
   (brow to chin, cheek to cheek) that LFW's photos were centred and scaled on — the box most
   face benchmarks (and dlib's photos) draw;
 - the training participants' thermal scenes: their YOLO boxes widened by
-  ``data.THERMAL_BOX_CONTEXT``, the classifier's thermal window (``detect`` turns a thermal
+  ``boxes.THERMAL_BOX_CONTEXT``, the classifier's thermal window (``detect`` turns a thermal
   box back into the YOLO convention, as without the refiner).
 
 The faces_rgbt crops are not used: they frame the whole head, hair and ears included, which
@@ -44,91 +44,20 @@ from torch.nn import functional as F
 
 from firebot._io import write_json
 from firebot.config import to_dict
-from firebot.vision import data as vdata
-from firebot.vision.cnn import WINDOW_COLS, WINDOW_ROWS, BoxCNN, ModelCard, build_model, save_model
+from firebot.detection.boxes import apply_offsets, box_offsets
+from firebot.detection.cnn import (
+    WINDOW_COLS,
+    WINDOW_ROWS,
+    BoxCNN,
+    ModelCard,
+    build_model,
+    save_model,
+)
+from firebot.detection.refine import crop_region, predict_offsets
+from firebot.detection.training import data as vdata
 
 WINDOW_ASPECT = WINDOW_ROWS / WINDOW_COLS
 """Height / width of every detector window."""
-
-
-# ----------------------------------------------------------------------------- geometry
-
-
-def _check_boxes(boxes, name: str = "boxes") -> np.ndarray:
-    """``evaluation.as_boxes`` with a positive width and height (offsets take their log)."""
-    from firebot.vision.evaluation import as_boxes
-
-    boxes = as_boxes(boxes, name)
-    if np.any(boxes[:, 2] <= boxes[:, 0]) or np.any(boxes[:, 3] <= boxes[:, 1]):
-        raise ValueError(f"{name} must have x1 > x0 and y1 > y0 in every row")
-    return boxes
-
-
-def box_offsets(windows, faces) -> np.ndarray:
-    """The (N, 4) regression targets that move each window onto its face (both (N, 4)):
-    centre difference / window size (x, y), log size ratio (x, y)."""
-    windows, faces = _check_boxes(windows, "windows"), _check_boxes(faces, "faces")
-    if windows.shape != faces.shape:
-        raise ValueError(f"windows {windows.shape} and faces {faces.shape} must match")
-    size_w, size_f = windows[:, 2:] - windows[:, :2], faces[:, 2:] - faces[:, :2]
-    centre_w = (windows[:, :2] + windows[:, 2:]) / 2
-    centre_f = (faces[:, :2] + faces[:, 2:]) / 2
-    return np.concatenate([(centre_f - centre_w) / size_w, np.log(size_f / size_w)], axis=1)
-
-
-def apply_offsets(windows, offsets) -> np.ndarray:
-    """The boxes that ``offsets`` (N, 4) (see ``box_offsets``) make of ``windows`` (N, 4)."""
-    windows = _check_boxes(windows, "windows")
-    offsets = np.asarray(offsets, dtype=np.float64)
-    if offsets.shape != windows.shape:
-        raise ValueError(f"offsets {offsets.shape} must match windows {windows.shape}")
-    size = windows[:, 2:] - windows[:, :2]
-    centre = (windows[:, :2] + windows[:, 2:]) / 2 + offsets[:, :2] * size
-    half = size * np.exp(offsets[:, 2:]) / 2
-    return np.concatenate([centre - half, centre + half], axis=1)
-
-
-def crop_region(grey: np.ndarray, box) -> np.ndarray:
-    """``data.crop_to_window`` of one box, reading only the part of the image around it
-    (a small box of a big frame is then as cheap as in a small photo)."""
-    rows, cols = grey.shape
-    x0, y0, x1, y1 = (float(v) for v in box)
-    c0, r0 = max(int(np.floor(x0)) - 2, 0), max(int(np.floor(y0)) - 2, 0)
-    c1, r1 = min(int(np.ceil(x1)) + 2, cols), min(int(np.ceil(y1)) + 2, rows)
-    if c1 <= c0 or r1 <= r0:  # wholly outside: the nearest edge pixels, replicated
-        c0, r0 = min(max(c0, 0), cols - 1), min(max(r0, 0), rows - 1)
-        c1, r1 = c0 + 1, r0 + 1
-    return vdata.crop_to_window(grey[r0:r1, c0:c1], (x0 - c0, y0 - r0, x1 - c0, y1 - r0))
-
-
-@torch.inference_mode()
-def predict_offsets(model: BoxCNN, windows: np.ndarray, batch: int = 256) -> np.ndarray:
-    """(N, 4) offsets for grey float windows (N, 150, 130).
-
-    Runs the layers through oneDNN when ``windows.USE_MKLDNN``, as the detector's nets do
-    (measured 15 % faster for 24 windows; the same offsets as the plain module, tested)."""
-    from firebot.vision import windows as fast
-
-    model.eval()
-    x = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))[:, None]
-    layers = fast._mkldnn_layers(model) if fast.USE_MKLDNN else None
-    out = []
-    for i in range(0, len(x), batch):
-        if layers is None:
-            out.append(model(x[i : i + batch]))
-        else:
-            pooled = F.avg_pool2d(x[i : i + batch], model.config.stem_pool)
-            out.append(fast._mkldnn_logits(layers, pooled).flatten(1))
-    return torch.cat(out).double().numpy() if out else np.zeros((0, 4))
-
-
-def refine_boxes(model: BoxCNN, frame: np.ndarray, boxes) -> np.ndarray:
-    """Each box (N, 4) moved onto the face the refiner sees in it (frame: grey float)."""
-    boxes = _check_boxes(boxes)
-    if len(boxes) == 0:
-        return boxes.copy()
-    windows = np.stack([crop_region(frame, b) for b in boxes])
-    return apply_offsets(boxes, predict_offsets(model, windows))
 
 
 # ----------------------------------------------------------------------------- training data
@@ -223,7 +152,7 @@ def validation_groups(root=None, limit: int | None = None):
 
 def _paired_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """IoU of row i of ``a`` with row i of ``b`` (both (N, 4)): the diagonal of
-    ``evaluation.box_iou`` without the N × N matrix."""
+    ``boxes.box_iou`` without the N × N matrix."""
     width = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0, None)
     height = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0, None)
     inter = width * height
@@ -305,8 +234,8 @@ def train_box_refiner(
     from tqdm import tqdm
 
     from firebot._io import prepare_out_dir
+    from firebot.detection.training.train import _restore, _step_size, save_checkpoint
     from firebot.seeding import set_seed
-    from firebot.vision.train import _restore, _step_size, save_checkpoint
 
     if config.epochs < 1 or config.samples_per_epoch < 1 or config.batch_size < 1:
         raise ValueError("epochs, samples_per_epoch and batch_size must be >= 1")

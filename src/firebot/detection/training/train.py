@@ -30,8 +30,9 @@ from torch.nn import functional as F
 
 from firebot._io import save_npz, write_json
 from firebot.config import to_dict
-from firebot.vision import data as vdata
-from firebot.vision.cnn import ModelCard, build_model, face_probability, save_model
+from firebot.detection.cnn import ModelCard, build_model, face_probability, save_model
+from firebot.detection.training import data as vdata
+from firebot.detection.windows import crop_to_window
 
 
 @dataclass
@@ -188,7 +189,7 @@ def mine_hard_negatives(
     ``CONTEXT_NEGATIVE_MAX_IOU``). Round ``round_index`` searches every
     ``mine_people_every``-th photo of people, starting at ``round_index % mine_people_every``,
     so consecutive rounds see different photos."""
-    from firebot.vision.detect import DetectConfig, Detector
+    from firebot.detection.detector import DetectConfig, Detector
 
     def detector(min_face: float) -> Detector:
         return Detector(
@@ -218,7 +219,7 @@ def mine_hard_negatives(
                 x0, y0, x1, y1 = d.box
                 if x0 < ex1 and x1 > ex0 and y0 < ey1 and y1 > ey0:
                     continue
-            on_scenes.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
+            on_scenes.append((d.score, vdata._to_u8(crop_to_window(img, d.box))))
     photo_detector = detector(config.mine_min_face / 2)
     thermal_detector = detector(config.mine_min_face / 4)
     on_people = []
@@ -237,7 +238,7 @@ def mine_hard_negatives(
         for (img, _name, faces), detections in zip(photos, found, strict=True):
             for d in detections:
                 if vdata._iou_with(d.box, faces) < vdata.CONTEXT_NEGATIVE_MAX_IOU:
-                    on_people.append((d.score, vdata._to_u8(vdata.crop_to_window(img, d.box))))
+                    on_people.append((d.score, vdata._to_u8(crop_to_window(img, d.box))))
     from_scenes = best(on_scenes, config.hard_negatives // 2)
     found = from_scenes + best(on_people, config.hard_negatives - len(from_scenes))
     _log(

@@ -1,7 +1,7 @@
 """``firebot gait learn | reference | recover``: learned whole-body gaits, presets, re-learning.
 
-Thin CLI over :mod:`firebot.locomotion.whole_body`, :mod:`~firebot.locomotion.walker` and
-:mod:`~firebot.locomotion.recovery`: parse arguments, call the core, write files.
+Thin CLI over :mod:`firebot.locomotion.gaits.whole_body`, :mod:`~firebot.locomotion.gaits.walker` and
+:mod:`~firebot.locomotion.gaits.recovery`: parse arguments, call the core, write files.
 """
 
 from __future__ import annotations
@@ -14,31 +14,39 @@ from pathlib import Path
 import numpy as np
 
 from firebot._io import prepare_out_dir, save_figure, save_npz, write_csv, write_json
+from firebot.cli_options import (
+    add_episodes,
+    add_gamma,
+    add_out,
+    add_resume,
+    add_seed,
+    add_value,
+)
 from firebot.config import to_dict
-from firebot.locomotion.gaits import PRESETS, GaitParams, pattern_label, preset
-from firebot.locomotion.metrics import json_safe
-from firebot.locomotion.recovery import (
+from firebot.locomotion.gaits.generator import PRESETS, GaitParams, pattern_label, preset
+from firebot.locomotion.gaits.metrics import json_safe
+from firebot.locomotion.gaits.recovery import (
     RecoveryLog,
     RelearnConfig,
     StuckMonitor,
     StuckMonitorConfig,
     walk_and_recover,
 )
-from firebot.locomotion.terrain import (
+from firebot.locomotion.gaits.terrain import (
     build_physics,
     kill_leg,
     parse_fault,
     restore_leg,
     start_height,
 )
-from firebot.locomotion.walker import (
+from firebot.locomotion.gaits.walker import (
     MeasureConfig,
     Walker,
     WalkerConfig,
     measure_pattern_cycle,
     measure_preset,
 )
-from firebot.locomotion.whole_body import (
+from firebot.locomotion.gaits.whole_body import (
     STANDING_PATTERN,
     PatternQConfig,
     learn_patterns,
@@ -176,44 +184,17 @@ def _progress_bar(total: int, desc: str):
 
 def _add_seed_out_episodes(p: argparse.ArgumentParser, episodes_help: str) -> None:
     episodes = PatternQConfig().episodes
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument(
-        "--episodes", type=int, default=episodes, help=f"{episodes_help} (default {episodes})"
-    )
+    add_seed(p)
+    add_out(p)
+    add_episodes(p, episodes, episodes_help)
 
 
 def _add_gait_limits(p: argparse.ArgumentParser) -> None:
     defaults = GaitParams()
-    p.add_argument(
-        "--stride",
-        type=float,
-        default=defaults.stride_m,
-        help=f"foot stroke per stance, m (default {defaults.stride_m})",
-    )
-    p.add_argument(
-        "--step-height",
-        type=float,
-        default=defaults.step_height_m,
-        help=f"swing clearance, m (default {defaults.step_height_m})",
-    )
-    p.add_argument(
-        "--swing-time",
-        type=float,
-        default=defaults.swing_time_s,
-        help=f"swing duration, s (default {defaults.swing_time_s})",
-    )
-    p.add_argument(
-        "--measure-s",
-        type=float,
-        default=MeasureConfig().duration_s,
-        help="measurement window per gait, s of simulated time",
-    )
-
-
-def _check_seed(seed: int) -> None:
-    if seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {seed}")
+    add_value(p, "--stride", defaults.stride_m, "foot stroke per stance, m")
+    add_value(p, "--step-height", defaults.step_height_m, "swing clearance, m")
+    add_value(p, "--swing-time", defaults.swing_time_s, "swing duration, s")
+    add_value(p, "--measure-s", MeasureConfig().duration_s, "measurement window per gait, s")
 
 
 def learn_gait(
@@ -278,7 +259,6 @@ def learn_gait(
 
 # ---------------------------------------------------------------------- commands
 def _cmd_learn(args: argparse.Namespace) -> int:
-    _check_seed(args.seed)
     out = prepare_out_dir(args.out)
     params = _params(args)
     q_config = PatternQConfig(
@@ -537,7 +517,6 @@ def recover_run(
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
-    _check_seed(args.seed)
     parse_fault(args.fault)  # fail on a bad fault before any work
     out = prepare_out_dir(args.out)
     params = _params(args)
@@ -617,29 +596,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     defaults = PatternQConfig()
     p = subparsers.add_parser("learn", help="learn a whole-body gait over the 64 support patterns")
     _add_seed_out_episodes(p, "learning episodes")
-    p.add_argument(
-        "--steps-per-episode",
-        type=int,
-        default=defaults.steps_per_episode,
-        help=f"pattern steps per episode (default {defaults.steps_per_episode})",
-    )
-    p.add_argument(
-        "--gamma",
-        type=float,
-        default=defaults.gamma,
-        help=f"discount factor in [0, 1] (default {defaults.gamma})",
-    )
-    p.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue from OUT/checkpoint.npz (saved after every episode)",
-    )
+    add_value(p, "--steps-per-episode", defaults.steps_per_episode, "pattern steps per episode")
+    add_gamma(p, defaults.gamma)
+    add_resume(p, "OUT/checkpoint.npz (saved after every episode)")
     _add_gait_limits(p)
     p.set_defaults(func=_cmd_learn)
 
     p = subparsers.add_parser("reference", help="measure a preset gait in the simulation")
     p.add_argument("--gait", required=True, help=f"one of {', '.join(PRESETS)}")
-    p.add_argument("--out", required=True, help="output folder")
+    add_out(p)
     p.add_argument("--yaw-rate", type=float, default=0.0, help="turning rate, rad/s (default 0)")
     p.add_argument("--backwards", action="store_true", help="walk backwards")
     _add_gait_limits(p)
@@ -650,11 +615,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--fault", required=True, help="dead-leg:LEG (e.g. dead-leg:R2), obstacle, slippery or pit"
     )
     _add_seed_out_episodes(p, "intact learning episodes before the fault")
-    p.add_argument(
-        "--budget-s",
-        type=float,
-        default=RelearnConfig().budget_s,
-        help="simulated time allowed for re-learning, s (default 600)",
+    add_value(
+        p, "--budget-s", RelearnConfig().budget_s, "simulated time allowed for re-learning, s"
     )
     _add_gait_limits(p)
     p.set_defaults(func=_cmd_recover)

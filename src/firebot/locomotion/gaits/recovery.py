@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from firebot.locomotion.gaits import pattern_to_mask
-from firebot.locomotion.walker import Walker
-from firebot.locomotion.whole_body import PatternQLearner, step_reward
+from firebot.locomotion.gaits.generator import pattern_to_mask
+from firebot.locomotion.gaits.walker import Walker
+from firebot.locomotion.gaits.whole_body import PatternQLearner, step_reward
 
 
 @dataclass(frozen=True)

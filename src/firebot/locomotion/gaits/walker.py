@@ -1,9 +1,9 @@
 """Running gaits on the simulated hexapod: foot targets → leg IK → servo targets → MuJoCo.
 
 :class:`Walker` wraps a :class:`~firebot.sim.physics.HexapodPhysics` and runs either a periodic
-preset (:class:`~firebot.locomotion.gaits.PhaseGaitGenerator`) or one pattern step at a time
-(:class:`~firebot.locomotion.gaits.PatternStepController`), recording a
-:class:`~firebot.locomotion.metrics.GaitTrace` of what the simulation did.
+preset (:class:`~firebot.locomotion.gaits.generator.PhaseGaitGenerator`) or one pattern step at a time
+(:class:`~firebot.locomotion.gaits.generator.PatternStepController`), recording a
+:class:`~firebot.locomotion.gaits.metrics.GaitTrace` of what the simulation did.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from firebot.locomotion.gaits import GaitParams, PatternStepController, PhaseGaitGenerator
-from firebot.locomotion.kinematics import inverse_kinematics, neutral_foot_positions
-from firebot.locomotion.metrics import (
+from firebot.locomotion.gaits.generator import GaitParams, PatternStepController, PhaseGaitGenerator
+from firebot.locomotion.gaits.kinematics import inverse_kinematics, neutral_foot_positions
+from firebot.locomotion.gaits.metrics import (
     TRACE_SAMPLE_FIELDS,
     FallCriteria,
     GaitTrace,
@@ -205,7 +205,7 @@ class MeasureConfig:
 def measure_preset(walker: Walker, pattern, measure: MeasureConfig) -> tuple[dict, GaitTrace]:
     """Walk the periodic ``pattern`` (a :class:`GaitPattern`) and return its metrics and the
     trace of the measurement window."""
-    from firebot.locomotion.metrics import gait_metrics
+    from firebot.locomotion.gaits.metrics import gait_metrics
 
     generator = PhaseGaitGenerator(pattern, walker.params, walker.neutral_feet)
     warmup = measure.warmup_cycles * pattern.cycle_time(walker.params)
@@ -224,8 +224,8 @@ def measure_pattern_cycle(
 ) -> tuple[dict, GaitTrace, np.ndarray]:
     """Repeat the support-pattern ``cycle`` (after the optional ``lead_in`` patterns) and return
     its metrics, the measurement-window trace and the commanded stance masks (steps, 6)."""
-    from firebot.locomotion.gaits import pattern_to_mask
-    from firebot.locomotion.metrics import gait_metrics
+    from firebot.locomotion.gaits.generator import pattern_to_mask
+    from firebot.locomotion.gaits.metrics import gait_metrics
 
     if not cycle:
         raise ValueError("the pattern cycle is empty")

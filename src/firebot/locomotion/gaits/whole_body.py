@@ -6,7 +6,7 @@ that method scaled up to the six legs:
 * **state** ``s``: the support pattern of the pattern step just executed (bit i set = leg i of
   ``LEG_NAMES`` in stance), 2**6 = 64 states;
 * **action** ``a``: the next support pattern (64 actions), executed for one swing time by the
-  :class:`~firebot.locomotion.gaits.PatternStepController` (stance feet push back, swing feet
+  :class:`~firebot.locomotion.gaits.generator.PatternStepController` (stance feet push back, swing feet
   return to the front), so any sequence is executable and the learner is never handed a preset;
 * **reward** (in the spirit of the paper's Table 2: forward is good, backward is bad, a fall is
   very bad) ``r = w_p * progress / stride + w_m * clip(min(0, margin - m_safe) / m_safe, -1, 0)
@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from firebot.locomotion.gaits import N_LEGS, pattern_label, pattern_to_mask
-from firebot.locomotion.walker import StepOutcome, Walker
+from firebot.locomotion.gaits.generator import N_LEGS, pattern_label, pattern_to_mask
+from firebot.locomotion.gaits.walker import StepOutcome, Walker
 
 N_PATTERNS = 2**N_LEGS
 STANDING_PATTERN = N_PATTERNS - 1

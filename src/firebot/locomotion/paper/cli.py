@@ -16,8 +16,16 @@ from pathlib import Path
 import numpy as np
 
 from firebot._io import prepare_out_dir, save_figure, write_csv, write_json
+from firebot.cli_options import (
+    add_episodes,
+    add_gamma,
+    add_out,
+    add_resume,
+    add_seed,
+    add_value,
+)
 from firebot.config import to_dict
-from firebot.locomotion.paper import (
+from firebot.locomotion.paper.experiment import (
     BODY_LENGTH_M,
     ENV_ID,
     PaperConfig,
@@ -25,7 +33,7 @@ from firebot.locomotion.paper import (
     q_table_layout,
     run_paper_experiment,
 )
-from firebot.locomotion.qlearning import QLearningConfig
+from firebot.locomotion.paper.qlearning import QLearningConfig
 from firebot.sim.envs.hexapod_joint import ACTION_DELTA_DEG, THETA_DEG
 
 CHECKPOINT_NAME = "q_table.npz"
@@ -41,36 +49,19 @@ def register(gait_subparsers: argparse._SubParsersAction) -> None:
         "tabular Q-learning (the paper's Table 2 rewards), then roll the greedy policy out in "
         "MuJoCo and measure its forward speed.",
     )
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument(
-        "--gamma",
-        type=float,
-        default=defaults.gamma,
-        help=f"discount factor in [0, 1] (default: {defaults.gamma})",
+    add_seed(parser)
+    add_out(parser)
+    add_gamma(parser, defaults.gamma)
+    add_episodes(parser, defaults.episodes, "exploratory episodes after the sweep")
+    add_resume(parser, f"OUT/{CHECKPOINT_NAME} (same seed and settings)")
+    add_value(
+        parser, "--steps-per-episode", paper_defaults.steps_per_episode, "actions per episode"
     )
-    parser.add_argument(
-        "--episodes",
-        type=int,
-        default=defaults.episodes,
-        help=f"exploratory episodes after the sweep (default: {defaults.episodes})",
-    )
-    parser.add_argument(
-        "--resume",
-        action="store_true",
-        help=f"continue from OUT/{CHECKPOINT_NAME} (same seed and settings)",
-    )
-    parser.add_argument(
-        "--steps-per-episode",
-        type=int,
-        default=paper_defaults.steps_per_episode,
-        help=f"actions per episode (default: {paper_defaults.steps_per_episode})",
-    )
-    parser.add_argument(
+    add_value(
+        parser,
         "--eval-steps",
-        type=int,
-        default=paper_defaults.eval_steps,
-        help=f"greedy actions rolled out to measure speed (default: {paper_defaults.eval_steps})",
+        paper_defaults.eval_steps,
+        "greedy actions rolled out to measure speed",
     )
     parser.set_defaults(func=run)
 
@@ -78,8 +69,6 @@ def register(gait_subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     qlearning = QLearningConfig(gamma=args.gamma, episodes=args.episodes)
     config = PaperConfig(steps_per_episode=args.steps_per_episode, eval_steps=args.eval_steps)
-    if args.seed < 0:
-        raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
     out = prepare_out_dir(args.out)
     checkpoint = out / CHECKPOINT_NAME
     if args.resume and not checkpoint.is_file():

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 from firebot.config import to_dict
-from firebot.locomotion.qlearning import (
+from firebot.locomotion.paper.qlearning import (
     EpisodeLog,
     QLearner,
     QLearningConfig,

@@ -2,7 +2,7 @@
   firebot hexapod: a 0.30 m x 0.16 m body and six 3-joint legs (coxa yaw, femur pitch, tibia pitch).
   Written by hand for firebot (generated once from a loop, then kept as plain MJCF).
   Units: SI (m, kg, s, rad, N, N*m). The geometry is mirrored in Python by
-  firebot.sim.model.HexapodGeometry; tests/test_sim_model.py checks that the two agree.
+  firebot.sim.model.HexapodGeometry; tests/sim/test_sim_model.py checks that the two agree.
   Sign conventions (the same on both sides, so mirrored legs mirror each other):
     coxa  + : the foot swings forward (towards +x of the torso); 0 = neutral direction
     femur + : the femur lifts (knee up);                          0 = femur horizontal
