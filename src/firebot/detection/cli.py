@@ -1,4 +1,4 @@
-"""``firebot detect`` and ``firebot detector train`` (evaluate / noise come from cli_eval)."""
+"""``firebot detect`` and ``firebot detector train`` (evaluate / noise come from ``evaluation.cli``)."""
 
 from __future__ import annotations
 
@@ -94,9 +94,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_resume(tr, "an existing checkpoint", on_by_default=True)
     tr.set_defaults(func=run_train)
     if importlib.util.find_spec("firebot.detection.evaluation.cli") is not None:
-        cli_eval = importlib.import_module("firebot.detection.evaluation.cli")
-        if hasattr(cli_eval, "register_detector_commands"):
-            cli_eval.register_detector_commands(sub)
+        evaluation_cli = importlib.import_module("firebot.detection.evaluation.cli")
+        if hasattr(evaluation_cli, "register_detector_commands"):
+            evaluation_cli.register_detector_commands(sub)
 
 
 def run_train_box(args: argparse.Namespace) -> int:

@@ -5,7 +5,7 @@ high) and return two logits (non-face, face); ``face_probability`` applies the s
 
 - ``PaperCNN`` is the paper's seven-layer network: input 1×150×130 → convolution with 20 kernels
   of 5×5 → ReLU → 2×2 max pooling → fully connected to 2 → softmax → threshold.
-- ``BoxCNN`` (``box_refine.py``) has ``DeepCNN``'s layers with a 4-number head: how far the
+- ``BoxCNN`` (``refine.py``) has ``DeepCNN``'s layers with a 4-number head: how far the
   face it sees lies from the window's centre and how much bigger or smaller it is.
 - ``DeepCNN`` (the default detector) first averages 5×5 blocks (the window becomes 30×26, which is
   what lets the pyramid find 40 px faces without upscaling the frame), then three 3×3

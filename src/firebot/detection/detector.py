@@ -8,7 +8,7 @@ the frame resized by 26/f: 40 px faces need no upscaling of the frame. The paper
 the frame at 130/f (3.25× for 40 px faces) and is much slower on small faces.
 
 Boxes are (x0, y0, x1, y1) pixels in the input image, x = column; ``score`` is the window's
-softmax face probability. With a box refiner (``box_refine.py``, shipped beside the default
+softmax face probability. With a box refiner (``refine.py``, shipped beside the default
 model) every window that passes the threshold is moved onto the face inside it before
 non-maximum suppression; without one a box is the window itself (face box stretched to 130:150,
 width : height).

@@ -1,6 +1,6 @@
 """Fusion against the VIFB benchmark: load pairs, fuse, score, rank among VIFB's methods.
 
-Pure functions over arrays and rows; ``cli_fusion`` writes the files.
+Pure functions over arrays and rows; ``fusion.cli`` writes the files.
 
 VIFB's ``published_metrics.csv`` lists 26 method names. ``LP_SR`` carries exactly the same value
 as ``MST_SR`` for every image and metric (VIFB's MST_SR *is* the Laplacian-pyramid + sparse

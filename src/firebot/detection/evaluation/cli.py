@@ -5,7 +5,7 @@ cascade) on (a) the dlib photos, (b) the held-out thermal scenes, (c) the compos
 (c) with 30 % salt-and-pepper noise, without and with a 3×3 median pre-filter. It writes
 ``evaluation.csv`` / ``.json``, ``pr_curves.png``, ``report.html`` and ``config.json``.
 
-``noise --out DIR`` runs the paper's noise experiment (see ``noise_experiment``) and writes
+``noise --out DIR`` runs the paper's noise experiment (see ``evaluation.noise``) and writes
 ``noise.csv`` (one row per density and filter), ``noise_windows.csv``, ``noise_ap.csv``,
 ``noise.json``, ``noise.png``, ``report.html`` and ``config.json``.
 

@@ -146,7 +146,7 @@ def composite_ap_curve(
     """AP at IoU 0.5 (and precision, recall) per (density, pre-filter, method) on ``scenes``.
 
     ``run(method, scenes, label) -> (predictions, seconds per scene)`` runs a method (default
-    ``eval_methods.run_method``; the CLI passes a cached one so a long run can resume).
+    ``evaluation.methods.run_method``; the CLI passes a cached one so a long run can resume).
     """
     from firebot.detection.evaluation.methods import run_method, score_predictions
 

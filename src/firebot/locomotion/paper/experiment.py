@@ -2,7 +2,7 @@
 greedy cycle, and measure how fast it walks in the physics.
 
 Pure core (no file output except the optional checkpoint the learner needs to resume);
-``cli_paper.py`` writes the run's files.
+``paper/cli.py`` writes the run's files.
 """
 
 from __future__ import annotations
