@@ -26,8 +26,28 @@ def _seed(text: str) -> int:
     return int(text)
 
 
-def run_building(seed: int, smoke: str, faces_dir: str | None, out: str | os.PathLike) -> Path:
-    """Build the floor for ``seed`` and write its files into ``out``; returns the folder."""
+def _robot_spec_with_head():
+    """The robot with the cameras engineer's sensor head when that module exists, else None."""
+    for module_name in ("firebot.sim.head", "firebot.sim.cameras"):
+        if importlib.util.find_spec(module_name) is not None:
+            module = importlib.import_module(module_name)
+            if hasattr(module, "robot_spec_with_head"):
+                return module.robot_spec_with_head()
+    return None
+
+
+def run_building(
+    seed: int,
+    smoke: str,
+    faces_dir: str | None,
+    out: str | os.PathLike,
+    viewpoints: bool = True,
+) -> Path:
+    """Build the floor for ``seed`` and write its files into ``out``; returns the folder.
+
+    ``viewpoints`` also writes the camera images (when ``firebot.sim.cameras`` provides
+    ``write_viewpoints``); the robot then carries the sensor head (``robot_spec_with_head``).
+    """
     from dataclasses import asdict
 
     from firebot.sim.building import BuildingConfig, build_building, draw_floor_plan
@@ -38,12 +58,13 @@ def run_building(seed: int, smoke: str, faces_dir: str | None, out: str | os.Pat
     out_dir = prepare_out_dir(out)
     if not os.access(out_dir, os.W_OK):
         raise PermissionError(f"output folder {str(out_dir)!r} is not writable")
-    building = build_building(config, faces=faces)
+    robot_spec = _robot_spec_with_head() if viewpoints else None
+    building = build_building(config, robot_spec=robot_spec, faces=faces)
     write_json(out_dir / "config.json", asdict(config))
     write_json(out_dir / "building.json", building.ground_truth())
     write_json(out_dir / "floor_plan.json", building.floor_plan())
     draw_floor_plan(building.layout, out_dir / "floor_plan.png")
-    for module_name in VIEWPOINT_WRITERS:
+    for module_name in VIEWPOINT_WRITERS if viewpoints else ():
         if importlib.util.find_spec(module_name) is None:
             continue
         module = importlib.import_module(module_name)
@@ -53,7 +74,7 @@ def run_building(seed: int, smoke: str, faces_dir: str | None, out: str | os.Pat
 
 
 def _cmd_building(args: argparse.Namespace) -> int:
-    out_dir = run_building(args.seed, args.smoke, args.faces, args.out)
+    out_dir = run_building(args.seed, args.smoke, args.faces, args.out, not args.no_viewpoints)
     print(f"building seed {args.seed} written to {out_dir}")
     return 0
 
@@ -68,4 +89,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="folder of visible/NAME.jpg + thermal/NAME.jpg pairs "
                         "(default: faces_rgbt validation subjects in ../shared/data)")  # fmt: skip
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--no-viewpoints", action="store_true",
+                   help="write only the ground truth and the floor plan, no camera images")  # fmt: skip
     p.set_defaults(func=_cmd_building)
