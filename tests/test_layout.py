@@ -26,17 +26,21 @@ def _module_name(path: Path) -> str:
 def _imports(path: Path, top_level_only: bool) -> set[str]:
     """firebot modules ``path`` imports (``from a import b`` counts a.b when that is a module)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
+    # Imports under ``if TYPE_CHECKING:`` never run: type annotations only.
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            node.body = []
     nodes = tree.body if top_level_only else list(ast.walk(tree))
     found: set[str] = set()
     for node in nodes:
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names if a.name.startswith("firebot")}
         elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("firebot"):
-            found.add(node.module)
-            for alias in node.names:
-                sub = f"{node.module}.{alias.name}"
-                if _path_of(sub) is not None:
-                    found.add(sub)
+            subs = {f"{node.module}.{a.name}" for a in node.names}
+            modules = {m for m in subs if _path_of(m) is not None}
+            found |= modules
+            if modules != subs:  # names defined in the module (or package) itself
+                found.add(node.module)
     return found
 
 

@@ -16,6 +16,7 @@ from firebot.cli_options import add_out, check_seed
 
 # (parent command or None for top level, module). A group's module adds sub-commands to it.
 _STAGE_MODULES: list[tuple[str | None, str]] = [
+    (None, "firebot.sim.cli"),
     ("gait", "firebot.locomotion.paper.cli"),
     ("gait", "firebot.locomotion.gaits.cli"),
     (None, "firebot.fusion.cli"),

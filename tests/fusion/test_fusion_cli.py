@@ -25,14 +25,34 @@ def _pair(tmp_path, thermal_cols=80):
 
 
 def test_fuse_writes_a_png(tmp_path):
-    """`firebot fuse` writes a grey PNG the size of the inputs."""
+    """`firebot fuse --grey` writes a grey PNG the size of the inputs."""
     visible, thermal = _pair(tmp_path)
     out = tmp_path / "f.png"
     rc = main(["fuse", "--visible", visible, "--thermal", thermal, "--method", "kalman",
-               "--out", str(out)])  # fmt: skip
+               "--out", str(out), "--grey"])  # fmt: skip
     assert rc == 0
     fused = load_image(out)
     assert fused.shape == (60, 80) and fused.dtype == np.uint8
+
+
+def test_fuse_colour_by_default_keeps_the_visible_chroma(tmp_path):
+    """A colour visible image gives a colour PNG whose luminance is the grey fusion's."""
+    import cv2
+
+    visible, thermal = _pair(tmp_path)
+    colour = tmp_path / "c.png"
+    assert main(["fuse", "--visible", visible, "--thermal", thermal, "--out", str(colour)]) == 0
+    fused = load_image(colour)
+    assert fused.shape == (60, 80, 3) and fused.dtype == np.uint8
+    v = cv2.cvtColor(load_image(visible), cv2.COLOR_RGB2YCrCb)
+    f = cv2.cvtColor(fused, cv2.COLOR_RGB2YCrCb)
+    unclipped = np.all((fused > 0) & (fused < 255), axis=2)
+    assert np.abs(f[..., 1:].astype(int) - v[..., 1:])[unclipped].mean() < 2
+    # The fused luminance is what grey fusion of the visible luminance gives.
+    from firebot.fusion.kalman import kalman_fuse
+
+    expected = kalman_fuse(v[..., 0].astype(np.float32) / 255, load_image(thermal))
+    assert np.abs(f[..., 0] / 255.0 - expected)[unclipped].mean() < 0.02
 
 
 def test_fuse_size_mismatch_exits_2_and_resize_fixes_it(tmp_path, capsys):
@@ -44,7 +64,7 @@ def test_fuse_size_mismatch_exits_2_and_resize_fixes_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "60×40" in err and "60×80" in err and "--register resize" in err
     rc = main(["fuse", "--visible", visible, "--thermal", thermal, "--out", out,
-               "--register", "resize"])  # fmt: skip
+               "--register", "resize", "--grey"])  # fmt: skip
     assert rc == 0 and load_image(out).shape == (60, 80)
 
 

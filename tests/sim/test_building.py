@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import mujoco
 import numpy as np
@@ -58,7 +59,7 @@ def test_a_blocked_doorway_makes_its_room_unreachable(faces):
     """The connectivity check can fail: a tall box across a room's only doorway cuts it off."""
     from dataclasses import replace
 
-    from firebot.sim.building.layout import Box
+    from firebot.sim.building.shapes import Box
 
     layout = generate_layout(BuildingConfig(seed=1), faces)
     counts = {}
@@ -154,7 +155,7 @@ def test_survivors_are_static_over_two_seconds(faces):
     before = data.geom_xpos[heads].copy()
     mujoco.mj_step(model, data, nstep=int(2.0 / model.opt.timestep))
     assert np.abs(data.geom_xpos[heads] - before).max() < 0.01
-    assert model.njnt == 19  # the robot's free joint + 18 hinges, nothing else
+    assert model.njnt == 21  # the robot's free joint, 18 leg hinges and the head's pan + tilt; nothing else
 
 
 def test_surface_temperature_falls_with_distance_from_fire(building):
@@ -231,35 +232,32 @@ def test_floor_plan_png_and_cli_files(tmp_path, building):
     assert (out / "floor_plan.png").stat().st_size > 10_000
 
 
-def _main(argv):
-    import argparse
+def _main(argv, capsys):
+    """``firebot`` itself: exit code and its one-line error."""
+    from firebot.cli import main
 
-    from firebot.sim import cli as sim_cli
-
-    parser = argparse.ArgumentParser(prog="firebot")
-    sim_cli.register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    code = main(argv)
+    return code, capsys.readouterr().err
 
 
-def test_cli_errors_are_clear(tmp_path):
+def test_cli_errors_are_clear(tmp_path, capsys):
     """Unknown smoke, bad seed, an unpaired or empty faces folder, an output path that is a file."""
     out = str(tmp_path / "o")
-    with pytest.raises(ValueError, match="unknown smoke level 'fog'"):
-        _main(["building", "--seed", "0", "--smoke", "fog", "--out", out])
+    code, err = _main(["building", "--seed", "0", "--smoke", "fog", "--out", out], capsys)
+    assert code == 2 and "unknown smoke level 'fog'" in err
+    code, err = _main(["building", "--seed", "-3", "--out", out], capsys)
+    assert code == 2 and "--seed must be >= 0" in err
     with pytest.raises(SystemExit):
-        _main(["building", "--seed", "-3", "--out", out])
-    with pytest.raises(SystemExit):
-        _main(["building", "--seed", "1.5", "--out", out])
+        _main(["building", "--seed", "1.5", "--out", out], capsys)
     empty = tmp_path / "faces_empty"
     (empty / "visible").mkdir(parents=True)
     (empty / "thermal").mkdir()
-    with pytest.raises(ValueError, match="no visible/thermal image pairs"):
-        _main(["building", "--seed", "0", "--faces", str(empty), "--out", out])
+    code, err = _main(["building", "--seed", "0", "--faces", str(empty), "--out", out], capsys)
+    assert code == 2 and "no visible/thermal image pairs" in err
     (empty / "visible" / "alice.jpg").write_bytes(b"x")
-    with pytest.raises(ValueError, match="unpaired images.*visible/alice.jpg"):
-        _main(["building", "--seed", "0", "--faces", str(empty), "--out", out])
+    code, err = _main(["building", "--seed", "0", "--faces", str(empty), "--out", out], capsys)
+    assert code == 2 and re.search("unpaired images.*visible/alice.jpg", err)
     afile = tmp_path / "afile"
     afile.write_text("x")
-    with pytest.raises(NotADirectoryError, match="is a file"):
-        _main(["building", "--seed", "0", "--out", str(afile)])
+    code, err = _main(["building", "--seed", "0", "--out", str(afile)], capsys)
+    assert code == 2 and "is a file" in err

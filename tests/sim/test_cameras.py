@@ -10,7 +10,6 @@ from firebot.sim.cameras import (
     RGBDCameraConfig,
     SensorHead,
     SensorHeadConfig,
-    fuse_colour,
     write_viewpoints,
 )
 from firebot.sim.head import HeadConfig, robot_spec_with_head
@@ -21,13 +20,8 @@ from firebot.sim.thermal_registration import mask_iou, register_thermal, registr
 
 
 def _walker_api():
-    try:  # the locomotion package is being reorganised; accept both layouts
-        from firebot.locomotion.gaits.generator import preset
-        from firebot.locomotion.gaits.walker import MeasureConfig, Walker, measure_preset
-    except ImportError:
-        from firebot.locomotion.walker import MeasureConfig, Walker, measure_preset
-
-        from firebot.locomotion.gaits import preset
+    from firebot.locomotion.gaits.generator import preset
+    from firebot.locomotion.gaits.walker import MeasureConfig, Walker, measure_preset
     return preset, MeasureConfig, Walker, measure_preset
 
 
@@ -170,25 +164,6 @@ def test_registration_maps_survivor_masks_with_iou_over_0_8(scene, head):
     assert np.mean(ious) >= 0.8
     assert np.min(ious) >= 0.7
     assert np.mean(ious) > np.mean(naive)
-
-
-def test_fuse_colour_keeps_the_visible_chroma():
-    """fuse_colour changes luminance towards the thermal image and keeps Cb, Cr (±2 levels)."""
-    import cv2
-
-    rng = np.random.default_rng(0)
-    visible = rng.integers(40, 200, (48, 64, 3), dtype=np.uint8)
-    thermal = np.zeros((48, 64), np.uint8)
-    thermal[:, 32:] = 255
-    fused = fuse_colour(visible, thermal)
-    assert fused.shape == visible.shape and fused.dtype == np.uint8
-    v, f = cv2.cvtColor(visible, cv2.COLOR_RGB2YCrCb), cv2.cvtColor(fused, cv2.COLOR_RGB2YCrCb)
-    unclipped = np.all((fused > 0) & (fused < 255), axis=2)  # RGB gamut clipping moves chroma
-    assert unclipped.mean() > 0.5
-    assert np.abs(f[..., 1:].astype(int) - v[..., 1:])[unclipped].max() <= 3
-    assert f[:, 32:, 0].mean() > f[:, :32, 0].mean() + 20
-    with pytest.raises(ValueError, match="does not match the visible image"):
-        fuse_colour(visible, thermal[:, :10])
 
 
 def test_bad_inputs_fail_with_clear_errors(scene, head):

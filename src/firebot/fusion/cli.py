@@ -52,12 +52,19 @@ def _cmd_fuse(args: argparse.Namespace) -> int:
     kw = {}
     if args.thermal_range is not None:
         kw["thermal_range"] = tuple(args.thermal_range)
-    fused = fuse(visible, thermal, args.method, **kw)
+    colour = visible.ndim == 3 and not args.grey
+    if colour:
+        from firebot.fusion.colour import fuse_colour
+
+        fused = fuse_colour(visible, thermal, args.method, **kw)
+    else:
+        fused = fuse(visible, thermal, args.method, **kw)
     out = Path(args.out)
     if out.exists() and out.is_dir():
         raise IsADirectoryError(f"--out {str(out)!r} is a folder; give a .png file name")
     save_png(out, fused)
-    print(f"wrote {out} ({fused.shape[0]}×{fused.shape[1]}, method {args.method})")
+    kind = "colour" if colour else "grey"
+    print(f"wrote {out} ({fused.shape[0]}×{fused.shape[1]} {kind}, method {args.method})")
     return 0
 
 
@@ -239,7 +246,12 @@ def _cmd_stream(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("fuse", help="fuse one visible + thermal pair into a PNG")
+    p = subparsers.add_parser(
+        "fuse",
+        help="fuse one visible + thermal pair into a PNG",
+        description="A colour visible image gives a colour PNG (its luminance fused with the "
+        "thermal image, its chroma kept); --grey gives the grey fused image.",
+    )
     p.add_argument("--visible", required=True, help="visible image file (RGB or grey)")
     p.add_argument("--thermal", required=True, help="thermal image file (8- or 16-bit)")
     p.add_argument("--method", default="kalman", choices=FUSION_METHODS, help="fusion method")
@@ -252,6 +264,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--thermal-range", type=float, nargs=2, metavar=("LO", "HI"), default=None,
         help="fixed counts range for 16-bit thermal (default: the image's own min..max)",
     )  # fmt: skip
+    p.add_argument(
+        "--grey", action="store_true", help="write the grey fused image instead of colour"
+    )
     p.set_defaults(func=_cmd_fuse)
 
     group = subparsers.add_parser("fusion", help="fusion benchmark (VIFB) and video (TNO)")

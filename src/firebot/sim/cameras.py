@@ -601,38 +601,6 @@ def register_frame(
     )
 
 
-def _kalman_fuse():
-    try:
-        from firebot.fusion.kalman import kalman_fuse
-    except ImportError:
-        from firebot.vision.fusion import kalman_fuse
-    return kalman_fuse
-
-
-def fuse_colour(visible_rgb: np.ndarray, thermal_grey: np.ndarray) -> np.ndarray:
-    """Colour fusion for the operator: Kalman-fuse the luminance Y with the thermal image and
-    keep the visible chroma (Cb, Cr). ``visible_rgb`` (H, W, 3) uint8, ``thermal_grey`` (H, W)
-    uint8 or float in [0, 1] → (H, W, 3) uint8."""
-    import cv2
-
-    visible_rgb = np.asarray(visible_rgb)
-    if visible_rgb.ndim != 3 or visible_rgb.shape[2] != 3 or visible_rgb.dtype != np.uint8:
-        raise ValueError(
-            f"visible image must be (H, W, 3) uint8, got {visible_rgb.dtype} {visible_rgb.shape}"
-        )
-    thermal_grey = np.asarray(thermal_grey)
-    if thermal_grey.shape != visible_rgb.shape[:2]:
-        raise ValueError(
-            f"thermal image shape {thermal_grey.shape} does not match the visible image's "
-            f"{visible_rgb.shape[:2]}; register the pair first (SensorHead.register)"
-        )
-    ycrcb = cv2.cvtColor(visible_rgb, cv2.COLOR_RGB2YCrCb)
-    luminance = ycrcb[..., 0].astype(np.float32) / 255.0
-    fused = _kalman_fuse()(luminance, thermal_grey)  # (H, W) float32 [0, 1]
-    ycrcb[..., 0] = np.clip(np.rint(fused * 255.0), 0, 255).astype(np.uint8)
-    return cv2.cvtColor(ycrcb, cv2.COLOR_YCrCb2RGB)
-
-
 # ---------------------------------------------------------------------------- viewpoint images
 
 
@@ -701,11 +669,12 @@ def write_viewpoints(building: ThermalScene, out_dir, n: int = 4, seed: int = 0)
     Per viewpoint ``view_<k>/``: visible.png, depth.png (colour-mapped, missing black),
     thermal.png (false colour), thermal.tiff (14-bit radiometric counts, 16-bit TIFF; the gain
     is in index.html), registered_thermal.png (AGC on the colour pixels), fused.png
-    (:func:`fuse_colour`). The robot is placed by editing the root joint's qpos.
+    (``firebot.fusion.colour.fuse_colour``). The robot is placed by editing the root joint's qpos.
     """
     from pathlib import Path
 
     from firebot._io import atomic_write_bytes
+    from firebot.fusion.colour import fuse_colour
     from firebot.report import html_table, image, write_report
     from firebot.sim.physics import HexapodPhysics
     from firebot.sim.thermal import false_colour

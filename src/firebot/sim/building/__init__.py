@@ -5,7 +5,8 @@
 * :mod:`.occupancy` — ``occupancy_grid``, ``rooms_reachable`` (for planning too).
 * :mod:`.heat` — fire flicker, ``surface_temperature_c``.
 * :mod:`.figures` — Gymnasium's humanoid scaled, posed and frozen.
-* :mod:`.spec` — ``build_building`` → ``Building`` (MjSpec → MjModel), ``ThermalSurface``.
+* :mod:`.spec` — ``build_building`` → ``Building`` (MjSpec → MjModel); each geom's
+  ``firebot.sim.thermal.ThermalSurface``.
 * :mod:`.plan` — ``draw_floor_plan``.
 """
 
@@ -22,7 +23,8 @@ from firebot.sim.building.heat import fire_temperature_c, flicker_factor, surfac
 from firebot.sim.building.layout import Layout, generate_layout
 from firebot.sim.building.occupancy import OccupancyGrid, occupancy_grid, rooms_reachable
 from firebot.sim.building.plan import draw_floor_plan
-from firebot.sim.building.spec import Building, ThermalSurface, build_building
+from firebot.sim.building.spec import Building, build_building
+from firebot.sim.thermal import ThermalSurface
 
 __all__ = [
     "SMOKE_LEVELS", "Building", "BuildingConfig", "ClutterConfig", "DecoyConfig", "FireConfig",

@@ -11,11 +11,15 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
-from firebot.sim.building.layout import Box, Layout
+from firebot.sim.building.shapes import Box
+
+if TYPE_CHECKING:
+    from firebot.sim.building.layout import Layout
 
 LAYERS = ("walls", "furniture", "debris_tall", "debris_low", "survivors", "decoys", "fires")
 """What :func:`occupancy_grid` can include."""

@@ -13,7 +13,6 @@ Survivors are attached with the prefix ``survivor_<k>/``, the mannequin with ``m
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -21,8 +20,10 @@ import numpy as np
 from firebot.sim.building import heat
 from firebot.sim.building.config import BuildingConfig
 from firebot.sim.building.figures import FACE_GEOM, SKIN_GEOMS, STANDING, static_figure_spec
-from firebot.sim.building.layout import Box, Layout, generate_layout
+from firebot.sim.building.layout import Layout, generate_layout
+from firebot.sim.building.shapes import Box
 from firebot.sim.faces import FaceCatalog, default_face_catalog
+from firebot.sim.thermal import ThermalSurface
 
 ROBOT_SURFACE_C = 30.0
 """Robot geoms (servos warm a little above room air), °C."""
@@ -37,22 +38,6 @@ CLOTHES_RGBA = ((0.2, 0.3, 0.55, 1), (0.45, 0.15, 0.15, 1), (0.25, 0.35, 0.2, 1)
                 (0.35, 0.3, 0.25, 1), (0.15, 0.15, 0.18, 1))  # fmt: skip
 SKIN_RGBA = ((0.87, 0.68, 0.55, 1), (0.62, 0.44, 0.32, 1), (0.95, 0.78, 0.66, 1),
              (0.45, 0.3, 0.22, 1), (0.8, 0.6, 0.48, 1))  # fmt: skip
-
-
-@dataclass(frozen=True)
-class ThermalSurface:
-    """How a geom looks to the thermal camera."""
-
-    temperature_c: float
-    """Base/uniform temperature of the geom, °C."""
-    emissivity: float
-    """0..1 (skin 0.98, painted wall 0.94, metal radiator 0.9 painted, glass 0.92, fire 1.0)."""
-    thermal_texture: str | None = None
-    """Name of a MuJoCo texture whose grey value g∈[0,1] maps linearly to ``texture_range_c``."""
-    texture_range_c: tuple[float, float] = (0.0, 0.0)
-    """(°C at g=0, °C at g=1) for that texture, e.g. faces (24.0, 37.0)."""
-    heated_by_fires: bool = False
-    """Walls/floor/furniture: temperature from ``surface_temperature_c(points, building, t)``."""
 
 
 def _yaw_quat(yaw: float) -> list[float]:
@@ -118,12 +103,12 @@ def layout_to_spec(
     robot_spec: mujoco.MjSpec | None = None,
 ) -> tuple[mujoco.MjSpec, dict[str, ThermalSurface], dict[str, str], dict[str, np.ndarray]]:
     """(spec, surfaces by geom name, face geom name → face name, thermal textures by name)."""
-    from firebot.sim.model import HEXAPOD_XML
+    from firebot.sim.head import robot_spec_with_head
 
     # The robot's spec (a copy) is the base the building is written into: its names stay
     # prefix-free and its physics options stay its own (attaching with an empty prefix would
     # work too, but MuJoCo warns that such a model may not save to XML correctly).
-    spec = (robot_spec if robot_spec is not None else mujoco.MjSpec.from_file(str(HEXAPOD_XML))).copy()
+    spec = (robot_spec if robot_spec is not None else robot_spec_with_head()).copy()
     for geom in list(spec.worldbody.geoms):  # the robot file's own floor
         spec.delete(geom)
     for light in list(spec.worldbody.lights):
@@ -403,7 +388,10 @@ def build_building(
     faces: FaceCatalog | None = None,
     layout: Layout | None = None,
 ) -> Building:
-    """Generate (or take) the layout, build its ``MjSpec`` with the robot at the start, compile."""
+    """Generate (or take) the layout, build its ``MjSpec`` with the robot at the start, compile.
+
+    ``robot_spec``: the robot to place; default the hexapod with its sensor head
+    (``firebot.sim.head.robot_spec_with_head``)."""
     config = config if config is not None else BuildingConfig()
     faces = faces if faces is not None else default_face_catalog()
     layout = layout if layout is not None else generate_layout(config, faces)
