@@ -16,12 +16,15 @@ high) and return two logits (non-face, face); ``face_probability`` applies the s
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -275,6 +278,69 @@ def face_probability(model: nn.Module, windows: torch.Tensor, batch: int = 256) 
     return torch.cat(out) if out else torch.zeros(0)
 
 
+# --- denormals: none in the weights, flushed during inference and training ------------------
+
+FLOAT32_TINY = float(torch.finfo(torch.float32).tiny)
+"""Smallest normal float32 (1.18e-38); a nonzero value below it in magnitude is subnormal."""
+
+
+def count_subnormal(tensors: Mapping[str, torch.Tensor] | nn.Module) -> int:
+    """Number of subnormal float32 values (0 < |w| < ``FLOAT32_TINY``) in a state dict or module."""
+    if isinstance(tensors, nn.Module):
+        tensors = tensors.state_dict()
+    total = 0
+    for value in tensors.values():
+        if value.dtype == torch.float32:
+            magnitude = value.detach().abs()
+            total += int(((magnitude > 0) & (magnitude < FLOAT32_TINY)).sum())
+    return total
+
+
+def zero_subnormals(tensors: Mapping[str, torch.Tensor]) -> tuple[dict[str, torch.Tensor], int]:
+    """A copy of a state dict with every subnormal float32 value set to 0, and how many were.
+
+    Weight decay drives unused weights towards zero, into the subnormal range (22 % of the
+    first shipped detector's weights). On many x86 CPUs every multiply with a subnormal takes a
+    microcode slow path, and the convolutions ran 14-30× slower (issue 11). A subnormal weight
+    contributes less than 1e-38 to any activation, so zeroing it changes no score visibly."""
+    out, zeroed = {}, 0
+    for name, value in tensors.items():
+        if value.dtype == torch.float32:
+            magnitude = value.abs()
+            subnormal = (magnitude > 0) & (magnitude < FLOAT32_TINY)
+            n = int(subnormal.sum())
+            if n:
+                value = torch.where(subnormal, torch.zeros_like(value), value)
+                zeroed += n
+        out[name] = value
+    return out, zeroed
+
+
+def denormals_flushed() -> bool:
+    """Whether this thread's CPU flushes subnormals to zero (torch has no getter for
+    ``torch.set_flush_denormal``, so it is measured: a subnormal input reads as 0)."""
+    x = np.array([FLOAT32_TINY / 4], np.float32)
+    return bool((x * np.float32(2.0))[0] == 0.0)
+
+
+@contextlib.contextmanager
+def flush_denormals(enabled: bool = True) -> Iterator[bool]:
+    """Run the block with subnormal floats flushed to zero (``torch.set_flush_denormal``) and
+    restore the calling thread's previous setting afterwards, also on an exception.
+
+    Yields whether flushing is in effect (False on CPUs without the SSE3 FTZ/DAZ flags, where
+    ``torch.set_flush_denormal`` refuses). The flag is per thread; threads started inside the
+    block inherit it (POSIX threads copy the floating-point environment), and workers of a
+    pool started earlier do not, so code that scores on its own threads enters this context
+    in each worker too (see ``Detector._score_levels_parallel``)."""
+    before = denormals_flushed()
+    supported = torch.set_flush_denormal(bool(enabled))
+    try:
+        yield bool(enabled) if supported else before
+    finally:
+        torch.set_flush_denormal(before)  # also undoes a change made inside the block
+
+
 # --- saving and loading: safetensors + a JSON card -------------------------------------------
 
 
@@ -296,12 +362,16 @@ def card_path(weights_path: str | Path) -> Path:
 
 
 def save_model(model: nn.Module, path: str | Path, card: ModelCard) -> Path:
-    """Write ``path`` (safetensors) atomically and its card ``path.with_suffix('.json')``."""
+    """Write ``path`` (safetensors) atomically and its card ``path.with_suffix('.json')``.
+
+    Subnormal float32 weights are written as 0 (see ``zero_subnormals``); the model itself is
+    left as it is."""
     from safetensors.torch import save
 
     from firebot._io import atomic_write_bytes, write_json
 
     state = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
+    state, _ = zero_subnormals(state)
     # One metadata entry: safetensors writes several in a random order, and the same weights
     # should give the same bytes (and sha256) on every run.
     model_info = json.dumps({"arch": card.arch, "config": card.config}, sort_keys=True)
@@ -313,7 +383,10 @@ def save_model(model: nn.Module, path: str | Path, card: ModelCard) -> Path:
 
 
 def load_model(path: str | Path) -> tuple[nn.Module, ModelCard]:
-    """Load a weights file and its card; clear errors for missing, corrupt or mismatched files."""
+    """Load a weights file and its card; clear errors for missing, corrupt or mismatched files.
+
+    Subnormal float32 weights in the file are loaded as 0 (see ``zero_subnormals``), so
+    weights saved by older code or other tools cannot slow inference down."""
     from safetensors import SafetensorError
     from safetensors.torch import load
 
@@ -350,6 +423,7 @@ def load_model(path: str | Path) -> tuple[nn.Module, ModelCard]:
             f"weights file {str(path)!r} does not match its {card.arch} configuration "
             f"{card.config}: {'; '.join(diff[:4])}"
         )
+    state, _ = zero_subnormals(state)
     model.load_state_dict(state)
     model.eval()
     return model, card

@@ -33,6 +33,7 @@ from firebot.detection.cnn import (
     PaperCNN,
     ProposalCNN,
     face_probability,
+    flush_denormals,
     load_model,
 )
 from firebot.detection.windows import (
@@ -268,10 +269,12 @@ class Detector:
         if not np.issubdtype(windows.dtype, np.floating):
             raise TypeError(f"windows must be float in [0, 1], got dtype {windows.dtype}")
         x = torch.from_numpy(np.ascontiguousarray(windows, dtype=np.float32))[:, None]
-        probs = face_probability(self.model, x, batch).numpy()
-        if self._use_cascade(self.config):
-            first = face_probability(self.proposal, x, batch).numpy()
-            probs = np.where(first >= self.config.cascade_threshold, probs, 0.0).astype(np.float32)
+        with flush_denormals():
+            probs = face_probability(self.model, x, batch).numpy()
+            if self._use_cascade(self.config):
+                first = face_probability(self.proposal, x, batch).numpy()
+                keep = first >= self.config.cascade_threshold
+                probs = np.where(keep, probs, 0.0).astype(np.float32)
         return probs
 
     def score_levels(self, frame: np.ndarray, config: DetectConfig | None = None):
@@ -301,7 +304,8 @@ class Detector:
 
         def score(level):
             torch.set_num_threads(1)  # OpenMP's thread count is per calling thread
-            return self._cascade_scores(*level, cfg.cascade_threshold)
+            with flush_denormals():  # the flag is per thread too
+                return self._cascade_scores(*level, cfg.cascade_threshold)
 
         order = sorted(range(len(levels)), key=lambda i: -levels[i][0].size)
         with ThreadPoolExecutor(min(cfg.torch_threads, len(levels))) as pool:
@@ -512,10 +516,13 @@ def _check_frame_size(shape: tuple[int, int], cfg: DetectConfig) -> None:
 
 @contextlib.contextmanager
 def _torch_threads(n: int):
+    """``n`` torch threads and subnormals flushed to zero for the block; the caller's
+    settings come back afterwards (see ``cnn.flush_denormals``)."""
     before = torch.get_num_threads()
     torch.set_num_threads(n)
     try:
-        yield
+        with flush_denormals():
+            yield
     finally:
         torch.set_num_threads(before)
 

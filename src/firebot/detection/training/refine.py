@@ -51,6 +51,7 @@ from firebot.detection.cnn import (
     BoxCNN,
     ModelCard,
     build_model,
+    flush_denormals,
     save_model,
 )
 from firebot.detection.refine import crop_region, predict_offsets
@@ -221,6 +222,7 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+@flush_denormals()  # subnormal activations and weights take a slow path on many CPUs
 def train_box_refiner(
     config: BoxTrainConfig,
     out_dir,

@@ -30,7 +30,13 @@ from torch.nn import functional as F
 
 from firebot._io import save_npz, write_json
 from firebot.config import to_dict
-from firebot.detection.cnn import ModelCard, build_model, face_probability, save_model
+from firebot.detection.cnn import (
+    ModelCard,
+    build_model,
+    face_probability,
+    flush_denormals,
+    save_model,
+)
 from firebot.detection.training import data as vdata
 from firebot.detection.windows import crop_to_window
 
@@ -305,6 +311,7 @@ def save_checkpoint(out_dir: Path, model, optimizer, epoch: int, history: list, 
     write_json(out_dir / "checkpoint.json", {"epoch": epoch, "history": history})
 
 
+@flush_denormals()  # subnormal activations and weights take a slow path on many CPUs
 def train_detector(
     config: TrainConfig,
     out_dir,
