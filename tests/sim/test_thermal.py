@@ -198,3 +198,21 @@ def test_bad_inputs_fail_with_clear_errors():
         band_radiance(5000.0)
     with pytest.raises(ValueError, match="gain must be 'high' or 'low'"):
         radiance_to_counts(np.zeros(3), gain="auto")
+
+
+def test_agc_does_not_stretch_the_noise_of_a_uniform_room():
+    """The AGC's max-gain limit: a 22 °C room with 50 mK of noise stays about mid-grey with a
+    few levels of noise, while a 34 °C person in it stands far above the room."""
+    config = ThermalCameraConfig(gain_mode="high")
+    rng = np.random.default_rng(0)
+    room_c = 22.0 + rng.normal(0.0, 0.05, (120, 160))
+    display = agc(celsius_to_counts(room_c, "high", config), config, gain="high")
+    assert 80 < display.mean() < 175 and display.std() < 6
+    unlimited = ThermalCameraConfig(gain_mode="high", agc_min_span_c=0.0)
+    assert agc(celsius_to_counts(room_c, "high", config), unlimited).std() > 40  # the old stretch
+    scene_c = room_c.copy()
+    scene_c[40:80, 60:100] = 34.0
+    shown = agc(celsius_to_counts(scene_c, "high", config), config, gain="high")
+    person, room = shown[40:80, 60:100].mean(), shown[:30].mean()
+    assert person - room > 100
+    assert shown[:30].std() < 6

@@ -481,7 +481,7 @@ class SensorHead:
             depth=depth,
             thermal_counts=counts,
             thermal_c=counts_to_celsius(counts, gain, thermal_config),
-            thermal_display=agc(counts, thermal_config),
+            thermal_display=agc(counts, thermal_config, gain=gain),
             thermal_gain=gain,
             rgbd_intrinsics=self.rgbd_intrinsics,
             thermal_intrinsics=self.thermal_intrinsics,
@@ -595,7 +595,7 @@ def register_frame(
         hole_depth_m=hole_depth,
     )
     counts = np.rint(np.nan_to_num(counts, nan=0.0)).astype(np.uint16)
-    display = agc(counts, thermal_config, valid=inside)
+    display = agc(counts, thermal_config, valid=inside, gain=frame.thermal_gain)
     return RegisteredPair(
         rgb=frame.rgb, thermal_c=thermal_c, thermal_display=display, inside=inside
     )

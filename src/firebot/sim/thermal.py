@@ -184,6 +184,11 @@ class ThermalCameraConfig:
     """HEQ clip limit: a histogram bin holds at most this fraction of the pixels, so a large
     uniform wall does not take most of the grey levels."""
     agc_tail: float = 0.005
+    agc_min_span_c: float = 8.0
+    """The AGC's largest gain: no 1 K of a scene gets more than 255 / ``agc_min_span_c`` grey
+    levels (the Lepton's AGC "max gain" limit). Without it a room at one temperature is
+    stretched until its 50 mK of noise fills the whole grey range; with it a uniform room stays
+    mid-dark and a 34 °C person stands out of it. 0 turns the limit off."""
 
     def __post_init__(self) -> None:
         if self.width < 2 or self.height < 2:
@@ -299,11 +304,21 @@ class ThermalSensor:
 # ---------------------------------------------------------------------------- display
 
 
-def agc(counts: np.ndarray, config: ThermalCameraConfig | None = None, valid=None) -> np.ndarray:
+AGC_LINEAR_SHARE = 0.3
+"""Share of the grey levels HEQ spreads linearly over the scene's range (see :func:`agc`)."""
+
+
+def agc(
+    counts: np.ndarray,
+    config: ThermalCameraConfig | None = None,
+    valid=None,
+    gain: str = "high",
+) -> np.ndarray:
     """An 8-bit display image (H, W) uint8 of 14-bit ``counts`` (``config.agc`` method).
 
     ``valid`` (H, W) bool limits the statistics to those pixels (e.g. registered pixels); others
-    are shown black.
+    are shown black. ``gain``: the gain the counts are in, for the max-gain limit
+    (``config.agc_min_span_c``), which is set in kelvin.
     """
     config = config or ThermalCameraConfig()
     counts = np.asarray(counts)
@@ -314,16 +329,46 @@ def agc(counts: np.ndarray, config: ThermalCameraConfig | None = None, valid=Non
     display = np.zeros(counts.shape, np.uint8)
     if sample.size == 0:
         return display
+    # Grey levels one count may take at most: 255 over the counts of agc_min_span_c kelvin
+    # around the scene's median (counts are linear in radiance, not in temperature).
+    max_slope = np.inf
+    if config.agc_min_span_c > 0:
+        median_c = float(counts_to_celsius(np.array([np.median(sample)]), gain, config)[0])
+        half = config.agc_min_span_c / 2
+        span = celsius_to_counts(np.array([median_c - half, median_c + half]), gain, config)
+        max_slope = 255.0 / max(float(span[1]) - float(span[0]), 1.0)
     if config.agc == "heq":
         histogram = np.bincount(np.clip(sample, 0, COUNTS_MAX), minlength=COUNTS_MAX + 1)
         limit = max(1, int(config.agc_clip * sample.size))
-        # clipping before the cumulative sum keeps a flat wall from taking most grey levels
-        cdf = np.cumsum(np.minimum(histogram, limit)).astype(np.float64)
-        cdf = (cdf - cdf[0]) / max(cdf[-1] - cdf[0], 1.0)
-        mapped = np.rint(255.0 * cdf[np.clip(values, 0, COUNTS_MAX)])
+        # Clipping keeps a flat wall from taking most grey levels; a floor under the scene's
+        # range (a share of the levels spread linearly, FLIR's "linear percent") keeps empty
+        # temperature gaps, such as room air to skin, from collapsing to one grey level.
+        bins = np.minimum(histogram, limit).astype(np.float64)
+        lo, hi = int(sample.min()), int(sample.max())
+        bins[lo : hi + 1] += AGC_LINEAR_SHARE * bins.sum() / (hi - lo + 1)
+        steps = 255.0 * bins / bins.sum()
+        steps[lo] = 0.0  # the coldest count is black
+        if np.isfinite(max_slope):
+            # Water-filling: levels cut off by the cap go to the counts still under it, as
+            # CLAHE redistributes its clipped excess; what cannot be placed stays unused.
+            in_range = np.zeros_like(steps, dtype=bool)
+            in_range[lo + 1 : hi + 1] = True
+            steps = np.minimum(steps, max_slope)
+            for _ in range(8):
+                excess = 255.0 - steps.sum()
+                open_bins = in_range & (steps < max_slope - 1e-12)
+                if excess < 1e-6 or not open_bins.any():
+                    break
+                steps[open_bins] += excess / open_bins.sum()
+                steps = np.minimum(steps, max_slope)
+        cdf = np.cumsum(steps)
+        cdf += (255.0 - cdf[hi]) / 2  # a capped (low-contrast) scene sits about mid-grey
+        mapped = np.rint(cdf[np.clip(values, 0, COUNTS_MAX)])
     else:
         low, high = np.quantile(sample, [config.agc_tail, 1.0 - config.agc_tail])
-        mapped = np.rint(255.0 * (values - low) / max(float(high - low), 1.0))
+        slope = min(255.0 / max(float(high - low), 1.0), max_slope)
+        centre = (float(low) + float(high)) / 2
+        mapped = np.rint(127.5 + slope * (values - centre))
     display[...] = np.clip(mapped, 0, 255)
     if valid is not None:
         display[~valid] = 0
