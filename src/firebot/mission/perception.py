@@ -1,0 +1,686 @@
+"""Finding survivors: fuse, detect, read the radiometric thermal image, localise, track, confirm.
+
+At one viewpoint and one head direction the robot holds still and captures ``n`` frame sets.
+:meth:`Perception.look` turns them into :class:`Observation` s in world coordinates:
+
+* **Fusion.** Each frame set is registered (thermal °C and AGC display on the colour pixels,
+  ``firebot.sim.cameras.register_frame``) and the pairs go through the project's temporal Kalman
+  filter (``KalmanFusionStream``), so the noise of a still head averages out over the frames.
+* **Face cue (the paper's method).** The project's CNN (``Detector``) runs on the last fused
+  frame. Each box reads its registered thermal: a face at skin temperature is evidence of a
+  person; a face at room temperature is a poster, a photo or a mannequin.
+* **Thermal cue.** On the radiometric °C image (mean over the frames, sampled on a 4 × 4 grid of
+  colour pixels), connected regions at skin temperature are back-projected with depth into the
+  world: their horizontal extent, height above the floor and pixel count decide whether they are
+  a person (lying, sitting, face down, face hidden), a pet (small and at 38 °C), the halo of a hot
+  object (radiator, stove), or warm floor/wall near a fire. Regions above ``fire_min_c`` are
+  fires (or, flat and high above the floor, a stove's hob).
+* **Localisation.** The ``FrameSet`` camera pose is the simulator's truth. It is re-expressed
+  relative to the robot's *true* torso pose and that offset is applied to the robot's *estimated*
+  pose (:func:`estimated_camera_pose`): the world points are then where the robot believes they
+  are. With the oracle pose the two agree.
+* **Tracking and confirmation** (:class:`SurvivorTracker`): observations are merged into world
+  clusters (centroids within ``cluster_radius_m`` or point sets within ``touch_distance_m``). A
+  cluster is a confirmed survivor on evidence only: a face at skin temperature, or a person-sized
+  skin-temperature region seen from at least ``min_thermal_sightings`` distinct
+  (viewpoint, pan) directions. Everything rejected carries its reason.
+
+Pure runtime: arrays and dataclasses in and out, no file I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from firebot.sim.thermal_registration import CameraPose
+
+CUES = ("face", "thermal")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """What counts as a person, a decoy and a fire; how observations are merged. Defaults with sources."""
+
+    skin_range_c: tuple[float, float] = (27.0, 37.3)
+    """Apparent °C of a person: clothing 30 °C, bare skin 34 °C (``SurvivorConfig``), read several
+    degrees low through smoke and across the blurred gaps between limbs; room air is 22 °C. The
+    upper end stays below a dog's 38–39 °C."""
+    head_contrast_c: float = 1.0
+    """Within a person region, cells this much warmer than its median are bare skin (the head;
+    clothing reads ~4 °C cooler): the reported position is the largest such blob, the head."""
+    face_skin_min_c: float = 30.5
+    """A face box's warm quantile must reach this, °C (skin 34 °C; room air 22 °C)."""
+    room_margin_c: float = 4.0
+    """A face whose warm quantile is below ambient + this is at room temperature (poster, photo)."""
+    hot_min_c: float = 38.0
+    """Above skin: pets (38.5 °C), radiators (50–70 °C), stove bodies (40 °C), heated walls."""
+    fire_min_c: float = 100.0
+    """Above this a region is a fire or a hob (issue 13: keep 1 m from anything above 100 °C)."""
+    hob_max_c: float = 340.0
+    """A hot region below this peak, lying high and flat (a stove's hob at 0.9 m), is an appliance,
+    not a fire (flames are 400–900 °C, ``FireConfig``)."""
+    hob_min_height_m: float = 0.7
+    """Median height of a hob's points above the floor, m (stoves are 0.9 m tall)."""
+    grid_stride: int = 4
+    """The thermal cue reads every ``grid_stride``-th colour pixel: 480 × 640 → 120 × 160, the
+    thermal camera's own resolution."""
+    min_region_cells: int = 12
+    """Smallest skin region kept, grid cells (about 0.1 m × 0.1 m at 2 m)."""
+    person_min_extent_m: float = 0.6
+    """A person-sized region spans at least this horizontally or vertically, m (a dog is 0.55 m)."""
+    person_max_extent_m: float = 2.4
+    """...and at most this, m (1.7 m adults; more is a heated floor or wall)."""
+    person_min_top_m: float = 0.12
+    """Its top is at least this far above the floor, m (a lying adult's body is ≥ 0.2 m thick;
+    warm floor near a fire is flat)."""
+    person_max_top_m: float = 1.6
+    """...and at most this, m (survivors are lying or sitting; a heated wall reaches 2.5 m)."""
+    floor_flat_fraction: float = 0.6
+    """Regions with more than this fraction of points within 4 cm of the floor are warm floor."""
+    halo_fraction: float = 0.25
+    """A skin region whose 1-cell border is more than this fraction hot (> ``hot_min_c``) is the
+    blurred rim of a hot object."""
+    max_depth_m: float = 6.0
+    """Ignore points farther than this (noise grows with z²; the next viewpoint is nearer)."""
+    cluster_radius_m: float = 0.6
+    """Observations whose centroids are this close belong to one thing, m."""
+    touch_distance_m: float = 0.25
+    """...or whose world point sets come this close (a long lying body seen end-on and side-on)."""
+    min_thermal_sightings: int = 2
+    """A thermal-only survivor needs a person-sized region from this many (viewpoint, pan) pairs."""
+    min_face_score: float = 0.0
+    """Face boxes below this CNN score are ignored (0: the detector's own threshold decides)."""
+    detect_min_face_px: float = 24.0
+    """Smallest face searched, colour pixels: a 0.14 m face at 2.7 m (the detector's default of
+    40 px reaches only 1.6 m)."""
+    detect_max_face_px: float = 160.0
+    """Largest face searched, px (a face at 0.4 m); bigger pyramid levels cost time for nothing."""
+    kept_points: int = 256
+    """World points kept per observation for merging and the report."""
+
+    def __post_init__(self) -> None:
+        lo, hi = self.skin_range_c
+        if not lo < hi <= self.hot_min_c + 1e-9 < self.fire_min_c:
+            raise ValueError(
+                "need skin_range_c low < high <= hot_min_c < fire_min_c, got "
+                f"{self.skin_range_c}, {self.hot_min_c}, {self.fire_min_c}"
+            )
+        if self.grid_stride < 1 or self.min_region_cells < 1 or self.min_thermal_sightings < 1:
+            raise ValueError("grid_stride, min_region_cells and min_thermal_sightings must be >= 1")
+        if not 0 < self.person_min_extent_m < self.person_max_extent_m:
+            raise ValueError("need 0 < person_min_extent_m < person_max_extent_m")
+        if self.cluster_radius_m <= 0 or self.touch_distance_m < 0:
+            raise ValueError("cluster_radius_m must be > 0 and touch_distance_m >= 0")
+
+
+# ---------------------------------------------------------------------------- poses
+@dataclass(frozen=True)
+class PlanarPose:
+    """x, y (m) and yaw (rad) of the torso in the world (the robot's ``Pose2D`` has these too)."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def estimated_camera_pose(camera: CameraPose, true_pose, estimated_pose) -> CameraPose:
+    """The camera where the robot believes it is.
+
+    ``camera`` is the simulator's world pose of the camera. With T_true the torso's true planar
+    pose (x, y, yaw; z kept) and T_est the estimate: the camera relative to the torso is
+    T_true⁻¹ · camera, and the believed camera is T_est · (T_true⁻¹ · camera). Roll, pitch and
+    height stay as the head and IMU measure them; only x, y and yaw come from the estimate.
+    """
+    r_true, r_est = _rot_z(float(true_pose.yaw)), _rot_z(float(estimated_pose.yaw))
+    t_true = np.array([float(true_pose.x), float(true_pose.y), 0.0])
+    t_est = np.array([float(estimated_pose.x), float(estimated_pose.y), 0.0])
+    offset = r_true.T @ (np.asarray(camera.position, float) - t_true)  # camera in the torso frame
+    rotation = r_est @ r_true.T @ np.asarray(camera.rotation, float)
+    return CameraPose(position=r_est @ offset + t_est, rotation=rotation)
+
+
+# ---------------------------------------------------------------------------- observations
+@dataclass
+class Observation:
+    """One sighting in one direction: a face box, a thermal region or a hot region."""
+
+    cue: str
+    """``face`` (CNN box), ``thermal`` (skin-temperature region) or ``hot`` (above skin)."""
+    verdict: str
+    """``person`` (evidence of a survivor), ``fire``, or ``reject``."""
+    reason: str
+    """Why: the measurements behind the verdict, in words."""
+    position: np.ndarray
+    """(3,) world m in the robot's estimated frame: the median of ``points``."""
+    points: np.ndarray
+    """(K, 3) world points of the box / region (subsampled), estimated frame."""
+    box: tuple[float, float, float, float]
+    """(x0, y0, x1, y1) colour pixels."""
+    temperature_c: float
+    """The median (faces: the warm quantile) apparent temperature, °C."""
+    peak_c: float
+    score: float = 0.0
+    """CNN face probability (faces); 0 for thermal regions."""
+    extent_m: float = 0.0
+    top_m: float = 0.0
+    kind: str = ""
+    """For rejections and fires: what it looks like (``poster``, ``pet``, ``radiator``, ``fire`` …)."""
+    viewpoint: int = -1
+    pan: float = 0.0
+
+    def summary(self) -> dict:
+        return {
+            "cue": self.cue, "verdict": self.verdict, "kind": self.kind, "reason": self.reason,
+            "position": np.round(self.position, 3).tolist(),
+            "box": [round(float(v), 1) for v in self.box],
+            "temperature_c": round(float(self.temperature_c), 2),
+            "peak_c": round(float(self.peak_c), 2), "score": round(float(self.score), 4),
+            "extent_m": round(float(self.extent_m), 3), "top_m": round(float(self.top_m), 3),
+            "viewpoint": self.viewpoint, "pan": round(float(self.pan), 4),
+        }  # fmt: skip
+
+
+def _subsample(points: np.ndarray, k: int) -> np.ndarray:
+    if len(points) <= k:
+        return points
+    index = np.linspace(0, len(points) - 1, k).round().astype(int)  # deterministic
+    return points[index]
+
+
+def _grid_points(depth: np.ndarray, intrinsics, pose: CameraPose, stride: int):
+    """World points (rows, cols, 3) of every ``stride``-th colour pixel; NaN where depth is missing."""
+    rows = np.arange(stride // 2, depth.shape[0], stride)
+    cols = np.arange(stride // 2, depth.shape[1], stride)
+    z = depth[np.ix_(rows, cols)].astype(np.float64)  # (r, c)
+    z[z <= 0] = np.nan
+    x = (cols[None, :] + 0.5 - intrinsics.cx) / intrinsics.fx * z
+    y = (rows[:, None] + 0.5 - intrinsics.cy) / intrinsics.fy * z
+    camera = np.stack([x, y, z], axis=-1)  # (r, c, 3) OpenCV camera frame
+    world = camera @ np.asarray(pose.rotation).T + np.asarray(pose.position)
+    return world, rows, cols, z
+
+
+def _dilate(mask: np.ndarray) -> np.ndarray:
+    from scipy import ndimage
+
+    return ndimage.binary_dilation(mask, structure=np.ones((3, 3), bool))
+
+
+def thermal_regions(
+    thermal_c: np.ndarray,
+    depth: np.ndarray,
+    intrinsics,
+    pose: CameraPose,
+    ambient_c: float,
+    config: PerceptionConfig | None = None,
+) -> list[Observation]:
+    """The thermal cue on one (registered, frame-averaged) view.
+
+    ``thermal_c`` (H, W) °C on the colour pixels (NaN outside the thermal view), ``depth`` (H, W) m
+    (0 = missing), ``pose`` the (estimated) colour camera pose. Returns one observation per warm
+    or hot region with its verdict: ``person``, ``fire`` or ``reject`` (with the reason).
+    """
+    from scipy import ndimage
+
+    cfg = config or PerceptionConfig()
+    if thermal_c.shape != depth.shape:
+        raise ValueError(
+            f"thermal image {thermal_c.shape} and depth {depth.shape} must be registered (same size)"
+        )
+    s = cfg.grid_stride
+    world, rows, cols, z = _grid_points(depth, intrinsics, pose, s)
+    temp = thermal_c[np.ix_(rows, cols)].astype(np.float64)  # (r, c) °C, NaN outside
+    valid_t = np.isfinite(temp)
+    temp0 = np.where(valid_t, temp, -np.inf)
+    near = np.isfinite(z) & (z <= cfg.max_depth_m)
+    lo, hi = cfg.skin_range_c
+    skin = (temp0 >= lo) & (temp0 <= hi)
+    hot = temp0 > cfg.hot_min_c
+    fire = temp0 > cfg.fire_min_c
+    out: list[Observation] = []
+    structure = np.ones((3, 3), bool)
+
+    def region_geometry(mask):
+        pts = world[mask & near]
+        return pts
+
+    # Hot regions (pets, radiators, stoves, fires): one observation each, never a person.
+    hot_labels, n_hot = ndimage.label(hot, structure=structure)
+    for k in range(1, n_hot + 1):
+        region = hot_labels == k
+        if region.sum() < 2:
+            continue
+        pts = region_geometry(region)
+        peak = float(temp0[region].max())
+        median_t = float(np.median(temp0[region]))
+        rr, cc = np.nonzero(region)
+        box = (float(cols[cc.min()] - s / 2), float(rows[rr.min()] - s / 2),
+               float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
+        if len(pts) == 0:
+            continue
+        centre = np.median(pts, axis=0)
+        extent = _extent(pts)
+        top = float(np.quantile(pts[:, 2], 0.95))
+        height = float(np.median(pts[:, 2]))
+        if peak > cfg.fire_min_c:
+            core = fire & region
+            core_pts = world[core & near]
+            if len(core_pts):
+                centre = np.median(core_pts, axis=0)
+                height = float(np.median(core_pts[:, 2]))
+            if peak < cfg.hob_max_c and height > cfg.hob_min_height_m:
+                verdict, kind = "reject", "appliance"
+                reason = (f"hot surface {peak:.0f} °C high and flat ({height:.2f} m above the floor):"
+                          " a stove's hob, not a fire")  # fmt: skip
+            else:
+                verdict, kind = "fire", "fire"
+                reason = f"fire: peak {peak:.0f} °C (> {cfg.fire_min_c:.0f} °C)"
+        elif extent < cfg.person_min_extent_m and median_t < 45.0:
+            verdict, kind = "reject", "pet"
+            reason = (f"warm shape with no human form: {median_t:.1f} °C (above skin), "
+                      f"only {extent:.2f} m across, {top:.2f} m tall: an animal")  # fmt: skip
+        else:
+            verdict, kind = "reject", "radiator"
+            reason = (f"too hot for a person: {median_t:.0f} °C (peak {peak:.0f} °C), "
+                      f"{extent:.2f} m across: a radiator, stove or heated surface")  # fmt: skip
+        out.append(Observation(
+            cue="hot", verdict=verdict, reason=reason, position=centre,
+            points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
+            extent_m=extent, top_m=top, kind=kind,
+        ))  # fmt: skip
+
+    # Skin-temperature regions: people, or the rims of hot things, or warm floor and walls.
+    # A closing first, so a body whose limbs' blurred gaps dip below the band stays one region.
+    closed = ndimage.binary_closing(skin, structure=structure) | skin
+    labels, n = ndimage.label(closed, structure=structure)
+    for k in range(1, n + 1):
+        region = (labels == k) & skin
+        cells = int(region.sum())
+        if cells < cfg.min_region_cells:
+            continue
+        pts = region_geometry(region)
+        if len(pts) < cfg.min_region_cells // 2:
+            continue
+        rr, cc = np.nonzero(region)
+        box = (float(cols[cc.min()] - s / 2), float(rows[rr.min()] - s / 2),
+               float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
+        border = _dilate(region) & ~region
+        hot_border = float((border & hot).sum()) / max(1, int((border & valid_t).sum()))
+        median_t = float(np.median(temp0[region]))
+        peak = float(temp0[region].max())
+        centre = np.median(pts, axis=0)
+        extent = _extent(pts)
+        top = float(np.quantile(pts[:, 2], 0.95))
+        flat = float(np.mean(pts[:, 2] < 0.04))
+        if hot_border > cfg.halo_fraction:
+            verdict, kind = "reject", "halo"
+            reason = (f"rim of a hot object: {hot_border:.0%} of its border is above "
+                      f"{cfg.hot_min_c:.0f} °C")  # fmt: skip
+        elif flat > cfg.floor_flat_fraction:
+            verdict, kind = "reject", "warm_floor"
+            reason = f"warm floor: {flat:.0%} of it lies on the floor (heated by a fire)"
+        elif top > cfg.person_max_top_m or extent > cfg.person_max_extent_m:
+            verdict, kind = "reject", "warm_wall"
+            reason = f"warm surface {extent:.1f} m across reaching {top:.1f} m: a heated wall"
+        elif top < cfg.person_min_top_m:
+            verdict, kind = "reject", "warm_floor"
+            reason = f"warm patch only {top:.2f} m above the floor: no human form"
+        elif extent < cfg.person_min_extent_m:
+            verdict, kind = "reject", "small_warm"
+            reason = (f"warm shape with no human form: {extent:.2f} m across "
+                      f"(a person spans ≥ {cfg.person_min_extent_m:.1f} m)")  # fmt: skip
+        else:
+            verdict, kind = "person", "person"
+            head = _head_position(region, temp0, world, near, median_t, cfg)
+            centre = centre if head is None else head
+            reason = (f"person-sized region at skin temperature: {median_t:.1f} °C, "
+                      f"{extent:.2f} m across, top {top:.2f} m above the floor")  # fmt: skip
+        out.append(Observation(
+            cue="thermal", verdict=verdict, reason=reason, position=centre,
+            points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
+            extent_m=extent, top_m=top, kind=kind,
+        ))  # fmt: skip
+    del ambient_c  # the skin band is absolute; ambient is used by the face check
+    return out
+
+
+def _head_position(region, temp, world, near, median_t, cfg) -> np.ndarray | None:
+    """The median world point of the region's largest bare-skin blob (the head), or None."""
+    from scipy import ndimage
+
+    warm = region & near & (temp >= median_t + cfg.head_contrast_c)
+    if warm.sum() < 2:
+        return None
+    labels, n = ndimage.label(warm, structure=np.ones((3, 3), bool))
+    sizes = np.bincount(labels.ravel())[1:]
+    blob = labels == (1 + int(np.argmax(sizes)))
+    return np.median(world[blob], axis=0)
+
+
+def _extent(points: np.ndarray) -> float:
+    """Robust largest span of a point set: the 5–95 % range along its main horizontal axis or
+    along z, whichever is larger, m."""
+    if len(points) < 2:
+        return 0.0
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    cov = xy.T @ xy / len(xy)
+    _, vectors = np.linalg.eigh(cov)
+    along = xy @ vectors[:, -1]
+    span_xy = float(np.quantile(along, 0.95) - np.quantile(along, 0.05))
+    span_z = float(np.quantile(points[:, 2], 0.95) - np.quantile(points[:, 2], 0.05))
+    return max(span_xy, span_z)
+
+
+def face_observations(
+    detections,
+    thermal_c: np.ndarray | None,
+    depth: np.ndarray,
+    intrinsics,
+    pose: CameraPose,
+    ambient_c: float,
+    config: PerceptionConfig | None = None,
+) -> list[Observation]:
+    """Localise each CNN face box (median depth inside it) and read its registered thermal.
+
+    With ``thermal_c`` None (the visible-only or thermal-only variants) every box is ``person``
+    evidence on the CNN's word alone.
+    """
+    cfg = config or PerceptionConfig()
+    out: list[Observation] = []
+    rows, cols = depth.shape
+    lo, hi = cfg.skin_range_c
+    for d in detections:
+        if d.score < cfg.min_face_score:
+            continue
+        x0, y0, x1, y1 = (float(v) for v in d.box)
+        c0, r0 = max(0, int(x0)), max(0, int(y0))
+        c1, r1 = min(cols, int(math.ceil(x1))), min(rows, int(math.ceil(y1)))
+        if c1 <= c0 or r1 <= r0:
+            continue
+        dep = depth[r0:r1, c0:c1]
+        warm_t, peak = float("nan"), float("nan")
+        use = dep > 0
+        if thermal_c is not None:
+            tc = thermal_c[r0:r1, c0:c1]
+            finite = np.isfinite(tc)
+            if finite.any():
+                warm_t = float(np.quantile(tc[finite], 0.75))
+                peak = float(tc[finite].max())
+                skin_px = finite & (tc >= lo) & (tc <= hi) & (dep > 0)
+                if skin_px.sum() >= 4:
+                    use = skin_px  # the face's own pixels, not the wall behind it
+        if use.sum() < 4:
+            continue
+        z = float(np.median(dep[use]))
+        if not 0 < z <= cfg.max_depth_m:
+            continue
+        rr, cc = np.nonzero(use)
+        rr, cc = rr + r0, cc + c0
+        zz = dep[use].astype(np.float64)
+        camera = np.stack([(cc + 0.5 - intrinsics.cx) / intrinsics.fx * zz,
+                           (rr + 0.5 - intrinsics.cy) / intrinsics.fy * zz, zz], axis=1)  # fmt: skip
+        pts = camera @ np.asarray(pose.rotation).T + np.asarray(pose.position)
+        centre = np.median(pts, axis=0)
+        if thermal_c is None:
+            verdict, kind, reason = "person", "face", f"face (CNN {d.score:.2f}), no thermal check"
+        elif not np.isfinite(warm_t):
+            continue  # outside the thermal camera's view: no evidence either way
+        elif peak > cfg.hot_min_c + 2.0:
+            verdict, kind = "reject", "hot_face"
+            reason = f"face-like pattern on a hot surface ({peak:.0f} °C): not skin"
+        elif warm_t >= cfg.face_skin_min_c and centre[2] > 0.05:
+            verdict, kind = "person", "face"
+            reason = f"face (CNN {d.score:.2f}) at skin temperature {warm_t:.1f} °C"
+        elif warm_t < ambient_c + cfg.room_margin_c:
+            verdict, kind = "reject", "poster"
+            reason = (f"face at room temperature ({warm_t:.1f} °C, CNN {d.score:.2f}): "
+                      "a poster, photo or mannequin")  # fmt: skip
+        else:
+            verdict, kind = "reject", "cool_face"
+            reason = f"face too cool for skin ({warm_t:.1f} °C < {cfg.face_skin_min_c:.1f} °C)"
+        out.append(Observation(
+            cue="face", verdict=verdict, reason=reason, position=centre,
+            points=_subsample(pts, cfg.kept_points // 4), box=(x0, y0, x1, y1),
+            temperature_c=warm_t, peak_c=peak, score=float(d.score), kind=kind,
+            extent_m=_extent(pts), top_m=float(centre[2]),
+        ))  # fmt: skip
+    return out
+
+
+# ---------------------------------------------------------------------------- one look
+@dataclass
+class View:
+    """What one still look (n frame sets at one head direction) gave."""
+
+    viewpoint: int
+    pan: float
+    fused: np.ndarray
+    """(H, W) float32 [0, 1], the last stream-fused frame (what the CNN read)."""
+    rgb: np.ndarray
+    thermal_display: np.ndarray
+    """(H, W) uint8 registered AGC thermal."""
+    thermal_c: np.ndarray
+    """(H, W) float32 registered °C averaged over the frames, NaN outside."""
+    observations: list[Observation]
+    detections: dict[str, list] = field(default_factory=dict)
+    """CNN boxes per input (``fused``, and with variants on: ``visible``, ``thermal``)."""
+    timing: dict[str, float] = field(default_factory=dict)
+
+
+class Perception:
+    """The detector, the stream filter and the cues, for one mission.
+
+    ``variants=True`` also runs the CNN on the visible and on the thermal image alone (for
+    ``benchmarks/bench_mission.py``; three times the detection cost).
+    """
+
+    def __init__(self, detector=None, config: PerceptionConfig | None = None, variants: bool = False):
+        if detector is None:
+            from firebot.detection.detector import Detector
+
+            detector = Detector.load()
+        self.detector = detector
+        self.config = config or PerceptionConfig()
+        self.variants = variants
+
+    def look(
+        self,
+        frames,
+        true_pose,
+        estimated_pose,
+        ambient_c: float,
+        viewpoint: int = -1,
+        pan: float = 0.0,
+    ) -> View:
+        """Fuse ``frames`` (FrameSets of one still head direction), detect, read the thermal cue."""
+        import time
+
+        from firebot.fusion.kalman import KalmanFusionStream
+        from firebot.sim.cameras import register_frame
+
+        if not frames:
+            raise ValueError("look() needs at least one frame set")
+        cfg = self.config
+        timing = {"fusion": 0.0, "detection": 0.0}
+        start = time.perf_counter()
+        stream = KalmanFusionStream()
+        temps, fused = [], None
+        pair = None
+        for frame in frames:
+            pair = register_frame(frame)
+            fused = stream.update(pair.rgb, pair.thermal_display)
+            temps.append(pair.thermal_c)
+        last = frames[-1]
+        with np.errstate(invalid="ignore"):
+            thermal_c = np.mean(np.stack(temps), axis=0).astype(np.float32)  # NaN stays NaN
+        depth = _median_depth([f.depth for f in frames])
+        pose = estimated_camera_pose(last.rgbd_pose, true_pose, estimated_pose)
+        timing["fusion"] = time.perf_counter() - start
+
+        start = time.perf_counter()
+        options = {"min_face": cfg.detect_min_face_px, "max_face": cfg.detect_max_face_px}
+        detections = {"fused": self.detector.detect_frame(fused, **options)}
+        if self.variants:
+            detections["visible"] = self.detector.detect(visible=pair.rgb, **options)
+            detections["thermal"] = self.detector.detect(thermal=pair.thermal_display, **options)
+        observations = face_observations(
+            detections["fused"], thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg
+        )
+        timing["detection"] = time.perf_counter() - start
+        start = time.perf_counter()
+        observations += thermal_regions(
+            thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg
+        )
+        timing["fusion"] += time.perf_counter() - start
+        for ob in observations:
+            ob.viewpoint, ob.pan = viewpoint, pan
+        return View(viewpoint, pan, fused, pair.rgb, pair.thermal_display, thermal_c,
+                    observations, detections, timing)  # fmt: skip
+
+    def variant_observations(self, view: View, depth, intrinsics, pose, ambient_c) -> dict:
+        """Face observations of the single-camera variants (no thermal check)."""
+        out = {}
+        for name in ("visible", "thermal"):
+            out[name] = face_observations(
+                view.detections.get(name, []), None, depth, intrinsics, pose, ambient_c, self.config
+            )
+        return out
+
+
+def _median_depth(depths) -> np.ndarray:
+    """Per-pixel median of the measured depths over the frames (0 where none measured)."""
+    if len(depths) == 1:
+        return depths[0]
+    stack = np.stack(depths).astype(np.float32)
+    stack[stack <= 0] = np.nan
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            median = np.nanmedian(stack, axis=0)
+    return np.nan_to_num(median, nan=0.0).astype(np.float32)
+
+
+# ---------------------------------------------------------------------------- tracking
+@dataclass
+class Track:
+    """One thing in the world, seen one or more times."""
+
+    id: int
+    verdict: str
+    """``person``, ``fire`` or ``reject``."""
+    kind: str
+    observations: list[Observation] = field(default_factory=list)
+    confirmed: bool = False
+    reported_reject: bool = False
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.concatenate([o.points for o in self.observations])
+
+    @property
+    def position(self) -> np.ndarray:
+        """Survivors: the median over sightings of each thermal region's head blob (else of the
+        faces); fires and rejects: of their observations' positions."""
+        chosen = [o for o in self.observations if o.cue == "thermal" and o.verdict == "person"]
+        chosen = chosen or [o for o in self.observations if o.verdict == self.verdict]
+        return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
+
+    @property
+    def cues(self) -> list[str]:
+        return sorted({o.cue for o in self.observations if o.verdict == "person"})
+
+    @property
+    def sightings(self) -> int:
+        """Distinct (viewpoint, pan) directions with person-sized thermal evidence."""
+        return len({(o.viewpoint, round(o.pan, 3)) for o in self.observations
+                    if o.cue == "thermal" and o.verdict == "person"})  # fmt: skip
+
+    @property
+    def has_skin_face(self) -> bool:
+        return any(o.cue == "face" and o.verdict == "person" for o in self.observations)
+
+    @property
+    def peak_c(self) -> float:
+        return float(max(o.peak_c for o in self.observations))
+
+
+class SurvivorTracker:
+    """Merge observations into tracks in world coordinates; confirm survivors on evidence.
+
+    Person evidence and rejections are tracked apart, so a poster beside a survivor does not
+    veto the survivor, and a survivor's warm body does not turn a poster into a person.
+    """
+
+    def __init__(self, config: PerceptionConfig | None = None, face_alone: bool = False):
+        self.config = config or PerceptionConfig()
+        self.face_alone = face_alone
+        """Variant flag: a CNN face seen twice confirms (no thermal check was possible)."""
+        self.tracks: list[Track] = []
+
+    def _match(self, ob: Observation) -> Track | None:
+        cfg = self.config
+        best, best_d = None, np.inf
+        for track in self.tracks:
+            if track.verdict != ob.verdict:
+                continue
+            d = float(np.linalg.norm(track.position[:2] - ob.position[:2]))
+            if d > cfg.cluster_radius_m:
+                pts = _subsample(track.points, 1024)[:, :2]
+                gap = np.sqrt(((pts[:, None, :] - ob.points[None, :, :2]) ** 2).sum(-1)).min()
+                if gap > cfg.touch_distance_m:
+                    continue
+                d = cfg.cluster_radius_m + float(gap)
+            if d < best_d:
+                best, best_d = track, d
+        return best
+
+    def add(self, observations) -> list[tuple[str, Track, Observation]]:
+        """Add one view's observations; returns what changed: (``confirm`` | ``reject`` |
+        ``fire`` | ``detection``, track, observation) in order, for the event log."""
+        changes = []
+        for ob in observations:
+            track = self._match(ob)
+            new = track is None
+            if new:
+                track = Track(len(self.tracks), ob.verdict, ob.kind)
+                self.tracks.append(track)
+            track.observations.append(ob)
+            if ob.verdict == "person":
+                changes.append(("detection", track, ob))
+                if not track.confirmed and self._evidence(track):
+                    track.confirmed = True
+                    changes.append(("confirm", track, ob))
+            elif ob.verdict == "fire":
+                if new:
+                    changes.append(("fire", track, ob))
+            elif new:
+                changes.append(("reject", track, ob))
+        return changes
+
+    def _evidence(self, track: Track) -> bool:
+        if self.face_alone:
+            faces = {(o.viewpoint, round(o.pan, 3)) for o in track.observations if o.cue == "face"}
+            return len(faces) >= 2
+        return track.has_skin_face or track.sightings >= self.config.min_thermal_sightings
+
+    def survivors(self) -> list[Track]:
+        return [t for t in self.tracks if t.verdict == "person" and t.confirmed]
+
+    def unconfirmed(self) -> list[Track]:
+        return [t for t in self.tracks if t.verdict == "person" and not t.confirmed]
+
+    def fires(self) -> list[Track]:
+        return [t for t in self.tracks if t.verdict == "fire"]
+
+    def rejects(self) -> list[Track]:
+        return [t for t in self.tracks if t.verdict == "reject"]
