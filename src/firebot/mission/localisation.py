@@ -1,0 +1,338 @@
+"""The robot's own pose: leg odometry + gyro, corrected by matching depth against the known walls.
+
+Between depth scans the pose is *predicted* from the gait's planned body advance (the stance
+feet push the body forward by the commanded speed) and the IMU's gyro (yaw rate integrated at
+the physics rate), and its covariance grows with the distance walked and the angle turned.
+
+A depth scan *corrects* it (:func:`match_scan`): the depth pixels are back-projected into the
+robot's level frame, those at wall height kept as 2-D points, and every pose on a grid around
+the prediction is scored against the floor plan's walls with the likelihood-field model
+(Thrun, Burgard & Fox, *Probabilistic Robotics*, §6.4: each point's distance to the nearest wall,
+a Gaussian hit term plus a uniform term for furniture and clutter that are not on the plan).
+Prior × likelihood over the grid is a histogram filter's measurement update; its mean and
+covariance replace the estimate. Where the walls leave a direction unconstrained (a long
+corridor seen end-on along its axis), the posterior stays wide along it and the prediction
+keeps its weight there, so scan matching never drags the pose along a featureless wall.
+
+Frames: *level* is the torso's frame with roll and pitch removed (x forward on the floor, y left,
+z up from the floor), which is what the IMU's gravity direction and the leg kinematics give
+without any world position.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+
+@dataclass(frozen=True)
+class LocalisationConfig:
+    """Odometry noise, which depth points match walls, and the scan matcher's grids."""
+
+    wall_map_resolution_m: float = 0.025
+    """Cell of the walls' distance transform, m (half the depth noise at 3 m)."""
+    scan_min_height_m: float = 0.3
+    """Depth points below this height are floor, debris or low furniture: not matched, m."""
+    scan_max_height_m: float = 1.9
+    """Above this are lintels over doorways (2.0–2.5 m), not on the plan, m."""
+    scan_max_range_m: float = 6.0
+    """Farther points are too noisy (D435 σ_z ∝ z²: 0.17 m at 6 m), m."""
+    scan_min_range_m: float = 0.3
+    scan_max_points: int = 400
+    """Points kept per scan (an even subsample): enough to score, cheap to grid-search."""
+    min_scan_points: int = 25
+    """Fewer wall-height points than this: no correction."""
+    hit_sigma_m: float = 0.06
+    """Std of a wall point's distance to the plan's wall (depth noise + wall-map cell + plaster)."""
+    random_fraction: float = 0.3
+    """Weight of the uniform term: points on furniture, people and clutter not on the plan."""
+    max_distance_m: float = 0.5
+    """Distances beyond this count as this (the likelihood field's cap), m."""
+    points_per_independent: float = 8.0
+    """Neighbouring depth points' errors are correlated (same surface, same pose); the
+    log-likelihood is divided by this so the posterior is not over-confident."""
+    search_xy_m: float = 0.3
+    """Half-width of the coarse position grid around the prediction, m (grown to 3σ up to 0.6)."""
+    search_yaw_rad: float = 0.12
+    """Half-width of the coarse yaw grid, rad (grown to 3σ up to 0.3)."""
+    coarse_steps: int = 11
+    """Grid points per axis on the coarse grid (odd: the prediction is on it)."""
+    fine_steps: int = 9
+    """Grid points per axis on the fine grid around the coarse grid's best cell."""
+    odometry_along_fraction: float = 0.06
+    """Std of the planned advance's error per metre walked (foot slip, lag), fraction."""
+    odometry_across_fraction: float = 0.03
+    """Std of the sideways drift per metre walked, fraction."""
+    gyro_yaw_fraction: float = 0.02
+    """Std of the integrated gyro's yaw error per radian turned (scale error), fraction."""
+    gyro_drift_rad_per_s: float = 0.002
+    """Gyro bias-drift std growth, rad per √s (MEMS IMUs: ~0.1°/√s)."""
+    initial_std_xy_m: float = 0.03
+    """How well the start pose is known, m (the firefighters put the robot down there)."""
+    initial_std_yaw_rad: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("wall_map_resolution_m", "hit_sigma_m", "max_distance_m", "search_xy_m",
+                     "search_yaw_rad", "points_per_independent"):  # fmt: skip
+            if not getattr(self, name) > 0:
+                raise ValueError(f"LocalisationConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.random_fraction < 1.0:
+            raise ValueError(f"random_fraction must be in [0, 1), got {self.random_fraction}")
+        if self.coarse_steps < 3 or self.fine_steps < 3:
+            raise ValueError("coarse_steps and fine_steps must be >= 3")
+        if not 0 <= self.scan_min_height_m < self.scan_max_height_m:
+            raise ValueError("need 0 <= scan_min_height_m < scan_max_height_m")
+
+
+def wrap_angle(angle):
+    """Angle(s) in (−π, π]."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+# ---------------------------------------------------------------------- the walls' map
+@dataclass(frozen=True)
+class WallMap:
+    """Distance (m) from every cell to the nearest wall of the floor plan (a likelihood field)."""
+
+    distance: np.ndarray
+    """(rows, cols) float32 m; rows along +y (``grid[row, col]`` convention of sim.building)."""
+    origin: tuple[float, float]
+    resolution: float
+
+    def lookup(self, xy: np.ndarray) -> np.ndarray:
+        """Distance (...,) at world points (..., 2); points off the map get the map's maximum."""
+        col = np.floor((xy[..., 0] - self.origin[0]) / self.resolution).astype(np.int32)
+        row = np.floor((xy[..., 1] - self.origin[1]) / self.resolution).astype(np.int32)
+        rows, cols = self.distance.shape
+        inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+        out = np.full(xy.shape[:-1], float(self.distance.max()), np.float32)
+        out[inside] = self.distance[row[inside], col[inside]]
+        return out
+
+
+def rasterise_boxes(boxes, origin, resolution: float, shape: tuple[int, int], grow: float = 0.0):
+    """(rows, cols) bool: cells whose centre lies within ``grow`` m of any box footprint.
+
+    ``boxes`` are dicts (or objects) with ``center`` (x, y), ``half`` (hx, hy) and ``yaw``, as in
+    the floor plan's ``walls``.
+    """
+    rows, cols = shape
+    xs = origin[0] + (np.arange(cols) + 0.5) * resolution
+    ys = origin[1] + (np.arange(rows) + 0.5) * resolution
+    grid = np.zeros(shape, bool)
+    for box in boxes:
+        get = box.get if isinstance(box, dict) else lambda k, b=box: getattr(b, k)
+        (cx, cy), (hx, hy), yaw = get("center"), get("half"), float(get("yaw") or 0.0)
+        reach = math.hypot(hx, hy) + grow
+        c0, c1 = np.searchsorted(xs, [cx - reach, cx + reach])
+        r0, r1 = np.searchsorted(ys, [cy - reach, cy + reach])
+        if c0 >= c1 or r0 >= r1:
+            continue
+        dx = xs[c0:c1][None, :] - cx  # (1, w)
+        dy = ys[r0:r1][:, None] - cy  # (h, 1)
+        cos, sin = math.cos(yaw), math.sin(yaw)
+        beyond_x = np.abs(cos * dx + sin * dy) - hx  # (h, w)
+        beyond_y = np.abs(-sin * dx + cos * dy) - hy
+        distance = np.hypot(np.maximum(beyond_x, 0.0), np.maximum(beyond_y, 0.0))
+        grid[r0:r1, c0:c1] |= distance <= grow
+    return grid
+
+
+def plan_grid_frame(floor_plan: dict, resolution: float, margin: float = 0.5):
+    """(origin, shape) of a grid over the plan's extent plus ``margin`` m, like sim.building's."""
+    x0, y0, x1, y1 = floor_plan["extent"]
+    origin = (x0 - margin, y0 - margin)
+    cols = int(np.ceil((x1 - x0 + 2 * margin) / resolution))
+    rows = int(np.ceil((y1 - y0 + 2 * margin) / resolution))
+    return origin, (rows, cols)
+
+
+def wall_map(floor_plan: dict, resolution: float = 0.025) -> WallMap:
+    """The likelihood field of the plan's walls (only what firefighters know: walls, doorways)."""
+    origin, shape = plan_grid_frame(floor_plan, resolution)
+    walls = rasterise_boxes(floor_plan["walls"], origin, resolution, shape)
+    distance = ndimage.distance_transform_edt(~walls) * resolution
+    return WallMap(distance.astype(np.float32), origin, resolution)
+
+
+# ---------------------------------------------------------------------- depth → level points
+def level_points(
+    depth: np.ndarray,
+    rays: np.ndarray,
+    camera_rotation: np.ndarray,
+    camera_position: np.ndarray,
+    stride: int = 1,
+) -> np.ndarray:
+    """(N, 3) level-frame points of the valid depth pixels (depth > 0), every ``stride``-th.
+
+    ``rays`` (H, W, 3) camera rays with z = 1 (OpenCV axes); ``camera_rotation`` (3, 3) and
+    ``camera_position`` (3,) place the camera in the level frame.
+    """
+    depth = np.asarray(depth, np.float32)[::stride, ::stride]
+    rays = rays[::stride, ::stride]
+    valid = depth > 0
+    points = rays[valid] * depth[valid][:, None]  # (N, 3) camera frame
+    return points @ camera_rotation.T.astype(np.float32) + camera_position.astype(np.float32)
+
+
+def scan_points(points: np.ndarray, config: LocalisationConfig) -> np.ndarray:
+    """(M, 2) level-frame x, y of the points at wall height and usable range, evenly subsampled."""
+    horizontal = np.hypot(points[:, 0], points[:, 1])
+    keep = (
+        (points[:, 2] >= config.scan_min_height_m)
+        & (points[:, 2] <= config.scan_max_height_m)
+        & (horizontal >= config.scan_min_range_m)
+        & (horizontal <= config.scan_max_range_m)
+    )
+    kept = points[keep, :2]
+    if len(kept) > config.scan_max_points:
+        # an even subsample (deterministic): every k-th point over the image's row-major order
+        index = np.linspace(0, len(kept) - 1, config.scan_max_points).round().astype(int)
+        kept = kept[index]
+    return kept
+
+
+# ---------------------------------------------------------------------- scan matching
+def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, config) -> np.ndarray:
+    """(K,) scan log-likelihood of each pose (K, 3) for level points (N, 2)."""
+    cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])  # (K,)
+    wx = cos[:, None] * points[None, :, 0] - sin[:, None] * points[None, :, 1] + poses[:, 0:1]
+    wy = sin[:, None] * points[None, :, 0] + cos[:, None] * points[None, :, 1] + poses[:, 1:2]
+    d = np.minimum(walls.lookup(np.stack([wx, wy], axis=-1)), config.max_distance_m)  # (K, N)
+    hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / config.hit_sigma_m))
+    # the uniform term's density over the capped distance range
+    per_point = np.log(hit + config.random_fraction * config.hit_sigma_m / config.max_distance_m)
+    return per_point.sum(axis=1) / config.points_per_independent
+
+
+def _grid(centre: np.ndarray, half: np.ndarray, steps: int) -> np.ndarray:
+    """(steps³, 3) poses on a regular grid of ± ``half`` (3,) around ``centre`` (3,)."""
+    axes = [c + np.linspace(-h, h, steps) for c, h in zip(centre, half, strict=True)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class ScanMatch:
+    """One correction: the posterior pose and covariance, and how much the scan said."""
+
+    pose: np.ndarray
+    """(3,) x, y, yaw."""
+    covariance: np.ndarray
+    """(3, 3)."""
+    n_points: int
+    inlier_fraction: float
+    """Points within 2 σ of a wall at the posterior pose."""
+
+
+def match_scan(
+    points: np.ndarray,
+    prior_pose: np.ndarray,
+    prior_covariance: np.ndarray,
+    walls: WallMap,
+    config: LocalisationConfig | None = None,
+) -> ScanMatch | None:
+    """Histogram-filter update of a Gaussian prior pose with one scan (level points (N, 2)).
+
+    Coarse grid around the prior, then a fine grid around the coarse maximum; posterior weights
+    = prior density × scan likelihood on the fine grid; their mean and covariance are returned.
+    None when the scan has fewer than ``min_scan_points`` points.
+    """
+    config = config or LocalisationConfig()
+    points = np.asarray(points, np.float32).reshape(-1, 2)
+    if len(points) < config.min_scan_points:
+        return None
+    prior_pose = np.asarray(prior_pose, float)
+    prior_covariance = np.asarray(prior_covariance, float)
+    information = np.linalg.inv(prior_covariance + np.diag([1e-6, 1e-6, 1e-8]))
+    std = np.sqrt(np.diag(prior_covariance))
+    half = np.array([
+        min(max(config.search_xy_m, 3 * std[0]), 0.6),
+        min(max(config.search_xy_m, 3 * std[1]), 0.6),
+        min(max(config.search_yaw_rad, 3 * std[2]), 0.3),
+    ])  # fmt: skip
+
+    def log_posterior(poses: np.ndarray) -> np.ndarray:
+        delta = poses - prior_pose
+        delta[:, 2] = wrap_angle(delta[:, 2])
+        log_prior = -0.5 * np.einsum("ki,ij,kj->k", delta, information, delta)
+        return log_prior + _log_likelihoods(points, poses, walls, config)
+
+    coarse = _grid(prior_pose, half, config.coarse_steps)
+    best = coarse[int(np.argmax(log_posterior(coarse)))]
+    coarse_step = 2 * half / (config.coarse_steps - 1)
+    fine = _grid(best, coarse_step, config.fine_steps)
+    log_w = log_posterior(fine)
+    weights = np.exp(log_w - log_w.max())
+    weights /= weights.sum()
+    delta = fine - best
+    delta[:, 2] = wrap_angle(delta[:, 2])
+    mean_delta = weights @ delta
+    centred = delta - mean_delta
+    covariance = (weights[:, None] * centred).T @ centred
+    # the fine grid's own spacing bounds how sharp the posterior can be said to be
+    fine_step = 2 * coarse_step / (config.fine_steps - 1)
+    covariance += np.diag(np.square(fine_step) / 12.0)
+    # a posterior as wide as the fine grid is not resolved by it: keep the prior's spread there
+    resolved = np.sqrt(np.diag(covariance)) < 0.4 * coarse_step
+    for axis in np.flatnonzero(~resolved):
+        covariance[axis, axis] = max(covariance[axis, axis], prior_covariance[axis, axis])
+    pose = best + mean_delta
+    pose[2] = float(wrap_angle(pose[2]))
+    d = _point_distances(points, pose, walls)
+    inliers = float(np.mean(d < 2 * config.hit_sigma_m))
+    return ScanMatch(pose, covariance, len(points), inliers)
+
+
+def _point_distances(points: np.ndarray, pose: np.ndarray, walls: WallMap) -> np.ndarray:
+    cos, sin = math.cos(pose[2]), math.sin(pose[2])
+    world = points @ np.array([[cos, sin], [-sin, cos]]) + pose[:2]
+    return walls.lookup(world)
+
+
+# ---------------------------------------------------------------------- the estimator
+class PoseEstimator:
+    """Odometry + gyro prediction, scan-matching correction (a Gaussian pose, x y yaw)."""
+
+    def __init__(self, floor_plan: dict, start: tuple[float, float, float],
+                 config: LocalisationConfig | None = None):  # fmt: skip
+        self.config = config = config or LocalisationConfig()
+        self.walls = wall_map(floor_plan, config.wall_map_resolution_m)
+        self.pose = np.array(start, float)  # (3,) x, y, yaw
+        self.covariance = np.diag(
+            [config.initial_std_xy_m**2, config.initial_std_xy_m**2, config.initial_std_yaw_rad**2]
+        )
+        self.last_match: ScanMatch | None = None
+
+    def predict(self, forward_m: float, sideways_m: float, yaw_change_rad: float, dt: float) -> None:
+        """Move by a body-frame displacement (at the mid-step heading) and a yaw change."""
+        c = self.config
+        heading = self.pose[2] + 0.5 * yaw_change_rad
+        cos, sin = math.cos(heading), math.sin(heading)
+        self.pose[0] += cos * forward_m - sin * sideways_m
+        self.pose[1] += sin * forward_m + cos * sideways_m
+        self.pose[2] = float(wrap_angle(self.pose[2] + yaw_change_rad))
+        # noise grows with the motion: along/across the heading, and the yaw's scale and drift
+        distance = math.hypot(forward_m, sideways_m)
+        along, across = c.odometry_along_fraction * distance, c.odometry_across_fraction * distance
+        rotation = np.array([[cos, -sin], [sin, cos]])
+        motion_xy = rotation @ np.diag([along**2, across**2]) @ rotation.T
+        jacobian_yaw = np.array([-sin * forward_m - cos * sideways_m, cos * forward_m - sin * sideways_m])
+        F = np.eye(3)  # ∂(new pose)/∂(old pose)
+        F[:2, 2] = jacobian_yaw
+        Q = np.zeros((3, 3))
+        Q[:2, :2] = motion_xy
+        Q[2, 2] = (c.gyro_yaw_fraction * yaw_change_rad) ** 2 + c.gyro_drift_rad_per_s**2 * dt
+        self.covariance = F @ self.covariance @ F.T + Q
+
+    def correct(self, points_xy: np.ndarray) -> ScanMatch | None:
+        """Scan-match level points (N, 2); the estimate becomes the posterior. None: too few."""
+        match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config)
+        if match is None:
+            return None
+        self.pose = match.pose.copy()
+        self.covariance = match.covariance.copy()
+        self.last_match = match
+        return match
