@@ -494,13 +494,20 @@ class Perception:
     def look(
         self,
         frames,
-        true_pose,
-        estimated_pose,
-        ambient_c: float,
+        true_pose=None,
+        estimated_pose=None,
+        ambient_c: float | None = None,
         viewpoint: int = -1,
         pan: float = 0.0,
+        camera_pose: CameraPose | None = None,
     ) -> View:
-        """Fuse ``frames`` (FrameSets of one still head direction), detect, read the thermal cue."""
+        """Fuse ``frames`` (FrameSets of one still head direction), detect, read the thermal cue.
+
+        The believed colour-camera pose is ``camera_pose`` when given (``Robot.camera_poses_estimated``),
+        else :func:`estimated_camera_pose` of the last frame's pose with ``true_pose`` and
+        ``estimated_pose``. ``ambient_c`` None: the room temperature is read off the image (the
+        median registered °C; walls and floor fill most of a view).
+        """
         import time
 
         from firebot.fusion.kalman import KalmanFusionStream
@@ -522,7 +529,15 @@ class Perception:
         with np.errstate(invalid="ignore"):
             thermal_c = np.mean(np.stack(temps), axis=0).astype(np.float32)  # NaN stays NaN
         depth = _median_depth([f.depth for f in frames])
-        pose = estimated_camera_pose(last.rgbd_pose, true_pose, estimated_pose)
+        if camera_pose is not None:
+            pose = camera_pose
+        elif true_pose is not None and estimated_pose is not None:
+            pose = estimated_camera_pose(last.rgbd_pose, true_pose, estimated_pose)
+        else:
+            raise ValueError("give camera_pose, or both true_pose and estimated_pose")
+        if ambient_c is None:
+            finite = thermal_c[np.isfinite(thermal_c)]
+            ambient_c = float(np.median(finite)) if finite.size else 22.0
         timing["fusion"] = time.perf_counter() - start
 
         start = time.perf_counter()

@@ -1,0 +1,293 @@
+"""One rescue mission: walk to each viewpoint, look around, track survivors, write the report.
+
+:func:`run_mission` builds the seeded building, puts the :class:`~firebot.mission.robot.Robot` at
+the start, asks the :class:`~firebot.mission.navigation.Navigator` for viewpoints that cover every
+room, and at each one pans the head over the viewpoint's pans: ``n_frames`` frame sets per
+direction → :class:`~firebot.mission.perception.Perception` → :class:`SurvivorTracker`. Every
+step goes to ``events.jsonl`` (:class:`~firebot.mission.events.EventLog`).
+
+Whatever happens in the loop (the end, Ctrl-C, a crash), the ``finally`` writes ``results.json``,
+``report.html`` and ``view.gif`` for what was done, with ``complete`` false unless the loop ran
+to the end; then the exception goes on (the CLI turns Ctrl-C into exit code 130).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from firebot.mission.events import EventLog
+from firebot.mission.perception import Perception, PerceptionConfig, SurvivorTracker
+
+RUN_MARKERS = ("results.json", "events.jsonl", "report.html")
+"""Files that mark a folder as holding an earlier run."""
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """One mission. Defaults are what ``firebot mission`` and ``make demo`` run."""
+
+    seed: int = 0
+    """Seeds the building and the robot's sensor noise."""
+    smoke: str = "light"
+    """``none`` | ``light`` | ``dense`` (issue 13's acceptance runs at ``light``)."""
+    oracle_pose: bool = False
+    """Use the simulator's true pose instead of the robot's own estimate (for comparison)."""
+    n_frames: int = 2
+    """Frame sets per head direction for the temporal Kalman filter (the head holds still)."""
+    max_viewpoints: int | None = None
+    """Stop after this many viewpoints (None: all the navigator plans); for quick runs and tests."""
+    variants: bool = False
+    """Also run the CNN on the visible and thermal images alone (the benchmark's variant rows)."""
+    gif_frames: int = 48
+    """At most this many views in ``view.gif``."""
+    progress: bool = True
+    """tqdm progress bar on stderr."""
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+
+    def __post_init__(self) -> None:
+        from firebot.sim.building import SMOKE_LEVELS
+
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.smoke not in SMOKE_LEVELS:
+            raise ValueError(
+                f"unknown smoke level {self.smoke!r}; choose one of {', '.join(SMOKE_LEVELS)}"
+            )
+        if self.n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {self.n_frames}")
+        if self.max_viewpoints is not None and self.max_viewpoints < 0:
+            raise ValueError(f"max_viewpoints must be >= 0 or None, got {self.max_viewpoints}")
+
+
+def check_out_dir(out: str | Path, overwrite: bool) -> Path:
+    """The output folder, created; refuses one that holds an earlier run unless ``overwrite``."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"output path {str(out)!r} is a file; give a folder to write into")
+    earlier = [name for name in RUN_MARKERS if (out / name).exists()]
+    if earlier and not overwrite:
+        raise FileExistsError(
+            f"output folder {str(out)!r} holds an earlier run ({', '.join(earlier)}); "
+            "pass --overwrite to replace it or choose another --out"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    for name in (*RUN_MARKERS, "view.gif"):
+        (out / name).unlink(missing_ok=True)
+    return out
+
+
+@dataclass
+class MissionState:
+    """Everything the report needs, filled in as the mission goes."""
+
+    config: MissionConfig
+    building: object = None
+    robot: object = None
+    navigator: object = None
+    tracker: SurvivorTracker | None = None
+    events: EventLog | None = None
+    views: int = 0
+    viewpoints_planned: int = 0
+    viewpoints_visited: list = field(default_factory=list)
+    """(index, room, reached, reason, x, y, yaw) per viewpoint tried."""
+    key_frames: dict = field(default_factory=dict)
+    """track id → {rgb, thermal, fused, boxes, viewpoint, pan}: the view that confirmed it."""
+    gif: list = field(default_factory=list)
+    variant_views: list = field(default_factory=list)
+    """Per view, per variant: the person observations (benchmark)."""
+    timing: dict = field(default_factory=lambda: {"fusion": 0.0, "detection": 0.0})
+    complete: bool = False
+    error: str | None = None
+    wall_start: float = field(default_factory=time.perf_counter)
+
+
+def _default_robot(building, config: MissionConfig, events: EventLog):
+    from firebot.mission.robot import Robot
+
+    return Robot(building, seed=config.seed, oracle_pose=config.oracle_pose, events=events)
+
+
+def _default_navigator(robot, building, events: EventLog):
+    try:
+        from firebot.mission.navigation import Navigator
+    except ImportError as error:  # the navigation module is written alongside this one
+        raise RuntimeError(
+            f"firebot.mission.navigation is not available ({error}); the mission needs the "
+            "Navigator to plan viewpoints"
+        ) from error
+    return Navigator(robot, building.floor_plan(), events=events)
+
+
+def run_mission(
+    config: MissionConfig,
+    out_dir: str | Path,
+    faces=None,
+    overwrite: bool = False,
+    robot_factory=None,
+    navigator_factory=None,
+    detector=None,
+) -> dict:
+    """Run one mission and write its folder; returns results.json's content.
+
+    ``faces``: a ``FaceCatalog`` (None: the default catalog). ``robot_factory(building, config,
+    events)`` and ``navigator_factory(robot, building, events)`` replace the real robot and
+    navigator (tests use small stand-ins with the same interface).
+    """
+    from firebot.mission.report import write_outputs
+    from firebot.sim.building import BuildingConfig, build_building
+
+    out = check_out_dir(out_dir, overwrite)
+    state = MissionState(config)
+    state.events = EventLog(out / "events.jsonl")
+    raised: BaseException | None = None
+    try:
+        state.building = build_building(BuildingConfig(seed=config.seed, smoke=config.smoke),
+                                        faces=faces)  # fmt: skip
+        state.events.emit("start", 0.0, seed=config.seed, smoke=config.smoke,
+                          oracle_pose=config.oracle_pose, n_frames=config.n_frames)  # fmt: skip
+        state.robot = (robot_factory or _default_robot)(state.building, config, state.events)
+        state.navigator = (navigator_factory or _default_navigator)(
+            state.robot, state.building, state.events
+        )
+        _loop(state, detector)
+        state.complete = True
+    except BaseException as error:  # noqa: BLE001 -- written up below, then raised again
+        raised = error
+        state.error = f"{type(error).__name__}: {error}"
+    finally:
+        try:
+            results = write_outputs(state, out)
+        finally:
+            state.events.close()
+            for part in (state.robot,):
+                close = getattr(part, "close", None)
+                if callable(close):
+                    close()
+    if raised is not None:
+        raise raised
+    return results
+
+
+def _loop(state: MissionState, detector) -> None:
+    from tqdm import tqdm
+
+    config, robot, nav = state.config, state.robot, state.navigator
+    perception = Perception(detector, config.perception, variants=config.variants)
+    state.tracker = tracker = SurvivorTracker(config.perception)
+    viewpoints = list(nav.viewpoints())
+    if config.max_viewpoints is not None:
+        viewpoints = viewpoints[: config.max_viewpoints]
+    state.viewpoints_planned = len(viewpoints)
+    total_views = sum(len(vp.pans) for vp in viewpoints)
+    gif_every = max(1, int(np.ceil(total_views / max(1, config.gif_frames))))
+    bar = tqdm(total=len(viewpoints), desc=f"mission seed {config.seed}", unit="viewpoint",
+               file=sys.stderr, disable=not config.progress, leave=False)  # fmt: skip
+    try:
+        for index, vp in enumerate(viewpoints):
+            result = nav.go_to(vp)
+            reached, reason = bool(result.reached), getattr(result, "reason", None)
+            pose = robot.pose()
+            state.viewpoints_visited.append(
+                {"index": index, "room": vp.room, "reached": reached, "reason": reason,
+                 "x": round(float(vp.x), 3), "y": round(float(vp.y), 3)}  # fmt: skip
+            )
+            state.events.emit("viewpoint", robot.sim_time, index=index, room=vp.room,
+                              reached=reached, reason=reason, target=[vp.x, vp.y, vp.yaw],
+                              estimate=[pose.x, pose.y, pose.yaw])  # fmt: skip
+            bar.update(1)
+            if not reached:
+                continue
+            for pan in vp.pans:
+                frames = robot.capture(float(pan), float(vp.tilt), config.n_frames)
+                camera_pose = _camera_pose(robot, frames[-1])
+                view = perception.look(
+                    frames, robot.true_pose(), robot.pose(), None, index, float(pan), camera_pose
+                )
+                for part, seconds in view.timing.items():
+                    state.timing[part] = state.timing.get(part, 0.0) + seconds
+                _record(state, view, tracker.add(view.observations), robot.sim_time)
+                if config.variants:
+                    state.variant_views.append(_variants(perception, view, frames[-1], camera_pose))
+                if state.views % gif_every == 0 and len(state.gif) < config.gif_frames:
+                    state.gif.append(_gif_frame(view))
+                state.views += 1
+                bar.set_postfix(survivors=len(tracker.survivors()))
+    finally:
+        bar.close()
+
+
+def _camera_pose(robot, frame):
+    """The robot's believed colour-camera pose for ``frame`` (None: perception derives it)."""
+    getter = getattr(robot, "camera_poses_estimated", None)
+    if not callable(getter):
+        return None
+    try:
+        return getter(frame)[0]
+    except ValueError:
+        return None
+
+
+def _record(state: MissionState, view, changes, sim_time: float) -> None:
+    log = state.events
+    for kind, track, ob in changes:
+        fields = {"track": track.id, "cue": ob.cue, "what": ob.kind, "reason": ob.reason,
+                  "position": np.round(ob.position, 3), "temperature_c": round(ob.temperature_c, 2),
+                  "viewpoint": ob.viewpoint, "pan": round(ob.pan, 4), "box": ob.box}  # fmt: skip
+        if kind == "detection":
+            log.emit("detection", sim_time, score=round(ob.score, 4), **fields)
+        elif kind == "confirm":
+            position = track.position
+            log.emit("confirm", sim_time, survivor=track.id, cues=track.cues,
+                     survivor_position=np.round(position, 3), **fields)  # fmt: skip
+        elif kind == "fire":
+            log.emit("fire", sim_time, peak_c=round(ob.peak_c, 1), **fields)
+        elif kind == "reject":
+            log.emit("reject", sim_time, **fields)
+    for kind, track, ob in changes:
+        if track.verdict != "person":
+            continue
+        stored = state.key_frames.get(track.id)
+        better = stored is not None and stored["faces"] == 0 and ob.cue == "face"
+        if kind == "confirm" or (kind == "detection" and better):
+            state.key_frames[track.id] = _key_frame(view, track)
+
+
+def _key_frame(view, track) -> dict:
+    boxes = [(o.box, o.cue, o.verdict) for o in view.observations
+             if o.verdict == "person" or o.cue == "face"]  # fmt: skip
+    return {"rgb": view.rgb, "thermal": view.thermal_display, "fused": view.fused,
+            "boxes": boxes, "viewpoint": view.viewpoint, "pan": view.pan,
+            "faces": sum(1 for b in boxes if b[1] == "face" and b[2] == "person")}  # fmt: skip
+
+
+def _gif_frame(view) -> np.ndarray:
+    """visible | thermal | fused, 213 × 160 each, boxes drawn: (160, 640, 3) uint8."""
+    from firebot.mission.report import view_panels
+
+    return view_panels(view.rgb, view.thermal_display, view.fused,
+                       [(o.box, o.cue, o.verdict) for o in view.observations
+                        if o.verdict != "reject" or o.cue == "face"], width=640)  # fmt: skip
+
+
+def _variants(perception: Perception, view, frame, camera_pose) -> dict:
+    """Person evidence per benchmark variant for one view (positions only, kept small)."""
+    from firebot.mission.perception import face_observations
+
+    cfg = perception.config
+    pose = camera_pose if camera_pose is not None else frame.rgbd_pose
+    out = {}
+    for name in ("visible", "thermal"):
+        obs = face_observations(view.detections.get(name, []), None, frame.depth,
+                                frame.rgbd_intrinsics, pose, 22.0, cfg)  # fmt: skip
+        out[name] = [(o.cue, o.verdict, o.position.tolist(), o.viewpoint, o.pan) for o in obs]
+    out["fused"] = [(o.cue, o.verdict, o.position.tolist()) for o in view.observations
+                    if o.cue == "face"]  # fmt: skip
+    out["fused_cue"] = [(o.cue, o.verdict, o.position.tolist()) for o in view.observations
+                        if o.verdict == "person"]  # fmt: skip
+    out["viewpoint"], out["pan"] = view.viewpoint, view.pan
+    return out
