@@ -163,3 +163,39 @@ def load_clutter_sets(
     return make_clutter_sets(
         load_face_pairs(root), load_clutter_backgrounds(root, config), config, seed
     )
+
+
+def fit_box_map(
+    predictions: Sequence[tuple[np.ndarray, np.ndarray]],
+    ground_truths: Sequence[np.ndarray],
+    score_threshold: float = 0.5,
+    min_iou: float = 0.3,
+) -> tuple[float, float, float, float]:
+    """The median (width ×, height ×, centre dx / width, centre dy / height) that moves a
+    detector's boxes onto the ground-truth boxes (``paired.BoxMap``).
+
+    Each ground-truth face is paired with the detection (scoring >= ``score_threshold``) that
+    overlaps it most, when that IoU is at least ``min_iou``; medians are robust to the few
+    faces found at a wrong scale. The horizontal shift is fixed at 0: faces are left-right
+    symmetric, so a fitted one is noise.
+    """
+    from firebot.detection.boxes import as_boxes, box_iou
+
+    ratios = []
+    for (boxes, scores), gt in zip(predictions, ground_truths, strict=True):
+        boxes = as_boxes(boxes)[np.asarray(scores).reshape(-1) >= score_threshold]
+        gt = as_boxes(gt, "ground truth")
+        if len(boxes) == 0 or len(gt) == 0:
+            continue
+        overlap = box_iou(gt, boxes)
+        best = overlap.argmax(axis=1)
+        for g in np.flatnonzero(overlap[np.arange(len(gt)), best] >= min_iou):
+            box = boxes[best[g]]
+            size = box[2:] - box[:2]
+            gt_size = gt[g, 2:] - gt[g, :2]
+            shift = ((gt[g, :2] + gt[g, 2:]) - (box[:2] + box[2:])) / 2 / size
+            ratios.append([*(gt_size / size), *shift])
+    if not ratios:
+        raise ValueError(f"no detection overlaps a ground-truth box by IoU >= {min_iou}")
+    median = np.median(np.array(ratios), axis=0)
+    return (float(median[0]), float(median[1]), 0.0, float(median[3]))
