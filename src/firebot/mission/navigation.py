@@ -1,0 +1,489 @@
+"""Moving through the building: viewpoints from the floor plan, A* on a mapped grid, heat keep-out.
+
+The robot knows the floor plan only (walls, doorways, room rectangles). :class:`OccupancyMap`
+starts from the plan's walls and adds, from every depth scan (:class:`~firebot.mission.robot.Scan`):
+
+* **obstacles**: points between ``obstacle_min_height_m`` (above the 3 cm debris the tripod steps
+  over) and ``obstacle_max_height_m`` that are not the plan's walls, counted per cell; a cell is
+  an obstacle once it has ``obstacle_min_hits`` such points and they outnumber a fraction of
+  the floor points seen in it (which clears cells where a misplaced point once fell);
+* **heat**: every point whose registered thermal reading exceeds ``heat_threshold_c``; cells
+  within ``heat_keepout_m`` of one are forbidden.
+
+Grid convention as ``firebot.sim.building.occupancy``: ``grid[row, col]``, rows along +y, 5 cm
+cells over the plan's extent plus 0.5 m. Obstacles are inflated by the robot's radius plus a
+margin (a free cell is where the robot's centre may go); the step cost rises near obstacles so
+paths keep to the middle of doorways. :func:`astar` is a heap-based A* on the 8-connected grid.
+
+:class:`Navigator` walks to a viewpoint: plan, follow (the robot's pure pursuit), map as it goes,
+re-plan when the way ahead becomes blocked or the robot is stranded, and explain a failure
+(heat, mapped obstacles, or the plan itself) so that a room it cannot reach is reported
+unsearched with the reason.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from firebot.mission.events import EventLog
+from firebot.mission.localisation import plan_grid_frame, rasterise_boxes
+from firebot.mission.robot import Robot, Scan
+
+
+@dataclass(frozen=True)
+class NavigationConfig:
+    """Grid, mapping, heat keep-out, planning and viewpoints."""
+
+    resolution_m: float = 0.05
+    """Grid cell, m."""
+    robot_radius_m: float = 0.2
+    """Half the diagonal of the footprint with legs out (BuildingConfig.robot_radius_m), m."""
+    clearance_margin_m: float = 0.04
+    """Added to the radius when inflating: pose error and sway, m (doorways leave ≥ 0.32 m)."""
+    proximity_cost: float = 3.0
+    """Extra step cost next to an inflated obstacle, falling to 0 at ``proximity_range_m``."""
+    proximity_range_m: float = 0.35
+    obstacle_min_height_m: float = 0.08
+    """Points below are floor or low debris (≤ 3 cm, stepped over; depth noise ~1.5 cm at 2 m)."""
+    obstacle_max_height_m: float = 1.0
+    """Points above do not block the robot (mast top ≈ 0.5 m; table tops count), m."""
+    obstacle_max_range_m: float = 4.0
+    """Farther points are too noisy to map, m."""
+    obstacle_min_hits: int = 3
+    floor_clear_fraction: float = 0.3
+    """A cell stays an obstacle only while its obstacle points ≥ this × its floor points."""
+    wall_ignore_m: float = 0.15
+    """Points this close to a plan wall are that wall (not mapped as obstacles), m."""
+    heat_threshold_c: float = 100.0
+    """Thermal readings above this are heat to keep away from, °C (issue 13)."""
+    heat_keepout_m: float = 1.0
+    """The robot's centre keeps at least this far from any hot point, m (issue 13)."""
+    heat_min_points: int = 2
+    """Hot points per cell to count (one noisy thermal pixel is not a fire)."""
+    blocked_check_m: float = 3.0
+    """After each scan the next this-many metres of the path are checked against the map, m."""
+    max_replans: int = 12
+    """Re-plans per go_to before the viewpoint is given up."""
+    reach_tolerance_m: float = 0.2
+    """A viewpoint (or its substitute) is reached within this, m."""
+    max_walk_s: float = 150.0
+    """Sim time per planned walk before it counts as a failure, s."""
+    viewpoint_inset_m: float = 0.75
+    """Viewpoints stand this far inside a room from its doorway's centre, m."""
+    viewpoint_pans: tuple[float, ...] = (1.0, 0.0, -1.0)
+    """Head pans at a viewpoint, rad (+ = left): with the 69° colour view, ±1 rad covers ±92°."""
+    viewpoint_tilt: float = 0.35
+    """Head tilt at a viewpoint, rad down (the camera at 0.42 m sees the floor from 0.6 m on)."""
+    second_viewpoint_depth_m: float = 4.0
+    """Rooms deeper than this (from the doorway) get a second viewpoint half-way in, m."""
+    goal_search_m: float = 0.8
+    """If a viewpoint's cell is blocked (furniture), the nearest free cell within this is used."""
+    stuck_obstacle_radius_m: float = 0.15
+    """Where the robot got stranded, a disc this size ahead of it is marked blocked, m."""
+
+    def __post_init__(self) -> None:
+        for name in ("resolution_m", "robot_radius_m", "heat_keepout_m", "reach_tolerance_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"NavigationConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not self.viewpoint_pans:
+            raise ValueError("viewpoint_pans needs at least one pan")
+
+
+@dataclass(frozen=True)
+class Viewpoint:
+    """Where to stand and look: position (m), heading (rad), the room, head pans and tilt (rad)."""
+
+    x: float
+    y: float
+    yaw: float
+    room: str
+    pans: tuple[float, ...]
+    tilt: float
+
+
+@dataclass(frozen=True)
+class GoResult:
+    reached: bool
+    reason: str | None = None
+    """Why not, for the report (e.g. the way is within 1 m of heat above 100 °C)."""
+
+
+# ---------------------------------------------------------------------- A*
+_MOVES = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+
+
+def astar(blocked: np.ndarray, cost: np.ndarray, start: tuple[int, int], goal: tuple[int, int]):
+    """Cheapest 8-connected path from ``start`` to ``goal`` (row, col) over free cells, or None.
+
+    A step costs its length (1 or √2 cells) times the mean ``cost`` (≥ 1) of its two cells; a
+    diagonal step may not cut a blocked corner. The octile distance is admissible since cost ≥ 1.
+    Returns the (row, col) cells from start to goal.
+    """
+    rows, cols = blocked.shape
+    if blocked[start] or blocked[goal]:
+        return None
+    free = (~blocked).ravel().tolist()  # Python lists: per-item access is ~10× numpy's
+    cell_cost = cost.ravel().tolist()
+    start_i, goal_i = start[0] * cols + start[1], goal[0] * cols + goal[1]
+    goal_r, goal_c = goal
+    g = {start_i: 0.0}
+    parent = {start_i: -1}
+    closed = set()
+    root2 = math.sqrt(2.0)
+    heap = [(0.0, 0.0, start_i)]
+    while heap:
+        _, g_here, here = heapq.heappop(heap)
+        if here == goal_i:
+            break
+        if here in closed:
+            continue
+        closed.add(here)
+        r, c = divmod(here, cols)
+        for dr, dc in _MOVES:
+            nr, nc = r + dr, c + dc
+            if not (0 <= nr < rows and 0 <= nc < cols):
+                continue
+            there = nr * cols + nc
+            if not free[there] or there in closed:
+                continue
+            if dr and dc and not (free[r * cols + nc] and free[nr * cols + c]):
+                continue
+            step = (root2 if dr and dc else 1.0) * 0.5 * (cell_cost[here] + cell_cost[there])
+            g_there = g_here + step
+            if g_there < g.get(there, math.inf):
+                g[there] = g_there
+                parent[there] = here
+                dy, dx = abs(nr - goal_r), abs(nc - goal_c)
+                h = max(dx, dy) + (root2 - 1.0) * min(dx, dy)
+                heapq.heappush(heap, (g_there + h, g_there, there))
+    if goal_i not in parent:
+        return None
+    cells = []
+    node = goal_i
+    while node != -1:
+        cells.append(divmod(node, cols))
+        node = parent[node]
+    return cells[::-1]
+
+
+# ---------------------------------------------------------------------- the map
+class OccupancyMap:
+    """Plan walls + obstacles and heat mapped from depth; planning grids derived on demand."""
+
+    def __init__(self, floor_plan: dict, config: NavigationConfig):
+        self.config = config
+        self.origin, self.shape = plan_grid_frame(floor_plan, config.resolution_m)
+        res = config.resolution_m
+        self.walls = rasterise_boxes(floor_plan["walls"], self.origin, res, self.shape)
+        x0, y0, x1, y1 = floor_plan["extent"]
+        xs, ys = self.cell_centres()
+        self.outside = (xs[None, :] < x0) | (xs[None, :] > x1) | (ys[:, None] < y0) | (ys[:, None] > y1)
+        self.wall_distance = ndimage.distance_transform_edt(~self.walls) * res
+        self.obstacle_hits = np.zeros(self.shape, np.int32)
+        self.floor_hits = np.zeros(self.shape, np.int32)
+        self.hot_hits = np.zeros(self.shape, np.int32)
+        self.virtual = np.zeros(self.shape, bool)
+        """Cells marked blocked where the robot was stranded (an obstacle depth did not show)."""
+        self._cache: dict | None = None
+
+    def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
+        rows, cols = self.shape
+        res = self.config.resolution_m
+        return (self.origin[0] + (np.arange(cols) + 0.5) * res,
+                self.origin[1] + (np.arange(rows) + 0.5) * res)  # fmt: skip
+
+    def cells_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, inside) of world points (N, 2)."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        res = self.config.resolution_m
+        col = np.floor((xy[:, 0] - self.origin[0]) / res).astype(int)
+        row = np.floor((xy[:, 1] - self.origin[1]) / res).astype(int)
+        inside = (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
+        return row, col, inside
+
+    def centre_of(self, cell: tuple[int, int]) -> np.ndarray:
+        res = self.config.resolution_m
+        return np.array([self.origin[0] + (cell[1] + 0.5) * res, self.origin[1] + (cell[0] + 0.5) * res])
+
+    def _count(self, grid: np.ndarray, xy: np.ndarray) -> None:
+        row, col, inside = self.cells_of(xy)
+        flat = np.bincount(row[inside] * self.shape[1] + col[inside], minlength=grid.size)
+        grid += flat.reshape(self.shape).astype(np.int32)
+
+    def add_scan(self, scan: Scan) -> None:
+        """Map one scan's obstacles, floor and heat (placed with the scan's pose estimate)."""
+        c = self.config
+        world = scan.world_points()  # (N, 3)
+        horizontal = np.hypot(scan.points[:, 0], scan.points[:, 1])
+        near = (horizontal < c.obstacle_max_range_m) & (horizontal > c.robot_radius_m + 0.05)
+        z = world[:, 2]
+        row, col, inside = self.cells_of(world[:, :2])
+        by_wall = np.zeros(len(world), bool)
+        by_wall[inside] = self.wall_distance[row[inside], col[inside]] < c.wall_ignore_m
+        obstacle = near & (z > c.obstacle_min_height_m) & (z < c.obstacle_max_height_m) & ~by_wall
+        floor = near & (np.abs(z) < 0.04)
+        self._count(self.obstacle_hits, world[obstacle, :2])
+        self._count(self.floor_hits, world[floor, :2])
+        hot = np.nan_to_num(scan.temperature_c, nan=-np.inf) > c.heat_threshold_c
+        if hot.any():
+            self._count(self.hot_hits, world[hot, :2])
+        self._cache = None
+
+    def mark_blocked(self, xy, radius_m: float) -> None:
+        xs, ys = self.cell_centres()
+        disc = np.hypot(xs[None, :] - xy[0], ys[:, None] - xy[1]) <= radius_m
+        self.virtual |= disc
+        self._cache = None
+
+    # -------------------------------------------------------------- derived grids
+    @property
+    def obstacles(self) -> np.ndarray:
+        """(rows, cols) bool mapped obstacle cells (not the plan's walls)."""
+        c = self.config
+        return (self.obstacle_hits >= c.obstacle_min_hits) & (
+            self.obstacle_hits >= c.floor_clear_fraction * self.floor_hits
+        )
+
+    @property
+    def hot(self) -> np.ndarray:
+        return self.hot_hits >= self.config.heat_min_points
+
+    def grids(self) -> dict:
+        """``blocked_walls`` (plan only), ``blocked_map`` (+ obstacles), ``heat`` (keep-out),
+        ``blocked`` (all), ``cost``; cached until the next scan."""
+        if self._cache is not None:
+            return self._cache
+        c, res = self.config, self.config.resolution_m
+        reach = c.robot_radius_m + c.clearance_margin_m
+        wall_clear = ndimage.distance_transform_edt(~self.walls) * res
+        solid = self.walls | self.obstacles | self.virtual
+        clear = ndimage.distance_transform_edt(~solid) * res if solid.any() else wall_clear
+        hot = self.hot
+        heat = (ndimage.distance_transform_edt(~hot) * res <= c.heat_keepout_m) if hot.any() else np.zeros(self.shape, bool)
+        blocked_walls = (wall_clear <= reach) | self.outside
+        blocked_map = (clear <= reach) | self.outside
+        cost = 1.0 + c.proximity_cost * np.clip(1.0 - (clear - reach) / c.proximity_range_m, 0.0, 1.0)
+        self._cache = {"blocked_walls": blocked_walls, "blocked_map": blocked_map, "heat": heat,
+                       "blocked": blocked_map | heat, "cost": cost}  # fmt: skip
+        return self._cache
+
+
+# ---------------------------------------------------------------------- the navigator
+class Navigator:
+    """Viewpoints from the floor plan; walks the robot to them over a mapped grid.
+
+    Attributes: ``occupancy`` (:class:`OccupancyMap`, for the report), ``path`` (the robot's
+    recorded samples ``{t, true: [x, y], estimate: [x, y]}``), ``planned_path`` ((N, 2) of the
+    last plan), ``timing`` (``planning`` wall s), ``room_status`` (room → ``searched`` or a reason).
+    """
+
+    def __init__(self, robot: Robot, floor_plan: dict, config: NavigationConfig | None = None,
+                 events: EventLog | None = None):  # fmt: skip
+        self.robot = robot
+        self.floor_plan = floor_plan
+        self.config = config or NavigationConfig()
+        self.events = events if events is not None else robot.events
+        self.occupancy = OccupancyMap(floor_plan, self.config)
+        self.planned_path = np.zeros((0, 2))
+        self.timing = {"planning": 0.0, "mapping": 0.0}
+        self.room_status: dict[str, str] = {}
+        self.replans = 0
+        self._viewpoints: list[Viewpoint] | None = None
+        robot.scan_listeners.append(self._on_scan)
+
+    @property
+    def path(self) -> list[dict]:
+        return self.robot.path
+
+    def _emit(self, kind: str, **fields) -> None:
+        if self.events is not None:
+            self.events.emit(kind, self.robot.sim_time, **fields)
+
+    def _on_scan(self, scan: Scan) -> None:
+        started = time.perf_counter()
+        self.occupancy.add_scan(scan)
+        self.timing["mapping"] += time.perf_counter() - started
+
+    # -------------------------------------------------------------- viewpoints
+    def viewpoints(self) -> list[Viewpoint]:
+        """One viewpoint per room (two in deep rooms), inside its doorway looking in, ordered as
+        a nearest-neighbour tour from the start. Only the plan is used."""
+        if self._viewpoints is not None:
+            return self._viewpoints
+        c = self.config
+        rooms = {r["name"]: r for r in self.floor_plan["rooms"]}
+        found: list[Viewpoint] = []
+        for name, room in rooms.items():
+            if name == "corridor":
+                continue
+            doors = [d for d in self.floor_plan["doorways"] if name in d["rooms"]]
+            if not doors:
+                self.room_status[name] = "no doorway on the floor plan"
+                continue
+            # the corridor's door first: that is the way the robot comes in
+            door = sorted(doors, key=lambda d: "corridor" not in d["rooms"])[0]
+            x0, y0, x1, y1 = room["rect"]
+            centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+            door_xy = np.asarray(door["center"], float)
+            if door["axis"] == "x":  # the door is in a wall along x: step in along ±y
+                inward = np.array([0.0, math.copysign(1.0, centre[1] - door_xy[1])])
+                depth = (y1 - y0)
+            else:
+                inward = np.array([math.copysign(1.0, centre[0] - door_xy[0]), 0.0])
+                depth = (x1 - x0)
+            inset = min(c.viewpoint_inset_m, 0.4 * depth)
+            yaw = math.atan2(inward[1], inward[0])
+            spots = [door_xy + inward * inset]
+            if depth > c.second_viewpoint_depth_m:
+                spots.append(door_xy + inward * (0.55 * depth))
+            for spot in spots:
+                found.append(Viewpoint(float(spot[0]), float(spot[1]), yaw, name,
+                                       tuple(c.viewpoint_pans), c.viewpoint_tilt))  # fmt: skip
+        ordered, here = [], self.robot.pose().xy
+        remaining = list(found)
+        while remaining:
+            k = int(np.argmin([np.hypot(v.x - here[0], v.y - here[1]) for v in remaining]))
+            ordered.append(remaining.pop(k))
+            here = np.array([ordered[-1].x, ordered[-1].y])
+        self._viewpoints = ordered
+        return ordered
+
+    # -------------------------------------------------------------- planning
+    def _nearest_free(self, blocked: np.ndarray, xy: np.ndarray, within_m: float):
+        row, col, inside = self.occupancy.cells_of(xy)
+        if not inside[0]:
+            return None
+        cell = (int(row[0]), int(col[0]))
+        if not blocked[cell]:
+            return cell
+        r = int(math.ceil(within_m / self.config.resolution_m))
+        r0, c0 = max(cell[0] - r, 0), max(cell[1] - r, 0)
+        window = ~blocked[r0 : cell[0] + r + 1, c0 : cell[1] + r + 1]
+        if not window.any():
+            return None
+        rr, cc = np.nonzero(window)
+        d = np.hypot(rr + r0 - cell[0], cc + c0 - cell[1])
+        k = int(np.argmin(d))
+        if d[k] * self.config.resolution_m > within_m:
+            return None
+        return (int(rr[k] + r0), int(cc[k] + c0))
+
+    def plan(self, start_xy, goal_xy, layer: str = "blocked") -> np.ndarray | None:
+        """(N, 2) world path from ``start_xy`` to (the free cell nearest) ``goal_xy`` on the
+        grid ``layer`` (``blocked``, or ``blocked_map`` / ``blocked_walls`` to explain a failure)."""
+        started = time.perf_counter()
+        try:
+            grids = self.occupancy.grids()
+            blocked = grids[layer]
+            # the robot may stand in an inflated margin (or heat, on entering the keep-out as the
+            # fire comes into view): leave by the nearest free cell
+            start = self._nearest_free(blocked, np.asarray(start_xy), 1.0)
+            goal = self._nearest_free(blocked, np.asarray(goal_xy), self.config.goal_search_m)
+            if start is None or goal is None:
+                return None
+            cells = astar(blocked, grids["cost"], start, goal)
+            if cells is None:
+                return None
+            points = np.array([self.occupancy.centre_of(cell) for cell in cells])
+            keep = np.unique(np.r_[np.arange(0, len(points), 3), len(points) - 1])  # 15 cm apart
+            return np.vstack([np.asarray(start_xy, float)[None], points[keep]])
+        finally:
+            self.timing["planning"] += time.perf_counter() - started
+
+    def _why_unreachable(self, start_xy, goal_xy) -> str:
+        if self.plan(start_xy, goal_xy, "blocked_map") is not None:
+            return (f"the way is within {self.config.heat_keepout_m:g} m of heat above "
+                    f"{self.config.heat_threshold_c:g} °C (fire)")  # fmt: skip
+        if self.plan(start_xy, goal_xy, "blocked_walls") is not None:
+            return "the way is blocked by obstacles mapped on the way (furniture or debris)"
+        return "not reachable on the floor plan"
+
+    def _path_blocked(self, robot: Robot) -> str | None:
+        """The abort check after each scan: is the path ahead now blocked on the map?"""
+        path = self.planned_path
+        if len(path) < 2:
+            return None
+        here = robot.pose().xy
+        ahead = np.hypot(*(path - here).T)
+        k = int(np.argmin(ahead))
+        along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(path[k:], axis=0).T))]
+        window = path[k:][(along > 0.3) & (along < self.config.blocked_check_m)]
+        if not len(window):
+            return None
+        grids = self.occupancy.grids()
+        row, col, inside = self.occupancy.cells_of(window)
+        if (grids["heat"][row[inside], col[inside]]).any():
+            return "heat ahead"
+        if (grids["blocked_map"][row[inside], col[inside]]).any():
+            return "obstacle ahead"
+        return None
+
+    # -------------------------------------------------------------- walking
+    def go_to(self, viewpoint: Viewpoint) -> GoResult:
+        """Walk to ``viewpoint`` (or the nearest free spot to it) and face its heading."""
+        c, robot = self.config, self.robot
+        goal = np.array([viewpoint.x, viewpoint.y])
+        reason = "too many re-plans"
+        for attempt in range(c.max_replans + 1):
+            here = robot.pose().xy
+            path = self.plan(here, goal)
+            if path is None:
+                reason = self._why_unreachable(here, goal)
+                self._emit("blocked", room=viewpoint.room, viewpoint=[viewpoint.x, viewpoint.y],
+                           reason=reason)  # fmt: skip
+                return self._fail(viewpoint, reason)
+            self.planned_path = path
+            if float(np.hypot(*(path[-1] - here))) <= c.reach_tolerance_m:
+                break
+            walk = robot.follow_path(path, stop_within_m=c.reach_tolerance_m * 0.75,
+                                     max_time_s=c.max_walk_s, abort=self._path_blocked)  # fmt: skip
+            if walk.reached:
+                break
+            if walk.reason == "stranded" and walk.stuck_at is not None:
+                # an obstacle the depth camera missed (low, dark or thin): block it and go round
+                yaw = robot.pose().yaw
+                ahead = np.asarray(walk.stuck_at) + 0.3 * np.array([math.cos(yaw), math.sin(yaw)])
+                self.occupancy.mark_blocked(ahead, c.stuck_obstacle_radius_m)
+            self.replans += 1
+            self._emit("replan", room=viewpoint.room, reason=walk.reason, attempt=attempt + 1,
+                       pose=robot.pose().as_dict())  # fmt: skip
+        else:
+            return self._fail(viewpoint, reason)
+        robot.turn_to(viewpoint.yaw)
+        self.room_status[viewpoint.room] = "searched"
+        return GoResult(True, None)
+
+    def _fail(self, viewpoint: Viewpoint, reason: str) -> GoResult:
+        if self.room_status.get(viewpoint.room) != "searched":
+            self.room_status[viewpoint.room] = reason
+            of_room = [v for v in self.viewpoints() if v.room == viewpoint.room]
+            if not of_room or of_room[-1] == viewpoint:  # the room's last chance has gone
+                self._emit("unsearched", room=viewpoint.room, reason=reason)
+        return GoResult(False, reason)
+
+    def unsearched(self) -> list[dict]:
+        """Rooms not searched, each ``{room, reason}`` (never visited: ``not attempted``)."""
+        rooms = [r["name"] for r in self.floor_plan["rooms"] if r["name"] != "corridor"]
+        out = []
+        for name in rooms:
+            status = self.room_status.get(name, "not attempted")
+            if status != "searched":
+                out.append({"room": name, "reason": status})
+        return out
+
+    def pose_error_summary(self) -> dict:
+        errors = np.asarray(self.robot.pose_errors, float)
+        if not errors.size:
+            return {"mean": None, "max": None, "n": 0}
+        return {"mean": float(errors.mean()), "max": float(errors.max()), "n": int(errors.size)}
+
+    def path_length_m(self) -> float:
+        true = np.array([p["true"] for p in self.robot.path]) if self.robot.path else np.zeros((0, 2))
+        return float(np.hypot(*np.diff(true, axis=0).T).sum()) if len(true) > 1 else 0.0
+
