@@ -10,14 +10,16 @@ from pathlib import Path
 from firebot.cli_options import add_out, add_resume, add_seed
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
+PIPELINES = ("paired", "paper", "visible", "thermal")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     det = subparsers.add_parser(
         "detect",
         help="find faces in a visible and/or thermal image (or folders of them)",
-        description="Detect faces. Both images -> Kalman-fused first; either alone works. "
-        "Single mode writes DIR/detections.json and DIR/overlay.png; folder mode writes "
+        description="Detect faces. Both images -> the paired pipeline by default (each camera "
+        "searched, boxes merged by weighted box fusion); --pipeline paper fuses the pair first "
+        "(the paper's order); either image alone works. Single mode writes DIR/detections.json and DIR/overlay.png; folder mode writes "
         "DIR/<stem>.json per image (pairs matched by file stem).",
     )
     det.add_argument("--visible", help="visible image file")
@@ -35,6 +37,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     det.add_argument(
         "--threshold", type=float, default=None, help="score threshold (default: the model's, 0.5)"
+    )
+    det.add_argument(
+        "--pipeline",
+        choices=list(PIPELINES),
+        default=None,
+        help="paired (default with both images): each camera, then weighted box fusion; "
+        "paper: Kalman-fuse, then detect; visible / thermal: that image only",
     )
     det.add_argument(
         "--no-refine",
@@ -186,9 +195,45 @@ def _write_detections(path: Path, detections) -> None:
     write_json(path, {"detections": [d.to_dict() for d in detections]})
 
 
+def resolve_pipeline(pipeline: str | None, has_visible: bool, has_thermal: bool) -> str:
+    """The pipeline to run: ``pipeline`` checked against the images given, or the default
+    (paired with both images, else the one camera given)."""
+    if pipeline is None:
+        if has_visible and has_thermal:
+            return "paired"
+        return "visible" if has_visible else "thermal"
+    needs = {
+        "paired": (True, True),
+        "paper": (True, True),
+        "visible": (True, False),
+        "thermal": (False, True),
+    }[pipeline]
+    if (needs[0] and not has_visible) or (needs[1] and not has_thermal):
+        wanted = " and ".join(
+            n for n, need in zip(("visible", "thermal"), needs, strict=True) if need
+        )
+        raise ValueError(f"--pipeline {pipeline} needs the {wanted} image(s)")
+    return pipeline
+
+
+def _run_pipeline(pipeline: str, detector, paired, vis, th):
+    """(detections, the grey frame to draw them on) of one image or pair."""
+    from firebot.detection.detector import prepare_frame
+
+    if pipeline == "paired":
+        return paired.detect(vis, th), prepare_frame(visible=vis)
+    if pipeline == "paper":
+        frame = prepare_frame(vis, th)
+        return detector.detect_frame(frame), frame
+    if pipeline == "visible":
+        return detector.detect(visible=vis), prepare_frame(visible=vis)
+    return detector.detect(thermal=th), prepare_frame(thermal=th)
+
+
 def run_detect(args: argparse.Namespace) -> int:
     from firebot._io import prepare_out_dir
-    from firebot.detection.detector import DetectConfig, Detector, draw_detections, prepare_frame
+    from firebot.detection.detector import DetectConfig, Detector, draw_detections
+    from firebot.detection.paired import PairedConfig, PairedDetector
     from firebot.imageio import load_image, save_png
 
     single = args.visible is not None or args.thermal is not None
@@ -202,17 +247,30 @@ def run_detect(args: argparse.Namespace) -> int:
         min_face=args.min_face, score_threshold=args.threshold, refine_boxes=not args.no_refine
     )
     detector = Detector.load(args.weights, config)  # loaded once for every image
-    out = prepare_out_dir(args.out)
+    paired_overrides = {"min_face": args.min_face}
+    if args.threshold is not None:
+        paired_overrides["score_threshold"] = args.threshold
+    paired = PairedDetector(detector, PairedConfig(**paired_overrides))
     if single:
-        vis = load_image(args.visible) if args.visible else None
-        th = load_image(args.thermal) if args.thermal else None
-        frame = prepare_frame(vis, th)
-        dets = detector.detect_frame(frame)
+        pipeline = resolve_pipeline(
+            args.pipeline, args.visible is not None, args.thermal is not None
+        )
+        out = prepare_out_dir(args.out)
+        vis = load_image(args.visible) if args.visible and pipeline != "thermal" else None
+        th = load_image(args.thermal) if args.thermal and pipeline != "visible" else None
+        dets, frame = _run_pipeline(pipeline, detector, paired, vis, th)
         _write_detections(out / "detections.json", dets)
         save_png(out / "overlay.png", draw_detections(frame, dets))
-        print(f"{len(dets)} face(s) -> {out / 'detections.json'}, {out / 'overlay.png'}")
+        print(
+            f"{len(dets)} face(s) ({pipeline}) -> {out / 'detections.json'}, {out / 'overlay.png'}"
+        )
         return 0
     vis_files, th_files = _images_by_stem(args.visible_dir), _images_by_stem(args.thermal_dir)
+    pipeline = resolve_pipeline(args.pipeline, bool(vis_files), bool(th_files))
+    if pipeline == "visible":
+        th_files = {}
+    elif pipeline == "thermal":
+        vis_files = {}
     if vis_files and th_files:
         stems = sorted(set(vis_files) & set(th_files))
         unmatched = sorted(set(vis_files) ^ set(th_files))
@@ -225,12 +283,13 @@ def run_detect(args: argparse.Namespace) -> int:
         stems = sorted(vis_files or th_files)
     if not stems:
         raise ValueError("no images (.png/.jpg/...) found in the given folder(s)")
+    out = prepare_out_dir(args.out)
     total = 0
     for stem in stems:
         vis = load_image(vis_files[stem]) if stem in vis_files else None
         th = load_image(th_files[stem]) if stem in th_files else None
-        dets = detector.detect(vis, th)
+        dets, _frame = _run_pipeline(pipeline, detector, paired, vis, th)
         _write_detections(out / f"{stem}.json", dets)
         total += len(dets)
-    print(f"{len(stems)} image(s), {total} face(s) -> {out}")
+    print(f"{len(stems)} image(s) ({pipeline}), {total} face(s) -> {out}")
     return 0

@@ -1,0 +1,208 @@
+"""Cluttered-frame benchmark (issue 11): AP, precision/recall and ms per frame per pipeline.
+
+Builds the cluttered set (``firebot.detection.evaluation.clutter``: validation-subject
+faces_rgbt pairs pasted at 24–120 px into held-out VIFB / TNO backgrounds, 640×480, visible and
+thermal registered), clean and at 10/20/30/40 % salt-and-pepper, and runs on every frame:
+
+- ``visible``: ``Detector.detect(visible=...)``;
+- ``thermal``: ``Detector.detect(thermal=...)`` (what ``firebot detect --thermal`` does: boxes
+  × 0.8, the thermal training convention) and ``thermal_box1``, the same detections at the
+  visible convention (× 1), so that the better single camera is not undersold;
+- ``paper``: the paper's order, ``Detector.detect(visible, thermal)`` (Kalman-fuse, then detect);
+- ``paired``: ``PairedDetector.detect(visible, thermal)`` (each camera, then weighted box
+  fusion); it reuses the visible and thermal searches above, so its time is theirs plus the
+  fusion;
+- ``haar``: OpenCV's Haar cascade on the visible image (24 px minimum, OpenCV's defaults).
+
+Every CNN pipeline searches faces from 24 px (the set's smallest). AP ranks every box down to
+the sweep threshold (0.05); precision and recall are counted at each pipeline's own default
+threshold (the model's 0.5; the paired pipeline's ``PairedConfig.score_threshold``). Times are
+medians over frames, one thread for torch and OpenCV, all methods in the same run.
+
+    python benchmarks/bench_detector_clutter.py --out runs/clutter [--seed 0] [--n-scenes 80]
+
+Writes ``clutter.csv``, ``clutter_ap.png``, ``config.json`` in ``--out`` and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+
+import numpy as np
+
+PIPELINES = ("visible", "thermal", "thermal_box1", "paper", "paired", "haar")
+
+
+def _arrays(detections) -> tuple[np.ndarray, np.ndarray]:
+    boxes = np.array([d.box for d in detections], np.float64).reshape(-1, 4)
+    return boxes, np.array([d.score for d in detections], np.float64)
+
+
+def _scale(boxes: np.ndarray, factor: float) -> np.ndarray:
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    half = (boxes[:, 2:] - boxes[:, :2]) / 2 * factor
+    return np.concatenate([centre - half, centre + half], axis=1)
+
+
+def run_frame(paired, haar, scene, min_face: float, sweep: float) -> dict:
+    """Each pipeline's (boxes, scores) and seconds on one scene."""
+    from firebot.detection.boxes import THERMAL_BOX_CONTEXT
+
+    detector = paired.detector
+    common = {"score_threshold": sweep, "min_face": min_face}
+    out, seconds = {}, {}
+    start = time.perf_counter()
+    out["visible"] = _arrays(detector.detect_frame(scene.visible, box_scale=1.0, **common))
+    seconds["visible"] = time.perf_counter() - start
+    start = time.perf_counter()
+    thermal = _arrays(detector.detect_frame(scene.thermal, box_scale=1.0, **common))
+    seconds["thermal"] = seconds["thermal_box1"] = time.perf_counter() - start
+    out["thermal_box1"] = thermal
+    out["thermal"] = (_scale(thermal[0], 1.0 / THERMAL_BOX_CONTEXT), thermal[1])
+    start = time.perf_counter()
+    out["paper"] = _arrays(detector.detect(scene.visible, scene.thermal, **common))
+    seconds["paper"] = time.perf_counter() - start
+    start = time.perf_counter()
+    out["paired"] = paired.fuse(out["visible"], thermal)
+    seconds["paired"] = seconds["visible"] + seconds["thermal"] + time.perf_counter() - start
+    start = time.perf_counter()
+    out["haar"] = haar(scene.visible)
+    seconds["haar"] = time.perf_counter() - start
+    return {"predictions": out, "seconds": seconds}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--seed", type=int, default=0, help="draw of the set (0: the benchmark)")
+    parser.add_argument("--n-scenes", type=int, default=80, help="frames per noise level")
+    parser.add_argument(
+        "--levels", default="0,0.1,0.2,0.3,0.4", help="salt-and-pepper densities, comma-separated"
+    )
+    parser.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
+    parser.add_argument("--weights", default=None, help="detector weights (default: shipped)")
+    args = parser.parse_args(argv)
+
+    import cv2
+    import torch
+
+    from firebot._io import prepare_out_dir, save_figure, write_csv, write_json
+    from firebot.detection.evaluation.cascades import HaarCascadeDetector
+    from firebot.detection.evaluation.clutter import (
+        CLUTTER_MIN_FACE,
+        ClutterConfig,
+        load_clutter_sets,
+    )
+    from firebot.detection.evaluation.metrics import evaluate_detections
+    from firebot.detection.paired import PairedDetector
+
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    # Denormal weights slow every multiply on some CPUs 14-30x (issue 11, item 2). Flushing is
+    # set here so this benchmark's accuracy figures do not wait for it; it changes no score
+    # beyond float rounding of subnormal values.
+    torch.set_flush_denormal(True)
+    levels = tuple(float(v) for v in args.levels.split(","))
+    config = ClutterConfig(n_scenes=args.n_scenes, noise_levels=levels)
+    sets = load_clutter_sets(args.data, config, seed=args.seed)
+    paired = PairedDetector.load(args.weights)
+    haar = HaarCascadeDetector()
+    sweep = paired.config.sweep_threshold
+    thresholds = {name: paired.detector.threshold for name in PIPELINES}
+    thresholds["paired"] = paired.config.score_threshold
+    thresholds["haar"] = -np.inf
+    out = prepare_out_dir(args.out)
+
+    rows = []
+    for level in levels:
+        scenes = sets[level]
+        frames = [run_frame(paired, haar, s, CLUTTER_MIN_FACE, sweep) for s in scenes]
+        gts = [s.boxes for s in scenes]
+        for name in PIPELINES:
+            predictions = [f["predictions"][name] for f in frames]
+            strict = evaluate_detections(predictions, gts, 0.5, thresholds[name])
+            loose = evaluate_detections(predictions, gts, 0.3, thresholds[name])
+            rows.append(
+                {
+                    "noise": level,
+                    "pipeline": name,
+                    "ap_iou_0.5": round(strict.ap, 4),
+                    "ap_iou_0.3": round(loose.ap, 4),
+                    "precision": round(strict.precision, 4),
+                    "recall": round(strict.recall, 4),
+                    "threshold": thresholds[name],
+                    "detections": strict.n_detections,
+                    "faces": strict.n_ground_truth,
+                    "ms_per_frame": round(
+                        1000 * float(np.median([f["seconds"][name] for f in frames])), 1
+                    ),
+                }
+            )
+        print(f"noise {level:.0%}: {len(scenes)} frames done", file=sys.stderr, flush=True)
+
+    write_csv(out / "clutter.csv", rows)
+    write_json(
+        out / "config.json",
+        {
+            "seed": args.seed,
+            "clutter": config,
+            "paired": paired.config,
+            "min_face": CLUTTER_MIN_FACE,
+            "sweep_threshold": sweep,
+            "weights": args.weights or "shipped",
+            "machine": f"{platform.machine()}, {platform.processor() or '?'}, 1 thread",
+            "measured_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+        },
+    )
+    save_figure(plot_ap(rows, levels), out / "clutter_ap.png")
+    print(markdown(rows, levels))
+    return 0
+
+
+def plot_ap(rows: list[dict], levels) -> object:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, key in zip(axes, ("ap_iou_0.5", "ap_iou_0.3"), strict=True):
+        for name in PIPELINES:
+            ys = [
+                r[key]
+                for level in levels
+                for r in rows
+                if r["pipeline"] == name and r["noise"] == level
+            ]
+            ax.plot([100 * v for v in levels], ys, marker="o", label=name)
+        ax.set_xlabel("salt-and-pepper density (%)")
+        ax.set_title(f"AP@{key[-3:]}, cluttered 640×480 frames")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("average precision")
+    axes[0].set_ylim(0, 1.02)
+    axes[1].legend(loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def markdown(rows: list[dict], levels) -> str:
+    lines = [
+        "| noise | pipeline | AP@0.5 | AP@0.3 | precision | recall | threshold | ms / frame |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for level in levels:
+        for r in (r for r in rows if r["noise"] == level):
+            thr = "—" if r["threshold"] == -np.inf else f"{r['threshold']:.2f}"
+            lines.append(
+                f"| {level:.0%} | {r['pipeline']} | **{r['ap_iou_0.5']:.3f}** | "
+                f"{r['ap_iou_0.3']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} | {thr} | "
+                f"{r['ms_per_frame']:.0f} |"
+            )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

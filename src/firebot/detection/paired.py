@@ -1,0 +1,288 @@
+"""Paired detection: each camera searched on its own, the boxes merged (late fusion).
+
+The paper fuses the visible and thermal frames first (Kalman, per pixel) and searches the fused
+frame. On cluttered frames that loses what the detector needs: a fused face is neither a
+visible face nor a thermal one, and the fused frame scored well below the visible camera alone
+(``benchmarks/RESULTS.md``, cluttered frames). The paired pipeline keeps both views:
+
+1. the detector searches the visible frame and the registered thermal frame separately, down
+   to a low ``sweep_threshold`` (``Detector.detect_frame``; the same network, box refiner and
+   NMS as ``detect``);
+2. **weighted box fusion** (WBF; Solovyev, Wang & Gabruseva, "Weighted boxes fusion",
+   Image and Vision Computing 2021) clusters the boxes of both cameras by IoU, and each cluster
+   becomes one box: the coordinates averaged with weights source weight × score, the score the
+   weighted mean of each camera's best score in the cluster, a camera without a box there
+   counting 0. A face both cameras see outranks one only a camera sees; a visible face the
+   thermal camera misses keeps ``visible_weight`` of its score, so it is still found;
+3. a box containing two or more confident boxes (one spanning two people) is dropped, then
+   ordinary NMS removes overlaps between clusters.
+
+Boxes follow the visible convention (the refined facial region) for both cameras: the thermal
+frame of a registered pair is searched with ``box_scale=1``. With one image only, ``detect``
+is the plain detector on that image (thermal boxes in the thermal convention, × 0.8).
+
+The weights, the IoU and the default threshold were chosen on the tuning draw of the cluttered
+set (``evaluation.clutter.TUNING_SEED``), never on the benchmark draw.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from firebot.detection.boxes import as_boxes, box_iou, nms
+from firebot.detection.detector import Detection, Detector, prepare_frame
+
+BoxMap = tuple[float, float, float, float]
+"""(width ×, height ×, centre x shift / width, centre y shift / height) applied to a box."""
+
+
+@dataclass
+class PairedConfig:
+    """Late-fusion options (chosen on the clutter set's tuning draw, see the module doc)."""
+
+    score_threshold: float = 0.5
+    """Report fused boxes scoring at least this: the shipped operating point (see README)."""
+    sweep_threshold: float = 0.05
+    """Each camera's detector keeps boxes down to this score before fusion."""
+    visible_weight: float = 0.5
+    """Weight of the visible camera's best score in a cluster's score."""
+    thermal_weight: float = 0.5
+    """Weight of the thermal camera's best score in a cluster's score."""
+    visible_box_weight: float = 0.0
+    """Weight of the visible boxes in a cluster's coordinates (× score). 0: a cluster with a
+    thermal box takes the thermal box, and a visible box only stands alone."""
+    thermal_box_weight: float = 1.0
+    """Weight of the thermal boxes in a cluster's coordinates (× score)."""
+    wbf_iou: float = 0.3
+    """Boxes of the two cameras overlapping by at least this IoU are one face."""
+    refine: bool = False
+    """Run the box refiner on each camera's windows. Off: on the tuning draw the refiner's
+    boxes (trained on frontal LFW faces and skin-tight thermal boxes) scatter more than the
+    raw windows mapped by ``visible_box_map`` / ``thermal_box_map``."""
+    visible_box_map: BoxMap = (1.17, 1.02, 0.0, -0.056)
+    """Maps a visible window onto the face box (median over matched faces of the tuning draw,
+    ``evaluation.clutter.fit_box_map``)."""
+    thermal_box_map: BoxMap = (0.94, 0.81, 0.0, -0.027)
+    """Maps a thermal window onto the face box (as ``visible_box_map``)."""
+    containment_fraction: float = 0.7
+    """A box counts as inside another when this fraction of its area lies within it."""
+    containment_count: int = 2
+    """Drop a box that contains at least this many confident boxes (0: never)."""
+    nms_iou: float = 0.3
+    """After fusion: drop a box overlapping a better one by more than this IoU."""
+    nms_containment: float = 0.6
+    """After fusion: drop a box lying more than this fraction inside a better one."""
+    min_face: float | None = None
+    """Smallest face width searched in each camera (None: the detector's default)."""
+
+    def __post_init__(self):
+        for name in (
+            "visible_weight",
+            "thermal_weight",
+            "visible_box_weight",
+            "thermal_box_weight",
+        ):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.visible_weight + self.thermal_weight <= 0:
+            raise ValueError("at least one camera score weight must be positive")
+        if not 0.0 < self.wbf_iou <= 1.0:
+            raise ValueError(f"wbf_iou must be in (0, 1], got {self.wbf_iou}")
+        if not 0.0 <= self.sweep_threshold <= 1.0:
+            raise ValueError(f"sweep_threshold must be in [0, 1], got {self.sweep_threshold}")
+        for name in ("visible_box_map", "thermal_box_map"):
+            box_map = tuple(float(v) for v in getattr(self, name))
+            if len(box_map) != 4 or box_map[0] <= 0 or box_map[1] <= 0:
+                raise ValueError(f"{name} must be (width ×, height ×, dx, dy) with positive scales")
+            setattr(self, name, box_map)
+
+
+def map_boxes(boxes: np.ndarray, box_map: BoxMap) -> np.ndarray:
+    """Boxes (N, 4) rescaled about their shifted centres by ``box_map`` (see ``BoxMap``)."""
+    boxes = as_boxes(boxes)
+    scale_x, scale_y, shift_x, shift_y = box_map
+    size = boxes[:, 2:] - boxes[:, :2]
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2 + np.array([shift_x, shift_y]) * size
+    half = size * np.array([scale_x, scale_y]) / 2
+    return np.concatenate([centre - half, centre + half], axis=1)
+
+
+def weighted_box_fusion(
+    boxes: Sequence[np.ndarray],
+    scores: Sequence[np.ndarray],
+    weights: Sequence[float],
+    iou: float = 0.4,
+    box_weights: Sequence[float] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Merge the boxes of several sources: (boxes (K, 4), scores (K,), support (K, S)).
+
+    ``boxes[s]`` (N_s, 4) and ``scores[s]`` (N_s,) are source s's detections. Clusters are
+    grown greedily from the best remaining box: every box with IoU >= ``iou`` with it joins
+    (vectorised over boxes; one iteration per cluster). A cluster's box is the mean of its
+    members weighted by ``box_weights[s]`` (default: ``weights``) × score; its score is
+    Σ_s w_s · (best score of source s in the cluster) / Σ_s w_s, so a source without a member
+    contributes 0. ``support[k, s]`` is source s's best score in cluster k (0 when absent).
+    """
+    if not (len(boxes) == len(scores) == len(weights)) or not boxes:
+        raise ValueError("give one boxes array, one scores array and one weight per source")
+    weights = np.asarray(weights, dtype=np.float64)
+    if np.any(weights < 0) or weights.sum() <= 0:
+        raise ValueError(f"source weights must be >= 0 with a positive sum, got {weights}")
+    all_boxes = [as_boxes(b, f"boxes of source {s}") for s, b in enumerate(boxes)]
+    all_scores = [np.asarray(sc, np.float64).reshape(-1) for sc in scores]
+    for s, (b, sc) in enumerate(zip(all_boxes, all_scores, strict=True)):
+        if len(b) != len(sc):
+            raise ValueError(f"source {s}: {len(b)} boxes but {len(sc)} scores")
+    n_sources = len(all_boxes)
+    box = np.concatenate(all_boxes)
+    score = np.concatenate(all_scores)
+    source = np.concatenate([np.full(len(b), s) for s, b in enumerate(all_boxes)])
+    if len(box) == 0:
+        return np.zeros((0, 4)), np.zeros(0), np.zeros((0, n_sources))
+    overlap = box_iou(box, box)  # (N, N)
+    coord = weights if box_weights is None else np.asarray(box_weights, dtype=np.float64)
+    if coord.shape != weights.shape or np.any(coord < 0):
+        raise ValueError(f"give one box weight >= 0 per source, got {box_weights}")
+    # (+1e-12: a cluster of zero-weight members still averages to a box.)
+    member_weight = coord[source] * np.maximum(score, 1e-6) + 1e-12
+    remaining = np.ones(len(box), dtype=bool)
+    order = np.argsort(-score, kind="stable")
+    fused_boxes, support = [], []
+    for seed in order:
+        if not remaining[seed]:
+            continue
+        members = remaining & (overlap[seed] >= iou)
+        members[seed] = True
+        remaining &= ~members
+        w = member_weight[members]
+        fused_boxes.append((box[members] * w[:, None]).sum(0) / w.sum())
+        best = np.zeros(n_sources)
+        np.maximum.at(best, source[members], score[members])
+        support.append(best)
+    support = np.array(support)
+    fused_scores = support @ weights / weights.sum()
+    return np.array(fused_boxes), fused_scores, support
+
+
+def spanning_boxes(
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    confident: float,
+    fraction: float = 0.7,
+    count: int = 2,
+) -> np.ndarray:
+    """Flags (N,): boxes that contain at least ``count`` other boxes scoring >= ``confident``,
+    each lying at least ``fraction`` inside it (a box spanning two people)."""
+    boxes = as_boxes(boxes)
+    scores = np.asarray(scores, np.float64).reshape(-1)
+    if count <= 0 or len(boxes) < count + 1:
+        return np.zeros(len(boxes), dtype=bool)
+    x0 = np.maximum(boxes[:, None, 0], boxes[None, :, 0])
+    y0 = np.maximum(boxes[:, None, 1], boxes[None, :, 1])
+    x1 = np.minimum(boxes[:, None, 2], boxes[None, :, 2])
+    y1 = np.minimum(boxes[:, None, 3], boxes[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)  # (N, N): i holds j
+    area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    inside = inter / np.maximum(area[None, :], 1e-12) >= fraction  # j lies inside i
+    np.fill_diagonal(inside, False)
+    inside &= (scores[None, :] >= confident) & (area[None, :] < area[:, None])
+    return inside.sum(axis=1) >= count
+
+
+class PairedDetector:
+    """The paired (late-fusion) pipeline around a loaded :class:`Detector`."""
+
+    def __init__(self, detector: Detector | None = None, config: PairedConfig | None = None):
+        self.detector = detector if detector is not None else Detector.load()
+        self.config = config or PairedConfig()
+
+    @classmethod
+    def load(cls, path=None, config: PairedConfig | None = None, **detector_kwargs):
+        """``Detector.load(path, **detector_kwargs)`` wrapped in the paired pipeline."""
+        return cls(Detector.load(path, **detector_kwargs), config)
+
+    def camera_boxes(
+        self, frame: np.ndarray, config: PairedConfig | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One camera's (boxes (N, 4), scores (N,)) down to ``sweep_threshold``, unmapped."""
+        cfg = config or self.config
+        overrides = {
+            "score_threshold": cfg.sweep_threshold,
+            "box_scale": 1.0,
+            "refine_boxes": cfg.refine,
+        }
+        if cfg.min_face is not None:
+            overrides["min_face"] = cfg.min_face
+        found = self.detector.detect_frame(frame, **overrides)
+        boxes = np.array([d.box for d in found], np.float64).reshape(-1, 4)
+        return boxes, np.array([d.score for d in found], np.float64)
+
+    def fuse(
+        self,
+        visible: tuple[np.ndarray, np.ndarray],
+        thermal: tuple[np.ndarray, np.ndarray],
+        config: PairedConfig | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Fused (boxes, scores), best first and unthresholded, of each camera's
+        (boxes, scores) as ``camera_boxes`` returns them."""
+        cfg = config or self.config
+        boxes, scores, _support = weighted_box_fusion(
+            [
+                map_boxes(visible[0], cfg.visible_box_map),
+                map_boxes(thermal[0], cfg.thermal_box_map),
+            ],
+            [visible[1], thermal[1]],
+            [cfg.visible_weight, cfg.thermal_weight],
+            cfg.wbf_iou,
+            box_weights=[cfg.visible_box_weight, cfg.thermal_box_weight],
+        )
+        if len(boxes) == 0:
+            return boxes, scores
+        spanning = spanning_boxes(
+            boxes, scores, cfg.score_threshold, cfg.containment_fraction, cfg.containment_count
+        )
+        boxes, scores = boxes[~spanning], scores[~spanning]
+        keep = nms(boxes, scores, cfg.nms_iou, None, cfg.nms_containment)
+        return boxes[keep], scores[keep]
+
+    def detect(self, visible=None, thermal=None, **overrides) -> list[Detection]:
+        """Faces in a registered visible/thermal pair (either alone: the plain detector).
+
+        Keyword overrides are ``PairedConfig`` fields (``score_threshold=0.05`` for a
+        precision–recall sweep)."""
+        cfg = _override(self.config, overrides)
+        if visible is None or thermal is None:
+            single = {"score_threshold": cfg.score_threshold}
+            if cfg.min_face is not None:
+                single["min_face"] = cfg.min_face
+            return self.detector.detect(visible, thermal, **single)
+        v = prepare_frame(visible=visible)
+        t = prepare_frame(thermal=thermal)
+        if v.shape != t.shape:
+            raise ValueError(
+                f"thermal image size {t.shape[0]}×{t.shape[1]} (rows × columns) does not match "
+                f"visible image size {v.shape[0]}×{v.shape[1]}; register the pair first"
+            )
+        boxes, scores = self.fuse(self.camera_boxes(v, cfg), self.camera_boxes(t, cfg), cfg)
+        keep = scores >= cfg.score_threshold
+        return [
+            Detection(tuple(float(c) for c in b), float(s))
+            for b, s in zip(boxes[keep], scores[keep], strict=True)
+        ]
+
+
+def _override(config: PairedConfig, overrides: dict) -> PairedConfig:
+    if not overrides:
+        return config
+    known = {f.name for f in dataclasses.fields(PairedConfig)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TypeError(f"unknown paired option(s) {unknown}; known: {sorted(known)}")
+    return dataclasses.replace(config, **overrides)
+
+
+__all__ = ["PairedConfig", "PairedDetector", "spanning_boxes", "weighted_box_fusion"]

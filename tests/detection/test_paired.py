@@ -1,0 +1,205 @@
+"""The paired pipeline: weighted box fusion, spanning-box suppression, real detections, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from firebot.detection.paired import (
+    PairedConfig,
+    PairedDetector,
+    map_boxes,
+    spanning_boxes,
+    weighted_box_fusion,
+)
+
+
+def _slow_wbf(boxes, scores, weights, iou, box_weights):
+    """Reference: the same greedy clustering written box by box."""
+    from firebot.detection.boxes import box_iou
+
+    items = [
+        (float(s), src, np.asarray(b, float))
+        for src, (bs, ss) in enumerate(zip(boxes, scores, strict=True))
+        for b, s in zip(bs, ss, strict=True)
+    ]
+    order = sorted(range(len(items)), key=lambda k: -items[k][0])
+    used = [False] * len(items)
+    out_boxes, out_scores = [], []
+    for k in order:
+        if used[k]:
+            continue
+        members = [
+            j
+            for j in range(len(items))
+            if not used[j]
+            and (j == k or box_iou(items[k][2][None], items[j][2][None])[0, 0] >= iou)
+        ]
+        for j in members:
+            used[j] = True
+        w = np.array([box_weights[items[j][1]] * max(items[j][0], 1e-6) + 1e-12 for j in members])
+        out_boxes.append(sum(wj * items[j][2] for wj, j in zip(w, members, strict=True)) / w.sum())
+        best = [
+            max([items[j][0] for j in members if items[j][1] == s], default=0.0) for s in (0, 1)
+        ]
+        out_scores.append(float(np.dot(best, weights) / np.sum(weights)))
+    return np.array(out_boxes).reshape(-1, 4), np.array(out_scores)
+
+
+def test_wbf_known_answer():
+    """Two cameras agreeing on a face give one box (score-weighted mean) scored by both;
+    a face one camera alone sees keeps that camera's weight of its score."""
+    visible = (np.array([[0.0, 0, 10, 10], [50, 50, 60, 60]]), np.array([0.9, 0.8]))
+    thermal = (np.array([[1.0, 1, 11, 11]]), np.array([0.6]))
+    boxes, scores, support = weighted_box_fusion(
+        [visible[0], thermal[0]], [visible[1], thermal[1]], [0.5, 0.5], iou=0.3
+    )
+    assert len(boxes) == 2
+    np.testing.assert_allclose(
+        boxes[0], (0.9 * np.r_[0, 0, 10, 10] + 0.6 * np.r_[1, 1, 11, 11]) / 1.5
+    )
+    np.testing.assert_allclose(scores, [0.75, 0.4])
+    np.testing.assert_allclose(support, [[0.9, 0.6], [0.8, 0.0]])
+    # Box weights 0 / 1: an agreeing cluster takes the thermal box, a lone visible box stays.
+    boxes, _, _ = weighted_box_fusion(
+        [visible[0], thermal[0]], [visible[1], thermal[1]], [0.5, 0.5], 0.3, [0.0, 1.0]
+    )
+    np.testing.assert_allclose(boxes, [[1, 1, 11, 11], [50, 50, 60, 60]], atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_wbf_equals_slow_reference(seed):
+    """The vectorised fusion equals a box-by-box reference on random detections."""
+    rng = np.random.default_rng(seed)
+
+    def random_boxes(n):
+        xy = rng.uniform(0, 200, (n, 2))
+        wh = rng.uniform(20, 60, (n, 2))
+        return np.concatenate([xy, xy + wh], axis=1), rng.uniform(0.05, 1, n)
+
+    (bv, sv), (bt, st) = random_boxes(15), random_boxes(12)
+    fast_b, fast_s, _ = weighted_box_fusion([bv, bt], [sv, st], [0.6, 0.4], 0.3, [0.2, 0.8])
+    slow_b, slow_s = _slow_wbf([bv, bt], [sv, st], [0.6, 0.4], 0.3, [0.2, 0.8])
+    np.testing.assert_allclose(fast_b, slow_b, atol=1e-9)
+    np.testing.assert_allclose(fast_s, slow_s, atol=1e-12)
+
+
+def test_wbf_bad_input():
+    """Mismatched lists, box/score counts and negative weights are refused."""
+    box = np.array([[0.0, 0, 1, 1]])
+    with pytest.raises(ValueError, match="one weight per source"):
+        weighted_box_fusion([box], [np.ones(1)], [1.0, 1.0])
+    with pytest.raises(ValueError, match="1 boxes but 2 scores"):
+        weighted_box_fusion([box], [np.ones(2)], [1.0])
+    with pytest.raises(ValueError, match=">= 0"):
+        weighted_box_fusion([box], [np.ones(1)], [-1.0])
+    empty = weighted_box_fusion([np.zeros((0, 4))] * 2, [np.zeros(0)] * 2, [1, 1])
+    assert empty[0].shape == (0, 4) and empty[1].shape == (0,)
+
+
+def test_spanning_box_dropped_only_with_two_confident_inside():
+    """A box around two confident faces is flagged; one face inside, or two unconfident
+    ones, is not."""
+    faces = np.array([[10.0, 10, 40, 40], [60, 10, 90, 40]])
+    span = np.array([[5.0, 5, 95, 45]])
+    boxes = np.concatenate([faces, span])
+    assert spanning_boxes(boxes, np.array([0.9, 0.9, 0.95]), 0.5).tolist() == [
+        False,
+        False,
+        True,
+    ]
+    assert not spanning_boxes(boxes, np.array([0.9, 0.3, 0.95]), 0.5).any()
+    assert not spanning_boxes(boxes[[0, 2]], np.array([0.9, 0.95]), 0.5).any()
+
+
+def test_map_boxes_and_config_errors():
+    """A box map rescales about the shifted centre; bad settings name the field."""
+    np.testing.assert_allclose(
+        map_boxes(np.array([[0.0, 0, 10, 20]]), (2.0, 0.5, 0.0, 0.1)), [[-5, 7, 15, 17]]
+    )
+    with pytest.raises(ValueError, match="visible_weight"):
+        PairedConfig(visible_weight=-1)
+    with pytest.raises(ValueError, match="wbf_iou"):
+        PairedConfig(wbf_iou=0)
+    with pytest.raises(ValueError, match="thermal_box_map"):
+        PairedConfig(thermal_box_map=(0.0, 1.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def paired():
+    return PairedDetector.load()
+
+
+@pytest.fixture(scope="module")
+def clutter_scenes(shared_data):
+    from firebot.detection.evaluation.clutter import ClutterConfig, load_clutter_sets
+
+    config = ClutterConfig(n_scenes=6, noise_levels=(0.0,))
+    return load_clutter_sets(shared_data, config, seed=0)[0.0]
+
+
+@pytest.mark.shared_data
+def test_paired_finds_pasted_faces_deterministically(paired, clutter_scenes):
+    """On real cluttered pairs the paired pipeline finds most pasted faces at IoU >= 0.5,
+    and the same pair gives the same detections."""
+    from firebot.detection.boxes import box_iou
+
+    found = total = 0
+    for scene in clutter_scenes:
+        dets = paired.detect(scene.visible, scene.thermal, min_face=24)
+        boxes = np.array([d.box for d in dets]).reshape(-1, 4)
+        if len(boxes):
+            found += int((box_iou(scene.boxes, boxes).max(axis=1) >= 0.5).sum())
+        total += len(scene.boxes)
+    assert found >= 0.8 * total
+    scene = clutter_scenes[0]
+    assert paired.detect(scene.visible, scene.thermal) == paired.detect(
+        scene.visible, scene.thermal
+    )
+
+
+@pytest.mark.shared_data
+def test_paired_bad_input_and_single_camera(paired, clutter_scenes):
+    """Pairs of different shapes are refused; one image alone is the plain detector."""
+    scene = clutter_scenes[0]
+    with pytest.raises(ValueError, match="does not match visible image size"):
+        paired.detect(scene.visible, scene.thermal[:-10])
+    with pytest.raises(TypeError, match="unknown paired option"):
+        paired.detect(scene.visible, scene.thermal, bogus=1)
+    alone = paired.detect(visible=scene.visible)
+    assert alone == paired.detector.detect(visible=scene.visible)
+
+
+@pytest.mark.shared_data
+def test_cli_pipelines(shared_data, clutter_scenes, tmp_path):
+    """`firebot detect` runs the paired pipeline by default with both images, `--pipeline
+    paper` gives the fuse-then-detect detections, and a pipeline missing its image fails."""
+    from firebot.cli import main
+    from firebot.detection.detector import Detector, prepare_frame
+    from firebot.imageio import save_png, to_uint8
+
+    scene = clutter_scenes[1]
+    vis, th = tmp_path / "v.png", tmp_path / "t.png"
+    save_png(vis, to_uint8(scene.visible))
+    save_png(th, to_uint8(scene.thermal))
+    args = ["detect", "--visible", str(vis), "--thermal", str(th)]
+    assert main([*args, "--out", str(tmp_path / "paired")]) == 0
+    assert main([*args, "--pipeline", "paper", "--out", str(tmp_path / "paper")]) == 0
+    from firebot.imageio import load_image
+
+    paired_dets = json.loads((tmp_path / "paired" / "detections.json").read_text())["detections"]
+    expected = PairedDetector().detect(load_image(vis), load_image(th))
+    assert [d["box"] for d in paired_dets] == [e.to_dict()["box"] for e in expected]
+    paper = json.loads((tmp_path / "paper" / "detections.json").read_text())["detections"]
+    fused = prepare_frame(load_image(vis), load_image(th))
+    assert [d["box"] for d in paper] == [
+        d.to_dict()["box"] for d in Detector.load().detect_frame(fused)
+    ]
+    assert (
+        main(
+            ["detect", "--visible", str(vis), "--pipeline", "thermal", "--out", str(tmp_path / "x")]
+        )
+        == 2
+    )
