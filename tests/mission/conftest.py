@@ -1,88 +1,14 @@
-"""Mission test helpers: a stand-in navigator that places the real robot at chosen viewpoints.
-
-The real ``Navigator`` walks there with the gaits; these tests are about perception and the
-report, so the stand-in puts the torso at the viewpoint (the free joint's qpos) and the robot
-runs with the oracle pose (its estimator never saw the jump).
-"""
+"""Mission test fixtures: the detector, loaded once, and one shared stand-in mission."""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+import sys
+from pathlib import Path
 
-import numpy as np
 import pytest
 
-from firebot.sim.cameras import viewpoint_poses
-
-
-@dataclass(frozen=True)
-class Viewpoint:
-    x: float
-    y: float
-    yaw: float
-    room: str
-    pans: tuple[float, ...]
-    tilt: float
-
-
-@dataclass(frozen=True)
-class GoResult:
-    reached: bool
-    reason: str | None = None
-
-
-class TeleportNavigator:
-    """Viewpoints 1.5–2.5 m from survivors' faces (``sim.cameras.viewpoint_poses``), reached by
-    placing the torso there."""
-
-    def __init__(self, robot, building, events=None, n: int = 2, pans=(0.0,)):
-        self.robot, self.building = robot, building
-        poses = viewpoint_poses(building, robot.physics.data, n + 1, seed=0)[1:]
-        self._viewpoints = [
-            Viewpoint(float(p[0]), float(p[1]), float(yaw), _room_of(building, p), tuple(pans), tilt)
-            for p, yaw, tilt in poses
-        ]
-        self.timing = {"planning": 0.0}
-        self.path = []
-
-    def viewpoints(self):
-        return list(self._viewpoints)
-
-    def go_to(self, vp):
-        self.robot.physics.set_torso_pose(
-            np.array([vp.x, vp.y, 0.1]), np.array([math.cos(vp.yaw / 2), 0, 0, math.sin(vp.yaw / 2)])
-        )
-        return GoResult(True)
-
-    def unsearched(self):
-        return [{"room": r.name, "reason": "stand-in navigator visits survivors' rooms only"}
-                for r in self.building.layout.rooms
-                if r.name not in {v.room for v in self._viewpoints}]  # fmt: skip
-
-    def floor_coverage(self):
-        return None
-
-
-def _room_of(building, p) -> str:
-    for room in (*building.layout.rooms, building.layout.corridor):
-        x0, y0, x1, y1 = room.rect
-        if x0 <= p[0] <= x1 and y0 <= p[1] <= y1:
-            return room.name
-    return "outside"
-
-
-def teleport_factory(n: int = 2, pans=(0.0,)):
-    def make(robot, building, events):
-        return TeleportNavigator(robot, building, events, n=n, pans=pans)
-
-    return make
-
-
-def oracle_robot(building, config, events):
-    from firebot.mission.robot import Robot
-
-    return Robot(building, seed=config.seed, oracle_pose=True, events=events)
+sys.path.insert(0, str(Path(__file__).parent))  # the suite imports in importlib mode
+from standin import run_standin  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -90,3 +16,11 @@ def detector():
     from firebot.detection.detector import Detector
 
     return Detector.load()
+
+
+@pytest.fixture(scope="session")
+def mission_run(tmp_path_factory, detector):
+    """One stand-in mission of seed 0 (two viewpoints), shared by the report tests."""
+    out = tmp_path_factory.mktemp("mission") / "run"
+    results = run_standin(out, detector=detector)
+    return out, results

@@ -1,0 +1,195 @@
+"""``firebot mission`` (one rescue mission) and ``firebot mission sweep`` (many seeds in parallel).
+
+``firebot mission --seed S --out DIR [--smoke none|light|dense] [--faces DIR] [--oracle-pose]
+[--overwrite]`` writes DIR/results.json, events.jsonl, report.html (+ PNGs) and view.gif.
+``firebot mission sweep --seeds 0-9 [--smoke ...] [--workers N] --out DIR`` writes one
+``seed_<S>/`` folder per seed plus summary.csv and summary.html.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+from firebot.cli_options import add_out, add_seed
+
+SMOKE_CHOICES = ("none", "light", "dense")
+SUMMARY_COLUMNS = ("seed", "smoke", "complete", "survivors_true", "survivors_found", "hits",
+                   "false_reports", "max_position_error_m", "fires_found", "pose_error_mean_m",
+                   "pose_error_max_m", "stranded_events", "sim_time_s", "wall_time_s")  # fmt: skip
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``0-9`` → 0..9, ``0,3,5`` → [0, 3, 5], ``0-2,7`` → [0, 1, 2, 7]; a clear error otherwise."""
+    seeds: list[int] = []
+    for part in str(text).split(","):
+        part = part.strip()
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        if not match:
+            raise ValueError(
+                f"cannot parse seeds {text!r}: give a range like 0-9, a list like 0,3,5, or both "
+                "(0-2,7); seeds are non-negative integers"
+            )
+        lo = int(match.group(1))
+        hi = int(match.group(2)) if match.group(2) is not None else lo
+        if hi < lo:
+            raise ValueError(f"cannot parse seeds {text!r}: range {part!r} runs backwards")
+        seeds.extend(range(lo, hi + 1))
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds {text!r} repeat a seed")
+    return seeds
+
+
+def _check_smoke(smoke: str) -> str:
+    if smoke not in SMOKE_CHOICES:
+        raise ValueError(f"unknown smoke level {smoke!r}; choose one of {', '.join(SMOKE_CHOICES)}")
+    return smoke
+
+
+def _faces(path: str | None):
+    if path is None:
+        return None
+    from firebot.sim.faces import scan_face_folder
+
+    return scan_face_folder(path)  # ValueError naming the folder when it holds no pairs
+
+
+def _mission(seed: int, smoke: str, out, faces_dir, oracle_pose: bool, overwrite: bool,
+             max_viewpoints: int | None = None, progress: bool = True) -> dict:  # fmt: skip
+    from firebot.mission.run import MissionConfig, run_mission
+
+    config = MissionConfig(seed=seed, smoke=smoke, oracle_pose=oracle_pose,
+                           max_viewpoints=max_viewpoints, progress=progress)  # fmt: skip
+    return run_mission(config, out, faces=_faces(faces_dir), overwrite=overwrite)
+
+
+def _say(results: dict, out: Path) -> None:
+    state = "" if results["complete"] else " (INCOMPLETE)"
+    print(f"survivors found: {results['survivors_found']} (true {results['survivors_true']}), "
+          f"false reports {len(results['false_reports'])}{state}")  # fmt: skip
+    print(f"report: {out / 'report.html'}")
+
+
+def _cmd_mission(args: argparse.Namespace) -> int:
+    if getattr(args, "mission_command", None) == "sweep":
+        return _cmd_sweep(args)
+    if args.out is None:
+        raise ValueError("firebot mission needs --out DIR")
+    _check_smoke(args.smoke)
+    _faces(args.faces)  # bad faces folder: fail before building anything
+    out = Path(args.out)
+    from firebot.mission.run import check_out_dir
+
+    check_out_dir(out, args.overwrite)  # refuse an earlier run before any work
+    try:
+        results = _mission(args.seed, args.smoke, out, args.faces, args.oracle_pose, True,
+                           args.max_viewpoints)  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"interrupted: partial report in {out / 'report.html'}", file=sys.stderr)
+        return 130
+    except RuntimeError as error:
+        print(f"firebot: error: {error} (partial report in {out / 'report.html'})", file=sys.stderr)
+        return 2
+    _say(results, out)
+    return 0
+
+
+def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool) -> dict:
+    """One seed of a sweep, in a worker process (module level so spawn can pickle it)."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        return _mission(seed, smoke, Path(out) / f"seed_{seed}", faces_dir, False, overwrite,
+                        progress=False)  # fmt: skip
+    except Exception as error:  # noqa: BLE001 -- one bad seed must not lose the others
+        return {"seed": seed, "smoke": smoke, "complete": False, "error": f"{type(error).__name__}: {error}"}
+
+
+def summary_row(results: dict) -> list:
+    matches = results.get("survivor_matches", [])
+    errors = [m["error_m"] for m in matches if m.get("hit")]
+    pose = results.get("pose_error_m") or {}
+    return [results.get("seed"), results.get("smoke"), results.get("complete"),
+            results.get("survivors_true"), results.get("survivors_found"),
+            sum(1 for m in matches if m.get("hit")), len(results.get("false_reports", [])),
+            max(errors) if errors else None, len(results.get("fires_found", [])),
+            pose.get("mean"), pose.get("max"), results.get("stranded_events"),
+            results.get("sim_time_s"), results.get("wall_time_s")]  # fmt: skip
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import concurrent.futures
+    import multiprocessing
+
+    from firebot._io import prepare_out_dir, write_csv
+    from firebot.report import html_table, write_report
+
+    seeds = parse_seeds(args.seeds)
+    _check_smoke(args.sweep_smoke)
+    _faces(args.sweep_faces)
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    out = prepare_out_dir(args.out)
+    from firebot.mission.run import check_out_dir
+
+    for seed in seeds:  # refuse before any worker starts
+        if (out / f"seed_{seed}").exists():
+            check_out_dir(out / f"seed_{seed}", args.sweep_overwrite)
+    context = multiprocessing.get_context("spawn")
+    rows = []
+    with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
+        futures = {pool.submit(_sweep_one, s, args.sweep_smoke, str(out), args.sweep_faces,
+                               args.sweep_overwrite): s for s in seeds}  # fmt: skip
+        for future in concurrent.futures.as_completed(futures):
+            results = future.result()
+            rows.append(summary_row(results))
+            print(f"seed {futures[future]}: {results.get('survivors_found')} / "
+                  f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
+    rows.sort(key=lambda r: r[0])
+    write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
+    links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
+    write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke)",
+                 [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>")])  # fmt: skip
+    exact = sum(1 for r in rows if r[3] is not None and r[3] == r[4] and r[5] == r[3])
+    print(f"exact count in {exact} of {len(rows)}; summary: {out / 'summary.html'}")
+    return 0
+
+
+def run_demo(out) -> int:
+    """``firebot demo``: one mission with the defaults (seed 0, light smoke) into ``out``."""
+    out = Path(out)
+    try:
+        results = _mission(0, "light", out, None, False, True)
+    except KeyboardInterrupt:
+        print(f"interrupted: partial report in {out / 'report.html'}", file=sys.stderr)
+        return 130
+    _say(results, out)
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("mission", help="search the burning building and report survivors")
+    add_seed(p, "building and sensor-noise seed")
+    p.add_argument("--out", default=None, help="output folder (required)")
+    p.add_argument("--smoke", default="light", help="none | light | dense (default light)")
+    p.add_argument("--faces", default=None,
+                   help="face folder of visible/NAME + thermal/NAME pairs (default: the held-out "
+                        "faces_rgbt subjects)")  # fmt: skip
+    p.add_argument("--oracle-pose", action="store_true", help="use the true pose (comparison)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
+    p.add_argument("--max-viewpoints", type=int, default=None, help=argparse.SUPPRESS)
+    p.set_defaults(func=_cmd_mission)
+    sub = p.add_subparsers(dest="mission_command", metavar="COMMAND")
+    s = sub.add_parser("sweep", help="missions over many seeds in parallel processes")
+    s.add_argument("--seeds", default="0-9", help="0-9, 0,3,5 or 0-2,7 (default 0-9)")
+    s.add_argument("--smoke", dest="sweep_smoke", default="light", help="none | light | dense")
+    s.add_argument("--faces", dest="sweep_faces", default=None, help="face folder (see mission)")
+    s.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    s.add_argument("--overwrite", dest="sweep_overwrite", action="store_true",
+                   help="replace earlier runs")  # fmt: skip
+    add_out(s, "output folder: one seed_<S>/ per seed, summary.csv, summary.html")
+    s.set_defaults(func=_cmd_mission)
+

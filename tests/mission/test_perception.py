@@ -1,0 +1,138 @@
+"""Perception on the real building: thermal cue, face check, localisation, decoys, fires."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from firebot.detection.detector import Detection
+from firebot.mission.perception import (
+    Perception,
+    PerceptionConfig,
+    PlanarPose,
+    SurvivorTracker,
+    estimated_camera_pose,
+    face_observations,
+)
+from firebot.sim.building import BuildingConfig, build_building
+from firebot.sim.cameras import SensorHead, viewpoint_poses
+from firebot.sim.physics import HexapodPhysics
+from firebot.sim.thermal_registration import CameraIntrinsics, CameraPose
+
+
+@pytest.fixture(scope="module")
+def scene():
+    building = build_building(BuildingConfig(seed=0, smoke="light"))
+    physics = HexapodPhysics(building.model)
+    head = SensorHead(building.model, physics.data)
+    yield building, physics, head
+    head.close()
+    physics.close()
+
+
+def _look(scene, perception, xy, yaw, tilt, seed, pan=0.0, viewpoint=0):
+    building, physics, head = scene
+    physics.set_torso_pose(np.array([xy[0], xy[1], 0.1]),
+                           np.array([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]))  # fmt: skip
+    head.set_head(pan, tilt)
+    rng = np.random.default_rng(seed)
+    frames = [head.capture(building, rng=rng) for _ in range(2)]
+    pose = PlanarPose(float(xy[0]), float(xy[1]), float(yaw))
+    return perception.look(frames, pose, pose, None, viewpoint, pan)
+
+
+def _facing(target_xy, distance, angle):
+    xy = np.asarray(target_xy) + distance * np.array([math.cos(angle), math.sin(angle)])
+    yaw = math.atan2(target_xy[1] - xy[1], target_xy[0] - xy[0])
+    return xy, yaw
+
+
+def _inside_room(target_xy, room, distance):
+    """The first of 16 directions whose point ``distance`` from the target is well inside the room."""
+    x0, y0, x1, y1 = room.rect
+    for angle in np.linspace(0, 2 * math.pi, 16, endpoint=False):
+        xy, yaw = _facing(target_xy, distance, angle)
+        if x0 + 0.35 < xy[0] < x1 - 0.35 and y0 + 0.35 < xy[1] < y1 - 0.35:
+            return xy, yaw
+    raise AssertionError(f"no viewpoint in {room.name}")
+
+
+def test_estimated_camera_pose_moves_the_camera_with_the_pose_error():
+    """Same true and estimated pose: unchanged; an estimate 1 m east and turned 90°: the camera
+    1.5 m ahead of the torso moves with it."""
+    cam = CameraPose(np.array([1.5, 0.0, 0.4]), np.eye(3))
+    same = estimated_camera_pose(cam, PlanarPose(0, 0, 0), PlanarPose(0, 0, 0))
+    assert np.allclose(same.position, cam.position) and np.allclose(same.rotation, np.eye(3))
+    moved = estimated_camera_pose(cam, PlanarPose(0, 0, 0), PlanarPose(1.0, 0.0, math.pi / 2))
+    assert np.allclose(moved.position, [1.0, 1.5, 0.4])
+    assert np.allclose(moved.rotation @ [1, 0, 0], [0, 1, 0])
+
+
+def test_survivors_found_and_localised_within_half_a_metre(scene, detector):
+    """Facing each survivor of seed 0 from 1.5-2.5 m: a person observation within 0.5 m of its
+    head or torso, and the tracker confirms it on that evidence."""
+    building, physics, _ = scene
+    perception = Perception(detector)
+    tracker = SurvivorTracker()
+    poses = viewpoint_poses(building, physics.data, 1 + len(building.layout.survivors), seed=0)[1:]
+    for k, (position, yaw, tilt) in enumerate(poses):
+        view = _look(scene, perception, position[:2], yaw, tilt, seed=k, viewpoint=k)
+        people = [o for o in view.observations if o.verdict == "person"]
+        assert people, f"viewpoint {k}: no person evidence"
+        tracker.add(view.observations)
+    truth = building.layout.survivors
+    found = tracker.survivors()
+    assert len(found) == len(truth)
+    for track in found:
+        error = min(np.linalg.norm(track.position - np.asarray(p)) for s in truth for p in (s.head, s.torso))
+        assert error < 0.5
+
+
+@pytest.mark.parametrize("kind", ["pet", "radiator"])
+def test_warm_decoys_rejected_with_reason(scene, detector, kind):
+    """The pet (38.5 °C, small) and the radiator (50-70 °C, on a wall) are rejected, never people."""
+    building = scene[0]
+    decoy = next(d for d in building.layout.decoys if d.kind == kind)
+    perception = Perception(detector)
+    room = next(r for r in building.layout.rooms if r.name == decoy.room)
+    xy, yaw = _inside_room(decoy.footprint.center, room, 1.8)
+    view = _look(scene, perception, xy, yaw, 0.25, seed=5)
+    near = [o for o in view.observations
+            if np.linalg.norm(o.position[:2] - np.asarray(decoy.footprint.center)) < 0.8]  # fmt: skip
+    assert near, "the decoy was not seen at all"
+    assert all(o.verdict != "person" for o in near)
+    assert any(o.verdict == "reject" and o.reason for o in near)
+
+
+def test_fire_reported_with_peak_temperature(scene, detector):
+    """A fire reads above 100 °C and is reported as a fire near its true place."""
+    building = scene[0]
+    fire = building.layout.fires[0]
+    view = _look(scene, Perception(detector), *_facing(fire.center[:2], 2.0, 0.0), 0.2, seed=7)
+    fires = [o for o in view.observations if o.verdict == "fire"]
+    assert fires and max(o.peak_c for o in fires) > 100
+    assert min(np.linalg.norm(o.position[:2] - np.asarray(fire.center[:2])) for o in fires) < 1.0
+
+
+def test_face_at_room_temperature_is_a_poster():
+    """Known answer: a face box over a 22 °C patch is rejected as a poster, over 34 °C it is a person."""
+    intr = CameraIntrinsics.from_fovy(64, 48, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((48, 64), 2.0, np.float32)
+    thermal = np.full((48, 64), 22.0, np.float32)
+    box = Detection((20.0, 10.0, 40.0, 30.0), 0.9)
+    (poster,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert poster.verdict == "reject" and poster.kind == "poster" and "room temperature" in poster.reason
+    thermal[10:30, 20:40] = 34.0
+    (face,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert face.verdict == "person" and face.cue == "face"
+    assert face.position[0] == pytest.approx(2.0, abs=0.01)  # 2 m along the camera's view (+x)
+
+
+def test_config_errors_are_clear():
+    with pytest.raises(ValueError, match="skin_range_c"):
+        PerceptionConfig(skin_range_c=(35.0, 30.0))
+    with pytest.raises(ValueError, match="person_min_extent_m"):
+        PerceptionConfig(person_min_extent_m=3.0)

@@ -1,0 +1,82 @@
+"""The mission's files: results.json fields, events.jsonl rebuilds the counts, determinism,
+and a stopped mission still writes its report marked incomplete."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from standin import TeleportNavigator, run_standin
+
+from firebot.mission.events import EVENT_KINDS, read_events
+from firebot.mission.report import match_survivors, results_without_wall_time
+
+REQUIRED = ("survivors_true", "survivors_found", "survivor_positions_true",
+            "survivor_positions_found", "position_errors_m", "false_reports", "fires_found",
+            "rooms_searched", "rooms_unsearched", "floor_coverage", "pose_error_m",
+            "path_length_m", "sim_time_s", "wall_time_s", "stranded_events", "detector_cue",
+            "complete", "seed", "smoke", "timing_s")  # fmt: skip
+
+
+def test_match_survivors_known_answer():
+    """Nearest of head/torso, each true survivor once; a second report of one survivor is false."""
+    truth = [{"name": "a", "head": [0, 0, 0.3], "torso": [0.3, 0, 0.3]},
+             {"name": "b", "head": [5, 5, 0.3], "torso": [5, 5.3, 0.3]}]  # fmt: skip
+    rows = match_survivors([np.array([0.3, 0.1, 0.3]), np.array([0.0, 0.0, 0.3]),
+                            np.array([9.0, 9.0, 0.0])], truth)  # fmt: skip
+    assert rows[1] == {"hit": True, "true": "a", "matched_to": "head", "error_m": 0.0}
+    assert rows[0]["hit"] is False and rows[0]["true"] == "a"  # a duplicate
+    assert rows[2]["hit"] is False
+
+
+def test_results_files_and_events(mission_run):
+    """All fields; report, map, key frames and GIF written; events valid and they rebuild the
+    survivor count; found survivors within 0.5 m."""
+    out, results = mission_run
+    on_disk = json.loads((out / "results.json").read_text())
+    for key in REQUIRED:
+        assert key in on_disk, key
+    assert on_disk["complete"] is True
+    assert on_disk["survivors_found"] >= 1
+    assert all(e is not None and e < 0.5 for e in on_disk["position_errors_m"])
+    assert set(on_disk["timing_s"]) >= {"physics", "rendering", "fusion", "detection", "planning"}
+    for name in ("report.html", "map.png", "timeline.png", "view.gif", "events.jsonl"):
+        assert (out / name).stat().st_size > 0, name
+    assert (out / "survivor_0.png").exists()
+    events = list(read_events(out / "events.jsonl"))
+    assert all(e["kind"] in EVENT_KINDS for e in events)
+    assert sum(e["kind"] == "confirm" for e in events) == on_disk["survivors_found"]
+    assert any(e["kind"] == "capture" for e in events) and any(e["kind"] == "pose" for e in events)
+    assert all("reason" in e for e in events if e["kind"] == "reject")
+
+
+def test_same_seed_same_results(mission_run, tmp_path, detector):
+    """Same seed → the same results.json, wall time aside."""
+    _, first = mission_run
+    second = run_standin(tmp_path / "again", detector=detector)
+    assert results_without_wall_time(first) == results_without_wall_time(second)
+
+
+class _InterruptedNavigator(TeleportNavigator):
+    def go_to(self, vp):
+        if vp is self._viewpoints[1]:
+            raise KeyboardInterrupt
+        return super().go_to(vp)
+
+
+def test_ctrl_c_writes_partial_report(tmp_path, detector):
+    """Ctrl-C at the second viewpoint: KeyboardInterrupt goes on, results and report are written
+    for the first, with complete false."""
+    out = tmp_path / "stopped"
+
+    def factory(robot, building, events):
+        return _InterruptedNavigator(robot, building, events, n=2)
+
+    with pytest.raises(KeyboardInterrupt):
+        run_standin(out, navigator_factory=factory, detector=detector)
+    results = json.loads((out / "results.json").read_text())
+    assert results["complete"] is False and "KeyboardInterrupt" in results["error"]
+    assert results["views"] == 1
+    assert (out / "report.html").exists()
+    assert any(u["reason"] == "mission stopped before it" for u in results["rooms_unsearched"])
