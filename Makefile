@@ -4,6 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
+# The mission report is checked in a real browser (tests/mission/test_report_browser.py).
+BROWSER_PACKAGES := chromium
 
 .PHONY: demo test gl venv clean bench
 
@@ -23,7 +25,7 @@ venv: $(VENV)/.installed
 
 # Offscreen rendering needs Mesa's EGL; physics alone does not. Install when root, else say how.
 gl:
-	@missing=""; for p in $(GL_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	@missing=""; for p in $(GL_PACKAGES) $(BROWSER_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
