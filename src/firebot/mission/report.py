@@ -144,6 +144,8 @@ def evaluate(state) -> dict:
         "views": state.views,
         "timing_s": {k: round(v, 2) for k, v in sorted(timing.items())},
     }  # fmt: skip
+    if config.variants:
+        results["variant_observations"] = state.variant_views
     return results
 
 

@@ -1,0 +1,110 @@
+"""Why fusion matters: survivor recall and false reports per perception variant and smoke level.
+
+Each (seed, smoke) mission runs once with ``MissionConfig(variants=True)``: at every view the CNN
+also reads the visible and the thermal image alone, so the four rows are scored on the same
+captured frames:
+
+* visible-only / thermal-only: the CNN on one camera; a survivor is a face seen from 2 directions;
+* fused: the CNN on the Kalman-fused frame, a face confirmed by its registered skin temperature;
+* fused + cue: the mission's own tracker (faces + the thermal skin-region cue).
+
+Writes ``benchmarks/results/bench_mission.csv`` and ``.md``. Default seeds 0-9; ``--seeds 0-1``
+and ``--smoke light`` to reduce.
+
+    python benchmarks/bench_mission.py --seeds 0-9
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+VARIANTS = ("visible", "thermal", "fused", "fused_cue")
+LABELS = {"visible": "visible-only", "thermal": "thermal-only", "fused": "fused",
+          "fused_cue": "fused + thermal cue"}  # fmt: skip
+RADIUS = 0.6
+
+
+def _clusters(points: list[tuple[np.ndarray, tuple]]) -> list[tuple[np.ndarray, set]]:
+    """Greedy world clustering: (centre, directions seen from)."""
+    out: list[list] = []
+    for p, direction in points:
+        for c in out:
+            if np.linalg.norm(c[0][:2] - p[:2]) < RADIUS:
+                c[1].add(direction)
+                break
+        else:
+            out.append([p, {direction}])
+    return [(c[0], c[1]) for c in out]
+
+
+def score_variants(results: dict) -> dict:
+    from firebot.mission.report import match_survivors
+
+    truth = [{"name": t["name"], "head": t["head"], "torso": t["torso"]}
+             for t in results["survivor_positions_true"]]  # fmt: skip
+    views = results.get("variant_observations", [])
+    found: dict[str, list] = {}
+    for name in ("visible", "thermal"):
+        pts = [(np.asarray(o[2]), (v["viewpoint"], v["pan"])) for v in views for o in v[name]]
+        found[name] = [c for c, seen in _clusters(pts) if len(seen) >= 2]
+    pts = [(np.asarray(o[2]), (v["viewpoint"], v["pan"])) for v in views for o in v["fused"]
+           if o[1] == "person"]  # fmt: skip
+    found["fused"] = [c for c, _ in _clusters(pts)]
+    found["fused_cue"] = [np.asarray(p) for p in results["survivor_positions_found"]]
+    out = {}
+    for name, positions in found.items():
+        rows = match_survivors(positions, truth)
+        hits = sum(r["hit"] for r in rows)
+        out[name] = {"true": len(truth), "hits": hits, "false": len(rows) - hits}
+    return out
+
+
+def main(argv=None) -> int:
+    from firebot._io import atomic_write_text, write_csv
+    from firebot.mission.cli import parse_seeds
+    from firebot.mission.run import MissionConfig, run_mission
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", default="0-9")
+    parser.add_argument("--smoke", default="none,light,dense")
+    parser.add_argument("--out", default=str(Path(__file__).with_name("results")))
+    args = parser.parse_args(argv)
+    seeds, smokes = parse_seeds(args.seeds), [s.strip() for s in args.smoke.split(",")]
+    totals = {(v, s): {"true": 0, "hits": 0, "false": 0} for v in VARIANTS for s in smokes}
+    with tempfile.TemporaryDirectory() as tmp:
+        for smoke in smokes:
+            for seed in seeds:
+                config = MissionConfig(seed=seed, smoke=smoke, variants=True, progress=False)
+                results = run_mission(config, Path(tmp) / f"{smoke}_{seed}", overwrite=True)
+                for name, score in score_variants(results).items():
+                    for key in score:
+                        totals[(name, smoke)][key] += score[key]
+                print(f"{smoke} seed {seed}: {score_variants(results)}", flush=True)
+    header = ["variant"] + [f"{s} {m}" for s in smokes for m in ("recall", "false reports")]
+    rows = []
+    for v in VARIANTS:
+        row = [LABELS[v]]
+        for s in smokes:
+            t = totals[(v, s)]
+            row += [round(t["hits"] / max(1, t["true"]), 3), t["false"]]
+        rows.append(row)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "bench_mission.csv", header, rows)
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    text = f"seeds {args.seeds}\n\n" + "\n".join(md) + "\n"
+    atomic_write_text(out / "bench_mission.md", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
