@@ -62,9 +62,11 @@ class LocalisationConfig:
     """Grid points per axis on the coarse grid (odd: the prediction is on it)."""
     fine_steps: int = 9
     """Grid points per axis on the fine grid around the coarse grid's best cell."""
-    odometry_along_fraction: float = 0.06
-    """Std of the planned advance's error per metre walked (foot slip, lag), fraction."""
-    odometry_across_fraction: float = 0.03
+    odometry_along_fraction: float = 0.25
+    """Std of the planned advance's error per metre walked, fraction. Large on purpose: the
+    planned advance goes on when a leg catches a door jamb and the body stalls, and the walls
+    must then win over the prediction within a scan or two (the tripod's ordinary error is ~5 %)."""
+    odometry_across_fraction: float = 0.1
     """Std of the sideways drift per metre walked, fraction."""
     gyro_yaw_fraction: float = 0.02
     """Std of the integrated gyro's yaw error per radian turned (scale error), fraction."""
@@ -73,6 +75,8 @@ class LocalisationConfig:
     initial_std_xy_m: float = 0.03
     """How well the start pose is known, m (the firefighters put the robot down there)."""
     initial_std_yaw_rad: float = 0.02
+    correct_with_scans: bool = True
+    """False: odometry and gyro alone (for comparison)."""
 
     def __post_init__(self) -> None:
         for name in ("wall_map_resolution_m", "hit_sigma_m", "max_distance_m", "search_xy_m",
@@ -329,6 +333,8 @@ class PoseEstimator:
 
     def correct(self, points_xy: np.ndarray) -> ScanMatch | None:
         """Scan-match level points (N, 2); the estimate becomes the posterior. None: too few."""
+        if not self.config.correct_with_scans:
+            return None
         match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config)
         if match is None:
             return None

@@ -265,7 +265,9 @@ class OccupancyMap:
         solid = self.walls | self.obstacles | self.virtual
         clear = ndimage.distance_transform_edt(~solid) * res if solid.any() else wall_clear
         hot = self.hot
-        heat = (ndimage.distance_transform_edt(~hot) * res <= c.heat_keepout_m) if hot.any() else np.zeros(self.shape, bool)
+        # one cell more than the keep-out: a hot point may lie anywhere in its cell
+        keepout = c.heat_keepout_m + res
+        heat = (ndimage.distance_transform_edt(~hot) * res <= keepout) if hot.any() else np.zeros(self.shape, bool)
         blocked_walls = (wall_clear <= reach) | self.outside
         blocked_map = (clear <= reach) | self.outside
         cost = 1.0 + c.proximity_cost * np.clip(1.0 - (clear - reach) / c.proximity_range_m, 0.0, 1.0)

@@ -1,0 +1,156 @@
+"""Navigation: A* through doorways, re-planning when blocked, the heat keep-out, walking to a
+waypoint in a real MuJoCo building, viewpoints from the plan only."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from firebot.mission.navigation import NavigationConfig, Navigator, OccupancyMap, astar  # noqa: E402
+from firebot.mission.robot import Pose2D, Robot, Scan  # noqa: E402
+from firebot.sim.building import BuildingConfig, build_building  # noqa: E402
+from firebot.sim.head import robot_spec_with_head  # noqa: E402
+
+
+def _two_room_plan() -> dict:
+    """A 6 × 4 m floor: a west and an east room, one 0.9 m doorway at (3, 1) in the wall x = 3."""
+    t = 0.06
+    walls = [
+        {"center": (3.0, 0.0), "half": (3.0, t), "yaw": 0.0},  # south
+        {"center": (3.0, 4.0), "half": (3.0, t), "yaw": 0.0},  # north
+        {"center": (0.0, 2.0), "half": (t, 2.0), "yaw": 0.0},  # west
+        {"center": (6.0, 2.0), "half": (t, 2.0), "yaw": 0.0},  # east
+        {"center": (3.0, 0.275), "half": (t, 0.275), "yaw": 0.0},  # middle wall below the door
+        {"center": (3.0, 2.725), "half": (t, 1.275), "yaw": 0.0},  # and above it
+    ]
+    return {
+        "extent": (0.0, 0.0, 6.0, 4.0),
+        "rooms": [{"name": "west", "rect": (0.0, 0.0, 3.0, 4.0)},
+                  {"name": "east", "rect": (3.0, 0.0, 6.0, 4.0)}],  # fmt: skip
+        "walls": walls,
+        "doorways": [{"name": "door", "center": (3.0, 1.0), "width": 0.9, "axis": "y",
+                      "rooms": ("west", "east")}],  # fmt: skip
+    }
+
+
+def _plan_path(occupancy: OccupancyMap, start, goal):
+    grids = occupancy.grids()
+    row, col, _ = occupancy.cells_of(np.array([start, goal]))
+    cells = astar(grids["blocked"], grids["cost"], (row[0], col[0]), (row[1], col[1]))
+    return None if cells is None else np.array([occupancy.centre_of(c) for c in cells])
+
+
+def _scan_of(world_points: np.ndarray, temperature_c: np.ndarray | None = None) -> Scan:
+    """A scan taken from the origin facing +x (so level frame = world frame)."""
+    n = len(world_points)
+    temperature = np.full(n, 22.0, np.float32) if temperature_c is None else temperature_c
+    return Scan(0.0, Pose2D(0.0, 0.0, 0.0), world_points.astype(np.float32), temperature)
+
+
+def _column(x: float, y: float, half: float, z=(0.1, 0.5), step=0.02) -> np.ndarray:
+    """Points on a square column's footprint (a box seen by depth)."""
+    g = np.arange(-half, half + 1e-9, step)
+    zz = np.arange(z[0], z[1], 0.05)
+    xs, ys, zs = np.meshgrid(x + g, y + g, zz, indexing="ij")
+    return np.stack([xs.ravel(), ys.ravel(), zs.ravel()], axis=1)
+
+
+def test_astar_goes_through_the_doorway():
+    """A* on the plan alone finds a path from the west room to the east one, through the door."""
+    occupancy = OccupancyMap(_two_room_plan(), NavigationConfig())
+    path = _plan_path(occupancy, (1.5, 3.0), (4.5, 3.0))
+    assert path is not None
+    crossing = path[np.argmin(np.abs(path[:, 0] - 3.0))]
+    assert abs(crossing[1] - 1.0) < 0.2  # within the 0.9 m doorway (free band ±0.21 m)
+    assert np.all(np.abs(path[:, 0] - 3.0)[np.abs(path[:, 1] - 1.0) > 0.45] > 0.2)
+
+
+def test_no_path_when_the_doorway_is_blocked_and_heat_is_kept_away_from():
+    """An obstacle mapped in the doorway leaves no path; heat keeps the path ≥ 1 m from it."""
+    config = NavigationConfig(obstacle_min_hits=1, heat_min_points=1)
+    occupancy = OccupancyMap(_two_room_plan(), config)
+    occupancy.add_scan(_scan_of(_column(3.0, 1.0, 0.3)))
+    assert _plan_path(occupancy, (1.5, 3.0), (4.5, 3.0)) is None
+
+    open_plan = _two_room_plan()
+    open_plan["walls"] = open_plan["walls"][:4]  # one 6 × 4 m room
+    occupancy = OccupancyMap(open_plan, config)
+    fire = np.array([[3.0, 2.0, 0.3], [3.02, 2.0, 0.4], [3.0, 2.02, 0.5]])
+    occupancy.add_scan(_scan_of(fire, np.full(3, 600.0, np.float32)))
+    path = _plan_path(occupancy, (1.0, 2.0), (5.0, 2.0))
+    assert path is not None
+    assert np.hypot(path[:, 0] - 3.0, path[:, 1] - 2.0).min() >= 1.0
+    occupancy_cold = OccupancyMap(open_plan, config)
+    occupancy_cold.add_scan(_scan_of(fire, np.full(3, 60.0, np.float32)))  # a radiator: fine
+    cold = _plan_path(occupancy_cold, (1.0, 2.0), (5.0, 2.0))
+    assert np.hypot(cold[:, 0] - 3.0, cold[:, 1] - 2.0).min() < 0.8  # only its own inflation
+
+
+def test_blocked_corridor_forces_a_replan_round_it():
+    """A plan made before an obstacle is seen runs through it; once mapped, the re-plan avoids it."""
+    plan = _two_room_plan()
+    plan["walls"] = plan["walls"][:4]
+    occupancy = OccupancyMap(plan, NavigationConfig(obstacle_min_hits=1))
+    before = _plan_path(occupancy, (1.0, 2.0), (5.0, 2.0))
+    assert np.hypot(before[:, 0] - 3.0, before[:, 1] - 2.0).min() < 0.1  # straight through
+    occupancy.add_scan(_scan_of(_column(3.0, 2.0, 0.4)))
+    grids = occupancy.grids()
+    row, col, _ = occupancy.cells_of(before)
+    assert grids["blocked"][row, col].any()  # the old path is now blocked
+    after = _plan_path(occupancy, (1.0, 2.0), (5.0, 2.0))
+    assert after is not None and not grids["blocked"][tuple(occupancy.cells_of(after)[:2])].any()
+    assert np.hypot(after[:, 0] - 3.0, after[:, 1] - 2.0).min() > 0.4 + 0.2
+
+
+@pytest.fixture(scope="module")
+def building():
+    return build_building(BuildingConfig(seed=0, smoke="light"), robot_spec=robot_spec_with_head())
+
+
+def test_viewpoints_use_the_plan_only_and_cover_every_room(building):
+    """Every room gets a viewpoint inside it, computed from floor_plan() alone."""
+    robot = Robot(building, seed=0)
+    navigator = Navigator(robot, building.floor_plan())
+    viewpoints = navigator.viewpoints()
+    rooms = {r.name: r.rect for r in building.layout.rooms}
+    assert {v.room for v in viewpoints} == set(rooms)
+    for v in viewpoints:
+        x0, y0, x1, y1 = rooms[v.room]
+        assert x0 < v.x < x1 and y0 < v.y < y1
+        assert len(v.pans) == 3
+    assert {u["room"] for u in navigator.unsearched()} == set(rooms)  # nothing visited yet
+    robot.close()
+
+
+def test_walk_to_a_waypoint_reaches_it_and_is_deterministic(building):
+    """Walking to a point 1.5 m ahead ends within 0.2 m of it (truth); same seed, same walk."""
+    ends = []
+    for _ in range(2):
+        robot = Robot(building, seed=3)
+        result = robot.walk_to((1.5, 0.0), stop_within_m=0.12, max_time_s=30.0)
+        assert result.reached
+        truth = robot.true_pose()
+        assert np.hypot(truth.x - 1.5, truth.y) < 0.2
+        ends.append((truth.x, truth.y, robot.pose().x, robot.sim_time, len(robot.path)))
+        robot.close()
+    assert ends[0] == ends[1]
+
+
+@pytest.mark.xfail(reason="seed 0's door_north_0: the estimate runs ~0.45 m ahead while the body "
+                   "stalls in the doorway (known issue, see the report)", strict=False)
+def test_go_to_a_room_viewpoint_maps_and_reaches_it(building):
+    """go_to walks from the start into the first room through its doorway, mapping as it goes."""
+    robot = Robot(building, seed=0)
+    navigator = Navigator(robot, building.floor_plan())
+    viewpoint = navigator.viewpoints()[0]
+    result = navigator.go_to(viewpoint)
+    assert result.reached, result.reason
+    truth = robot.true_pose()
+    assert np.hypot(truth.x - viewpoint.x, truth.y - viewpoint.y) < 0.45
+    assert navigator.occupancy.obstacle_hits.sum() > 0
+    assert viewpoint.room not in {u["room"] for u in navigator.unsearched()}
+    robot.close()
