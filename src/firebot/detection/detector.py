@@ -36,6 +36,7 @@ from firebot.detection.cnn import (
     flush_denormals,
     load_model,
 )
+from firebot.detection.denoise import remove_impulse_noise
 from firebot.detection.windows import (
     PAPER_STRIDE_COLS,
     PAPER_STRIDE_ROWS,
@@ -116,6 +117,11 @@ class DetectConfig:
     """Use the proposal stage in front of the deep net when the model has one."""
     cascade_threshold: float = 0.3
     """Windows whose proposal-stage probability is below this are rejected unseen."""
+    denoise: bool = True
+    """Estimate salt-and-pepper noise (``denoise.impulse_noise_density``) and, from 0.5 %,
+    replace the impulses by their median before the search (``denoise.remove_impulse_noise``;
+    a clean frame is left as it is). For a visible + thermal pair each image is cleaned
+    before fusion."""
     torch_threads: int = 1
     """CPU threads for inference. One: the per-level tensors are small, and on a busy 2-core
     machine thread hand-offs cost more than they gain (measured: 1.4 ms vs 41 ms for the
@@ -415,6 +421,8 @@ class Detector:
         frame = np.asarray(frame, dtype=np.float32)
         if frame.ndim != 2:
             raise ValueError(f"frame must be grey rows × columns, got shape {frame.shape}")
+        if cfg.denoise:
+            frame = remove_impulse_noise(frame)[0]
         return self._merge(*self.score_levels(frame, cfg), cfg, frame)
 
     def detect_frames(self, frames, batch: int = 32, **overrides) -> list[list[Detection]]:
@@ -431,6 +439,8 @@ class Detector:
             )
         if self._use_cascade(cfg) or isinstance(self.model, PaperCNN) or len(frames) == 0:
             return [self.detect_frame(f, **overrides) for f in frames]
+        if cfg.denoise:
+            frames = np.stack([remove_impulse_noise(f)[0] for f in frames])
         _check_frame_size(frames.shape[1:], cfg)
         out = []
         with _torch_threads(cfg.torch_threads):
@@ -496,8 +506,17 @@ class Detector:
         Keyword overrides are ``DetectConfig`` fields (e.g. ``min_face=24``,
         ``score_threshold=0.05`` for a precision–recall sweep).
         """
+        cfg = _override(self.config, overrides)
+        if cfg.denoise and visible is not None and thermal is not None:
+            # Impulses are removed from each camera before fusion: fused, they are no longer
+            # at the extremes, and no median can find them.
+            from firebot.imageio import to_grey_float
+
+            visible, _ = remove_impulse_noise(to_grey_float(visible, name="visible image"))
+            thermal, _ = remove_impulse_noise(to_grey_float(thermal, name="thermal image"))
+            overrides = {**overrides, "denoise": False}
         frame = prepare_frame(visible, thermal)
-        if visible is None and overrides.get("box_scale", self.config.box_scale) is None:
+        if visible is None and cfg.box_scale is None:
             overrides = {**overrides, "box_scale": 1.0 / THERMAL_BOX_CONTEXT}
         return self.detect_frame(frame, **overrides)
 
