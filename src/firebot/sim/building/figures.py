@@ -150,11 +150,12 @@ def _scale_factor(height_m: float) -> float:
 def _add_face_plate(spec: mujoco.MjSpec, factor: float) -> None:
     head = spec.geom(HEAD_GEOM)
     radius = float(head.size[0])
-    # the plate's front (+x) face carries the face texture; it sits just proud of the sphere
+    # the plate's front (+x) face carries the face texture; it sits just in front of the
+    # sphere (any deeper and the sphere's front pokes through the middle of the face)
     spec.body("torso").add_geom(
         name=FACE_GEOM,
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        pos=np.asarray(head.pos) + [0.8 * radius, 0.0, -0.05 * radius],
+        pos=np.asarray(head.pos) + [1.0 * radius + 0.004 * factor, 0.0, -0.05 * radius],
         size=[0.004 * factor, 0.62 * radius, 0.78 * radius],
     )
 
