@@ -261,3 +261,17 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     afile.write_text("x")
     code, err = _main(["building", "--seed", "0", "--out", str(afile)], capsys)
     assert code == 2 and "is a file" in err
+
+
+@pytest.mark.slow
+def test_hundred_seeds_compile_with_the_robot_standing_at_the_start(faces):
+    """Seeds 0–99 all build into a MuJoCo model (robot with its head included) whose first
+    physics step is finite, with the torso at the layout's start."""
+    for seed in range(100):
+        building = build_building(BuildingConfig(seed=seed), faces=faces)
+        data = mujoco.MjData(building.model)
+        mujoco.mj_step(building.model, data)
+        assert np.all(np.isfinite(data.qpos)), seed
+        torso = building.model.body("torso").id
+        start = building.layout.start
+        assert np.hypot(*(data.xpos[torso][:2] - np.asarray(start[:2]))) < 0.05, seed
