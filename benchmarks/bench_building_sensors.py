@@ -14,6 +14,8 @@ Registration: each survivor's mask in the thermal camera (segmentation), registe
 colour pixels with the measured depth, against the colour camera's own mask, at 1–4 m (IoU).
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_building_sensors.py [--seeds 0-4] [--out DIR]
+    MUJOCO_GL=egl .venv/bin/python benchmarks/bench_building_sensors.py --seeds 0 \
+        --figure docs/images/building.png      # the README picture
 
 Writes ``DIR/faces.csv`` (one row per capture and modality), ``DIR/registration.csv`` and
 ``DIR/summary.json``; prints the recall table and the IoU distribution.
@@ -264,7 +266,14 @@ def main() -> None:
         help="smallest face width searched in the 640×480 frames, px (default 16: a face is "
         "about 54 px at 1 m and 18 px at 3 m from the head's camera)",
     )  # fmt: skip
+    parser.add_argument(
+        "--figure", default=None,
+        help="only write the README picture (floor plan + views, clear and dense) to this PNG",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.figure:
+        print(f"wrote {write_figure(_parse_seeds(args.seeds)[0], Path(args.figure))}")
+        return
     summary = run(_parse_seeds(args.seeds), Path(args.out), args.min_face)
     print("detector recall on faces in view at 1–3 m (IoU ≥ 0.3 with the face plate):")
     print("| modality | clear air | dense smoke |")
@@ -277,6 +286,75 @@ def main() -> None:
         print(f"| {modality} | {cells[0]} | {cells[1]} |")
     print(f"registration IoU of survivor masks at 1–4 m: {json.dumps(summary['registration_iou'])}")
     print(f"wall time {summary['wall_time_s']} s")
+
+
+
+def write_figure(seed: int, path: Path, distance_m: float = 1.5) -> Path:
+    """The README picture: the floor plan beside one viewpoint's visible, thermal and fused
+    views of a survivor, in clear air (top) and in dense smoke (bottom)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from firebot.fusion.colour import fuse_colour
+    from firebot.sim.building import draw_floor_plan
+    from firebot.sim.thermal import false_colour
+
+    rows = []
+    for smoke in ("none", "dense"):
+        building = build_building(BuildingConfig(seed=seed, smoke=smoke))
+        model = building.model
+        physics = HexapodPhysics(model)
+        head = SensorHead(model, physics.data, SensorHeadConfig())
+        offset, camera_height = _camera_offset(physics, model)
+        grid = occupancy_grid(building, inflate=0.25)
+        for survivor in building.layout.survivors:
+            face_geom = model.geom(f"{survivor.name}/face").id
+            views = _viewpoints(
+                building, physics.data, face_geom, ~grid.occupied, grid, camera_height, (distance_m,)
+            )
+            if views:
+                break
+        else:
+            raise ValueError(f"building seed {seed} has no survivor face in view at {distance_m} m")
+        _, xy, yaw = views[distance_m]
+        rotation = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        physics.set_torso_pose(
+            np.array([*(xy - rotation @ offset[:2]), 0.1]),
+            np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)]),
+        )
+        face = physics.data.geom_xpos[face_geom]
+        head.set_head(0.0, float(np.arctan2(camera_height - face[2], distance_m)) + 0.15)
+        frame = head.capture(building, rng=np.random.default_rng(seed))
+        pair = head.register(frame)
+        rows.append((smoke, frame.rgb, false_colour(frame.thermal_display),
+                     fuse_colour(frame.rgb, pair.thermal_display)))  # fmt: skip
+        head.close()
+    plan = path.with_name(path.stem + "_plan.png")
+    draw_floor_plan(building.layout, plan)
+    fig = plt.figure(figsize=(10, 10.2))
+    grid_spec = fig.add_gridspec(3, 3, height_ratios=[1.45, 1, 1], wspace=0.03, hspace=0.06)
+    ax = fig.add_subplot(grid_spec[0, :])
+    ax.imshow(plt.imread(plan))
+    ax.set_axis_off()
+    for r, (smoke, visible, thermal, fused) in enumerate(rows):
+        for c, (title, picture) in enumerate(
+            (("visible", visible), ("thermal (false colour)", thermal), ("fused (colour)", fused))
+        ):
+            ax = fig.add_subplot(grid_spec[1 + r, c])
+            ax.imshow(picture)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(title, fontsize=10)
+            if c == 0:
+                ax.set_ylabel("clear air" if smoke == "none" else "dense smoke", fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    plan.unlink()
+    return path
 
 
 if __name__ == "__main__":
