@@ -13,7 +13,7 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = SRC / "firebot"
 
-RUNTIME_MODULES = ("firebot.detection.detector", "firebot.fusion.kalman")
+RUNTIME_MODULES = ("firebot.detection.detector", "firebot.fusion.kalman", "firebot.mission.run")
 # Not runtime: training, evaluation and every command-line module.
 NOT_RUNTIME_PARTS = ("training", "evaluation", "cli", "bench", "stream_eval")
 
@@ -76,7 +76,7 @@ def test_runtime_import_loads_no_training_evaluation_or_cli():
     assert offenders == [], f"runtime import loaded {offenders}"
 
 
-@pytest.mark.parametrize("stage", ["detection", "fusion", "sim", "locomotion"])
+@pytest.mark.parametrize("stage", ["detection", "fusion", "sim", "locomotion", "mission"])
 def test_runtime_modules_never_import_training_evaluation_or_cli(stage):
     """Not even lazily, inside a function: every import in a runtime module is a runtime one."""
     bad = {}
