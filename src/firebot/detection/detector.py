@@ -349,6 +349,24 @@ class Detector:
         level = _resize(source, out_r, out_c)
         return level, out_r / frame.shape[0], out_c / frame.shape[1]
 
+    def _pair_level(self, pair: np.ndarray, face: float, stem_pool: int, source):
+        """``_level`` of a (rows, columns, 2) pair image, the same source and interpolation
+        for each camera as ``_level`` picks for that camera alone. Area interpolation
+        (a downscale) gives each channel of a two-channel image the values of the channel
+        alone, so it is one call; linear upscaling does not quite (2e-5), so there each
+        camera is resized on its own."""
+        k = (WINDOW_COLS / face) / stem_pool
+        win_r, win_c = WINDOW_ROWS // stem_pool, WINDOW_COLS // stem_pool
+        out_r = max(int(round(pair.shape[0] * k)), win_r)
+        out_c = max(int(round(pair.shape[1] * k)), win_c)
+        if source is None or source.shape[0] < out_r or source.shape[1] < out_c:
+            source = pair
+        if out_r < source.shape[0]:  # _resize shrinks: INTER_AREA
+            level = _resize(source, out_r, out_c)
+        else:
+            level = np.dstack([_resize(source[:, :, c], out_r, out_c) for c in (0, 1)])
+        return level, out_r / pair.shape[0], out_c / pair.shape[1]
+
     @staticmethod
     def _grid_boxes(ii, jj, step, win_r, win_c, ky, kx):
         y0, x0 = ii * step / ky, jj * step / kx
@@ -370,11 +388,16 @@ class Detector:
         level, ky, kx = self._level(frame, face, self.model.config.stem_pool, source)
         return (*self._cascade_scores(level, ky, kx, threshold), level)
 
-    def _cascade_scores(self, level: np.ndarray, ky: float, kx: float, threshold: float):
-        """(boxes, scores) of one level image (at the deep net's resolution, scale ky, kx)."""
+    def _cascade_scores(
+        self, level: np.ndarray, ky: float, kx: float, threshold: float, first=None
+    ):
+        """(boxes, scores) of one level image (at the deep net's resolution, scale ky, kx).
+
+        ``first``: the proposal net's probability map of the level, when already computed."""
         mc = self.model.config
-        coarse = block_mean(level, 2)  # the proposal net's resolution
-        first = conv_score_map(self.proposal, coarse[None])[0]
+        if first is None:
+            coarse = block_mean(level, 2)  # the proposal net's resolution
+            first = conv_score_map(self.proposal, coarse[None])[0]
         win_r, win_c = mc.window_rows // mc.stem_pool, mc.window_cols // mc.stem_pool
         step = mc.map_stride // mc.stem_pool
         # The proposal net reads only 14×12 of its 15×13 window (2×2 pooling floors), so its
@@ -424,6 +447,69 @@ class Detector:
         if cfg.denoise:
             frame = remove_impulse_noise(frame)[0]
         return self._merge(*self.score_levels(frame, cfg), cfg, frame)
+
+    def detect_pair(
+        self, visible_grey: np.ndarray, thermal_grey: np.ndarray, **overrides
+    ) -> tuple[list[Detection], list[Detection]]:
+        """``(detect_frame(visible_grey), detect_frame(thermal_grey))`` of a registered pair of
+        equal-size grey float [0, 1] frames, sharing what the two cameras can share.
+
+        With the cascade: each pyramid level of both frames is resized in one call (area
+        interpolation of a two-channel image, the same values), the proposal net scores the
+        two levels as one batch, and the box refiner runs once on the windows of both. The
+        detections equal the two ``detect_frame`` calls (scores to 1e-6, tested). Keyword
+        overrides are ``DetectConfig`` fields and apply to both cameras; the thermal boxes
+        are in the detector's (visible) box convention unless ``box_scale`` says otherwise.
+        """
+        cfg = _override(self.config, overrides)
+        frames = []
+        for name, image in (("visible", visible_grey), ("thermal", thermal_grey)):
+            image = np.asarray(image)
+            if image.ndim != 2 or not np.issubdtype(image.dtype, np.floating):
+                raise ValueError(
+                    f"{name} frame must be grey float rows × columns in [0, 1], got shape "
+                    f"{image.shape} dtype {image.dtype}; convert it with imageio.to_grey_float"
+                )
+            frames.append(np.ascontiguousarray(image, dtype=np.float32))
+        visible, thermal = frames
+        if visible.shape != thermal.shape:
+            raise ValueError(
+                f"thermal frame size {thermal.shape[0]}×{thermal.shape[1]} (rows × columns) "
+                f"does not match visible frame size {visible.shape[0]}×{visible.shape[1]}; "
+                "register the pair first"
+            )
+        if cfg.denoise:
+            visible, thermal = (remove_impulse_noise(f)[0] for f in (visible, thermal))
+        if not self._use_cascade(cfg) or cfg.torch_threads > 1:
+            one = {**overrides, "denoise": False}
+            return self.detect_frame(visible, **one), self.detect_frame(thermal, **one)
+        _check_frame_size(visible.shape, cfg)
+        with _torch_threads(cfg.torch_threads):
+            scored = self._score_pair_levels(visible, thermal, cfg)
+            merged = self._merge_many(
+                [(b, s, f) for (b, s), f in zip(scored, (visible, thermal), strict=True)], cfg
+            )
+        return merged[0], merged[1]
+
+    def _score_pair_levels(self, visible: np.ndarray, thermal: np.ndarray, cfg: DetectConfig):
+        """``_score_levels`` (cascade) of two equal-size frames: [(boxes, scores)] × 2."""
+        stem = self.model.config.stem_pool
+        out = [([], []), ([], [])]
+        pair = np.dstack([visible, thermal])  # (rows, columns, 2)
+        source = pair
+        for face in pyramid_face_widths(visible.shape, cfg):
+            source, ky, kx = self._pair_level(pair, face, stem, source)
+            levels = [np.ascontiguousarray(source[:, :, c]) for c in (0, 1)]
+            coarse = np.stack([block_mean(lv, 2) for lv in levels])
+            first = conv_score_map(self.proposal, coarse)  # (2, h', w'): one batch
+            for camera, (level, camera_first) in enumerate(zip(levels, first, strict=True)):
+                b, sc = self._cascade_scores(level, ky, kx, cfg.cascade_threshold, camera_first)
+                out[camera][0].append(b)
+                out[camera][1].append(sc)
+        return [
+            (np.concatenate(b), np.concatenate(sc)) if b else (np.zeros((0, 4)), np.zeros(0))
+            for b, sc in out
+        ]
 
     def detect_frames(self, frames, batch: int = 32, **overrides) -> list[list[Detection]]:
         """``detect_frame`` for a stack of equal-size grey frames (N, rows, columns).
@@ -479,17 +565,34 @@ class Detector:
     ) -> list[Detection]:
         """Threshold, box refinement, non-maximum suppression and box scaling of a frame's
         scored windows."""
-        thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
-        keep = scores >= thr
-        boxes, scores = boxes[keep], scores[keep]
-        if self.box_refiner is not None and cfg.refine_boxes and len(boxes):
-            from firebot.detection.refine import refine_boxes
+        return self._merge_many([(boxes, scores, frame)], cfg)[0]
 
+    def _merge_many(self, scored, cfg: DetectConfig) -> list[list[Detection]]:
+        """``_merge`` of several frames' (boxes, scores, frame), the box refiner run once on
+        all their windows (one batch instead of one per frame; the same offsets)."""
+        thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
+        kept = [(b[s >= thr], s[s >= thr], frame) for b, s, frame in scored]
+        if self.box_refiner is not None and cfg.refine_boxes and any(len(b) for b, _, _ in kept):
+            from firebot.detection.boxes import apply_offsets, as_positive_boxes
+            from firebot.detection.refine import crop_region, predict_offsets
+
+            positive = [as_positive_boxes(b) for b, _, _ in kept]
+            pairs = zip(positive, kept, strict=True)
+            crops = [crop_region(f, box) for b, (_, _, f) in pairs for box in b]
             with _torch_threads(cfg.torch_threads):
-                boxes = refine_boxes(self.box_refiner, frame, boxes)
-            # A face at the border may be predicted to run past it: keep boxes in the image.
-            rows, cols = frame.shape
-            boxes = np.clip(boxes, 0.0, [cols, rows, cols, rows])
+                offsets = predict_offsets(self.box_refiner, np.stack(crops))
+            refined, start = [], 0
+            for b, (_, s, frame) in zip(positive, kept, strict=True):
+                moved = apply_offsets(b, offsets[start : start + len(b)])
+                start += len(b)
+                # A face at the border may be predicted to run past it: keep boxes inside.
+                rows, cols = frame.shape
+                refined.append((np.clip(moved, 0.0, [cols, rows, cols, rows]), s, frame))
+            kept = refined
+        return [self._suppress(b, s, cfg) for b, s, _ in kept]
+
+    def _suppress(self, boxes: np.ndarray, scores: np.ndarray, cfg: DetectConfig):
+        """Non-maximum suppression and box scaling of refined, thresholded windows."""
         idx = nms(boxes, scores, cfg.nms_iou, cfg.max_detections, cfg.nms_containment)
         box_scale = 1.0 if cfg.box_scale is None else float(cfg.box_scale)
         if box_scale <= 0:

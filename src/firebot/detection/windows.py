@@ -200,15 +200,45 @@ def _mkldnn_layers(model):
     return layers
 
 
-def _mkldnn_logits(layers, x: torch.Tensor) -> torch.Tensor:
-    plan, head = layers
+def head_logit_diff(head: torch.nn.Conv2d, x: torch.Tensor) -> torch.Tensor:
+    """The two-class head's (face − non-face) logit on dense maps (N, C, h, w) → (N, h', w').
+
+    Only the difference of the two logits matters (softmax(l)[1] = sigmoid(l1 − l0)), so the
+    head is one output channel: one matrix product (taps × C) @ (C × h·w) and a sum of the
+    taps' shifted maps. oneDNN's convolution with 2 output channels runs at a fifth of its
+    usual rate; this is 4-5× faster on the proposal net's largest level (equal to 1e-5)."""
+    kr, kc = head.kernel_size
+    n, c, h, w = x.shape
+    weight = head.weight[1] - head.weight[0]  # (C, kr, kc)
+    taps = weight.permute(1, 2, 0).reshape(kr * kc, c)  # (kr·kc, C)
+    per_tap = torch.matmul(taps, x.reshape(n, c, h * w)).reshape(n, kr, kc, h, w)
+    out_r, out_c = h - kr + 1, w - kc + 1
+    out = per_tap[:, 0, 0, :out_r, :out_c] + (head.bias[1] - head.bias[0])
+    for i in range(kr):
+        for j in range(kc):
+            if i or j:
+                out += per_tap[:, i, j, i : i + out_r, j : j + out_c]
+    return out  # (N, h', w')
+
+
+def _mkldnn_features(plan, x: torch.Tensor) -> torch.Tensor:
+    """The layers before the head, on oneDNN tensors (in and out)."""
     y = x.to_mkldnn()
     for layer, pool in plan:
         y = layer(y)
         if pool:
             y = F.max_pool2d(y, 2)  # floor, like cnn.max_pool2
         y = F.relu(y)
-    return head(y).to_dense()
+    return y
+
+
+def _mkldnn_logits(layers, x: torch.Tensor) -> torch.Tensor:
+    plan, head = layers
+    return head(_mkldnn_features(plan, x)).to_dense()
+
+
+def _mkldnn_logit_diff(model, layers, x: torch.Tensor) -> torch.Tensor:
+    return head_logit_diff(model.head, _mkldnn_features(layers[0], x).to_dense())
 
 
 @torch.inference_mode()
@@ -217,8 +247,12 @@ def conv_score_map(model, pooled: np.ndarray) -> np.ndarray:
     images (N, h, w) → (N, h', w')."""
     x = torch.from_numpy(np.ascontiguousarray(pooled, dtype=np.float32))[:, None]
     layers = _mkldnn_layers(model) if USE_MKLDNN else None
-    logits = model.score_map(x) if layers is None else _mkldnn_logits(layers, x)  # (N, 2, h', w')
-    diff = (logits[:, 1] - logits[:, 0]).double().numpy()
+    if layers is None:
+        logits = model.score_map(x)  # (N, 2, h', w')
+        diff = logits[:, 1] - logits[:, 0]
+    else:
+        diff = _mkldnn_logit_diff(model, layers, x)  # (N, h', w')
+    diff = diff.double().numpy()
     return (1.0 / (1.0 + np.exp(-diff))).astype(np.float32)  # softmax(l)[1] = sigmoid(l1 - l0)
 
 
