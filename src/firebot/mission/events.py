@@ -29,6 +29,7 @@ EVENT_KINDS = (
     "stranded",
     "recovered",
     "viewpoint",
+    "relook",
     "end",
 )
 """What an event can be; ``kind`` of every line is one of these."""

@@ -100,6 +100,36 @@ class PerceptionConfig:
     """Largest face searched, px (a face at 0.4 m); bigger pyramid levels cost time for nothing."""
     kept_points: int = 256
     """World points kept per observation for merging and the report."""
+    partial_min_extent_m: float = 0.35
+    """A skin region smaller than a person but at least this big (a body partly hidden by
+    furniture, or cut by the image edge) is a ``partial`` sighting: not a person on its own, but
+    worth a second look, and it counts as one of the two views of a person-sized region."""
+    contact_height_m: float = 0.03
+    """Without depth (dense smoke hides everything beyond ~1.1 m), a skin region is ranged by
+    intersecting the rays of its lowest pixels with the plane this far above the floor (where a
+    body meets the floor), m."""
+    contact_min_depth_fraction: float = 0.5
+    """A region with depth on fewer than this fraction of its cells is placed by floor contact."""
+    contact_max_range_m: float = 5.0
+    """Floor-contact ranges beyond this are not trusted (a ray grazing the floor), m."""
+    contact_cluster_radius_m: float = 1.0
+    """Floor-contact positions are coarse (a lying body's near edge, not its centre): they merge
+    with tracks this close, m."""
+    fire_heated_radius_m: float = 2.5
+    """Surfaces within this of a fire are heated into the skin band (``FireConfig``: a surface
+    1.5–2.4 m from 600–900 °C flames reads 27–37 °C): a thermal-only person there is rejected,
+    only a face at skin temperature confirms one, m."""
+    relook_budget: int = 8
+    """Second looks per mission at candidates seen from one direction only."""
+    relook_per_track: int = 2
+    """Second looks at one candidate at most."""
+    relook_distance_m: float = 1.4
+    """Stand this far from a candidate for the second look, m (the whole of a lying or sitting
+    body in view with the head tilted level; depth noise ~1 cm)."""
+    relook_distance_no_depth_m: float = 1.0
+    """...or this far when the candidate had no depth (dense smoke: depth reaches ~1.1 m), m."""
+    relook_aim_height_m: float = 0.35
+    """The head tilts to look at this height above the floor at the candidate, m."""
 
     def __post_init__(self) -> None:
         lo, hi = self.skin_range_c
@@ -114,6 +144,12 @@ class PerceptionConfig:
             raise ValueError("need 0 < person_min_extent_m < person_max_extent_m")
         if self.cluster_radius_m <= 0 or self.touch_distance_m < 0:
             raise ValueError("cluster_radius_m must be > 0 and touch_distance_m >= 0")
+        if not 0 < self.partial_min_extent_m <= self.person_min_extent_m:
+            raise ValueError("need 0 < partial_min_extent_m <= person_min_extent_m")
+        if self.relook_budget < 0 or self.relook_per_track < 0:
+            raise ValueError("relook_budget and relook_per_track must be >= 0")
+        if self.relook_distance_m <= 0 or self.relook_distance_no_depth_m <= 0:
+            raise ValueError("relook distances must be > 0")
 
 
 # ---------------------------------------------------------------------------- poses
@@ -175,6 +211,19 @@ class Observation:
     """For rejections and fires: what it looks like (``poster``, ``pet``, ``radiator``, ``fire`` …)."""
     viewpoint: int = -1
     pan: float = 0.0
+    placement: str = "depth"
+    """``depth`` (points from the depth camera) or ``floor_contact`` (no depth: ranged where the
+    region's lowest pixels meet the floor; coarse)."""
+    contrast_c: float = float("nan")
+    """Region median minus the median of its (not hot) border, °C: a body on a room-temperature
+    floor stands out; a surface heated by a fire fades into its surroundings."""
+    camera_xy: tuple[float, float] = (float("nan"), float("nan"))
+    """Where the (estimated) camera stood, m: a second look comes from another direction."""
+
+    @property
+    def range_m(self) -> float:
+        """Horizontal distance from the camera to the observation, m."""
+        return float(np.hypot(self.position[0] - self.camera_xy[0], self.position[1] - self.camera_xy[1]))
 
     def summary(self) -> dict:
         return {
@@ -185,6 +234,8 @@ class Observation:
             "peak_c": round(float(self.peak_c), 2), "score": round(float(self.score), 4),
             "extent_m": round(float(self.extent_m), 3), "top_m": round(float(self.top_m), 3),
             "viewpoint": self.viewpoint, "pan": round(float(self.pan), 4),
+            "placement": self.placement,
+            "contrast_c": None if not np.isfinite(self.contrast_c) else round(float(self.contrast_c), 2),
         }  # fmt: skip
 
 
@@ -301,12 +352,22 @@ def thermal_regions(
     # A closing first, so a body whose limbs' blurred gaps dip below the band stays one region.
     closed = ndimage.binary_closing(skin, structure=structure) | skin
     labels, n = ndimage.label(closed, structure=structure)
+    contact = None  # floor-contact world points of every grid cell, computed on first need
     for k in range(1, n + 1):
         region = (labels == k) & skin
         cells = int(region.sum())
         if cells < cfg.min_region_cells:
             continue
+        placement = "depth"
         pts = region_geometry(region)
+        if len(pts) < cfg.contact_min_depth_fraction * cells:
+            # Dense smoke: no depth on most of the region. Range it where it meets the floor.
+            if contact is None:
+                contact = _contact_grid(rows, cols, intrinsics, pose)
+            placed = _floor_contact_points(region, contact, cfg)
+            if placed is None:
+                continue
+            pts, placement = placed, "floor_contact"
         if len(pts) < cfg.min_region_cells // 2:
             continue
         rr, cc = np.nonzero(region)
@@ -314,16 +375,19 @@ def thermal_regions(
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
         border = _dilate(region) & ~region
         hot_border = float((border & hot).sum()) / max(1, int((border & valid_t).sum()))
+        encloses_hot = bool((ndimage.binary_fill_holes(closed & (labels == k)) & hot).sum() >= 2)
         median_t = float(np.median(temp0[region]))
+        cool_border = border & valid_t & ~hot
+        contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan
         peak = float(temp0[region].max())
         centre = np.median(pts, axis=0)
         extent = _extent(pts)
         top = float(np.quantile(pts[:, 2], 0.95))
-        flat = float(np.mean(pts[:, 2] < 0.04))
-        if hot_border > cfg.halo_fraction:
+        flat = float(np.mean(pts[:, 2] < 0.04)) if placement == "depth" else 0.0
+        if hot_border > cfg.halo_fraction or encloses_hot:
             verdict, kind = "reject", "halo"
             reason = (f"rim of a hot object: {hot_border:.0%} of its border is above "
-                      f"{cfg.hot_min_c:.0f} °C")  # fmt: skip
+                      f"{cfg.hot_min_c:.0f} °C" + (", and it surrounds hotter cells" if encloses_hot else ""))  # fmt: skip
         elif flat > cfg.floor_flat_fraction:
             verdict, kind = "reject", "warm_floor"
             reason = f"warm floor: {flat:.0%} of it lies on the floor (heated by a fire)"
@@ -333,23 +397,63 @@ def thermal_regions(
         elif top < cfg.person_min_top_m:
             verdict, kind = "reject", "warm_floor"
             reason = f"warm patch only {top:.2f} m above the floor: no human form"
-        elif extent < cfg.person_min_extent_m:
+        elif extent < cfg.partial_min_extent_m:
             verdict, kind = "reject", "small_warm"
             reason = (f"warm shape with no human form: {extent:.2f} m across "
                       f"(a person spans ≥ {cfg.person_min_extent_m:.1f} m)")  # fmt: skip
         else:
-            verdict, kind = "person", "person"
-            head = _head_position(region, temp0, world, near, median_t, cfg)
+            head = _head_position(region, temp0, world, near, median_t, cfg) if placement == "depth" else None
             centre = centre if head is None else head
-            reason = (f"person-sized region at skin temperature: {median_t:.1f} °C, "
-                      f"{extent:.2f} m across, top {top:.2f} m above the floor")  # fmt: skip
+            where = "" if placement == "depth" else " (no depth: ranged by floor contact)"
+            if extent < cfg.person_min_extent_m:
+                verdict, kind = "person", "partial"
+                reason = (f"part of a person? skin-temperature region {extent:.2f} m across "
+                          f"(< {cfg.person_min_extent_m:.1f} m: hidden or cut off), {median_t:.1f} °C, "
+                          f"top {top:.2f} m{where}: worth a second look")  # fmt: skip
+            else:
+                verdict, kind = "person", "person"
+                reason = (f"person-sized region at skin temperature: {median_t:.1f} °C, "
+                          f"{extent:.2f} m across, top {top:.2f} m above the floor{where}")  # fmt: skip
         out.append(Observation(
             cue="thermal", verdict=verdict, reason=reason, position=centre,
             points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
-            extent_m=extent, top_m=top, kind=kind,
+            extent_m=extent, top_m=top, kind=kind, placement=placement, contrast_c=float(contrast),
         ))  # fmt: skip
     del ambient_c  # the skin band is absolute; ambient is used by the face check
     return out
+
+
+def _contact_grid(rows, cols, intrinsics, pose: CameraPose):
+    """Per grid cell: the camera-frame ray (z = 1) and its world direction and origin."""
+    x = (cols[None, :] + 0.5 - intrinsics.cx) / intrinsics.fx
+    y = (rows[:, None] + 0.5 - intrinsics.cy) / intrinsics.fy
+    ray = np.stack(np.broadcast_arrays(x, y, np.ones_like(x * y)), axis=-1)  # (r, c, 3)
+    direction = ray @ np.asarray(pose.rotation).T  # world direction per unit camera z
+    return ray, direction, np.asarray(pose.position, float)
+
+
+def _floor_contact_points(region: np.ndarray, contact, cfg: PerceptionConfig) -> np.ndarray | None:
+    """World points of a region without depth, as a billboard at the range where it meets the floor.
+
+    The lowest cell of each of the region's columns is where the body touches the floor (or
+    furniture hides it: then the range is too long, on the safe side of a second look). Its ray
+    meets the plane ``contact_height_m`` at camera depth t = (h − z₀) / d_z; the median t over the
+    columns is the region's depth, and every cell is placed at it. None if the rays miss the floor.
+    """
+    ray, direction, origin = contact
+    rr, cc = np.nonzero(region)
+    lowest = np.full(region.shape[1], -1)
+    np.maximum.at(lowest, cc, rr)
+    used = np.nonzero(lowest >= 0)[0]
+    dz = direction[lowest[used], used, 2]
+    down = dz < -1e-3  # rays at or above the horizon never meet the floor
+    if down.sum() < max(2, len(used) // 2):
+        return None
+    t = (cfg.contact_height_m - origin[2]) / dz[down]
+    depth = float(np.median(t))
+    if not 0 < depth <= cfg.contact_max_range_m:
+        return None
+    return direction[rr, cc] * depth + origin  # (K, 3)
 
 
 def _head_position(region, temp, world, near, median_t, cfg) -> np.ndarray | None:
@@ -555,8 +659,9 @@ class Perception:
             thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg
         )
         timing["fusion"] += time.perf_counter() - start
+        camera_xy = (float(pose.position[0]), float(pose.position[1]))
         for ob in observations:
-            ob.viewpoint, ob.pan = viewpoint, pan
+            ob.viewpoint, ob.pan, ob.camera_xy = viewpoint, pan, camera_xy
         return View(viewpoint, pan, fused, pair.rgb, pair.thermal_display, thermal_c,
                     observations, detections, timing)  # fmt: skip
 
@@ -602,13 +707,40 @@ class Track:
     def points(self) -> np.ndarray:
         return np.concatenate([o.points for o in self.observations])
 
+    relooks: int = 0
+    """Second looks spent on this track."""
+
     @property
     def position(self) -> np.ndarray:
-        """Survivors: the median over sightings of each thermal region's head blob (else of the
-        faces); fires and rejects: of their observations' positions."""
-        chosen = [o for o in self.observations if o.cue == "thermal" and o.verdict == "person"]
+        """Survivors: the median over sightings of each person-sized thermal region's head blob
+        (depth-placed ones first, and of those the nearer views, within ``near_m`` of the nearest:
+        depth noise grows with range), else of the faces; fires and rejects: of their
+        observations' positions."""
+        thermal = [o for o in self.observations if o.cue == "thermal" and o.verdict == "person"]
+        chosen = ([o for o in thermal if o.kind == "person" and o.placement == "depth"]
+                  or [o for o in thermal if o.placement == "depth"])  # fmt: skip
+        if chosen:
+            nearest = min(o.range_m for o in chosen)
+            near = [o for o in chosen if not o.range_m > nearest + self.near_m]  # NaN range kept
+            chosen = near or chosen
+        if not chosen:
+            faces = [o for o in self.observations if o.cue == "face" and o.verdict == self.verdict]
+            chosen = faces or thermal
         chosen = chosen or [o for o in self.observations if o.verdict == self.verdict]
         return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
+
+    near_m = 1.0
+    """Views farther than the nearest by more than this do not place a survivor, m."""
+
+    @property
+    def has_depth(self) -> bool:
+        """Some person evidence of this track was placed with depth (not floor contact only)."""
+        return any(o.placement == "depth" for o in self.observations if o.verdict == "person")
+
+    @property
+    def has_full_region(self) -> bool:
+        """A person-sized (not partial) skin region is among the sightings."""
+        return any(o.cue == "thermal" and o.kind == "person" for o in self.observations)
 
     @property
     def cues(self) -> list[str]:
@@ -619,6 +751,7 @@ class Track:
         """Distinct (viewpoint, pan) directions with person-sized thermal evidence."""
         return len({(o.viewpoint, round(o.pan, 3)) for o in self.observations
                     if o.cue == "thermal" and o.verdict == "person"})  # fmt: skip
+        # person-sized and partial regions both count; _evidence needs one person-sized
 
     @property
     def has_skin_face(self) -> bool:
@@ -649,6 +782,9 @@ class SurvivorTracker:
             if track.verdict != ob.verdict:
                 continue
             d = float(np.linalg.norm(track.position[:2] - ob.position[:2]))
+            coarse = ob.placement == "floor_contact" or not track.has_depth
+            if coarse and d <= cfg.contact_cluster_radius_m and ob.verdict == "person":
+                d = min(d, cfg.cluster_radius_m)  # a coarse position: match it more loosely
             if d > cfg.cluster_radius_m:
                 pts = _subsample(track.points, 1024)[:, :2]
                 gap = np.sqrt(((pts[:, None, :] - ob.points[None, :, :2]) ** 2).sum(-1)).min()
@@ -686,10 +822,48 @@ class SurvivorTracker:
         if self.face_alone:
             faces = {(o.viewpoint, round(o.pan, 3)) for o in track.observations if o.cue == "face"}
             return len(faces) >= 2
-        return track.has_skin_face or track.sightings >= self.config.min_thermal_sightings
+        return track.has_skin_face or (
+            track.has_full_region and track.sightings >= self.config.min_thermal_sightings
+        )
+
+    def heated_by_fire(self, track: Track) -> str | None:
+        """Why a thermal-only person track is not a survivor: it lies where a fire the robot has
+        seen heats surfaces into the skin band. None when it is not near a fire, or a face at skin
+        temperature vouches for it."""
+        if track.verdict != "person" or track.has_skin_face:
+            return None
+        fires = self.fires()
+        if not fires:
+            return None
+        xy = track.position[:2]
+        gaps = [float(np.linalg.norm(f.position[:2] - xy)) for f in fires]
+        k = int(np.argmin(gaps))
+        if gaps[k] > self.config.fire_heated_radius_m:
+            return None
+        return (f"skin-temperature region {gaps[k]:.1f} m from a fire ({fires[k].peak_c:.0f} °C): "
+                "surfaces there are heated into the skin band, and no face at skin temperature "
+                "vouches for it")  # fmt: skip
 
     def survivors(self) -> list[Track]:
-        return [t for t in self.tracks if t.verdict == "person" and t.confirmed]
+        return [t for t in self.tracks
+                if t.verdict == "person" and t.confirmed and self.heated_by_fire(t) is None]  # fmt: skip
+
+    def vetoed(self) -> list[tuple[Track, str]]:
+        """Confirmed-on-thermal tracks rejected after all, with the reason (near a fire)."""
+        out = []
+        for t in self.tracks:
+            if t.verdict == "person" and t.confirmed:
+                why = self.heated_by_fire(t)
+                if why is not None:
+                    out.append((t, why))
+        return out
+
+    def relook_candidates(self) -> list[Track]:
+        """Person tracks not yet confirmed, worth a second look (budget per track left, not in a
+        fire's heated surroundings), oldest first."""
+        return [t for t in self.tracks
+                if t.verdict == "person" and not t.confirmed
+                and t.relooks < self.config.relook_per_track and self.heated_by_fire(t) is None]  # fmt: skip
 
     def unconfirmed(self) -> list[Track]:
         return [t for t in self.tracks if t.verdict == "person" and not t.confirmed]

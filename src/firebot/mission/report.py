@@ -132,7 +132,11 @@ def evaluate(state) -> dict:
                        for t in (tracker.rejects() if tracker is not None else [])],  # fmt: skip
         "rooms_searched": searched,
         "rooms_unsearched": unsearched,
-        "floor_coverage": _coverage(nav),
+        "floor_coverage": floor_coverage(nav, unsearched_names),
+        "relooks": list(state.relooks),
+        "rejected_after_confirmation": [
+            {"track": t.id, "position": np.round(t.position, 3).tolist(), "reason": why}
+            for t, why in (tracker.vetoed() if tracker is not None else [])],
         "pose_error_m": {"mean": round(float(np.mean(errors)), 4) if errors else None,
                          "max": round(float(np.max(errors)), 4) if errors else None},  # fmt: skip
         "path_length_m": round(path_length, 3),
@@ -173,17 +177,43 @@ def _unsearched(nav, state) -> list[dict]:
     return rows
 
 
-def _coverage(nav):
-    for name in ("floor_coverage", "coverage"):
-        value = getattr(nav, name, None)
-        if callable(value):
-            try:
-                value = value()
-            except Exception:  # noqa: BLE001
-                value = None
-        if value is not None:
-            return value if isinstance(value, dict) else round(float(value), 4)
-    return None
+def floor_coverage(nav, unsearched: set[str] = frozenset()) -> dict | None:
+    """Fraction of each reachable room's floor cells that the depth camera saw as floor.
+
+    A cell of the navigator's grid is floor when it lies in the room's rectangle on the plan,
+    more than ``robot_radius_m`` from a plan wall (nearer cells are wall bases seen edge-on);
+    it was seen when any depth point (walking scans and still looks) fell on the floor in it.
+    Furniture covers floor the camera cannot see, so 1.0 is not reachable. ``mean`` averages the
+    reachable rooms (those not in ``unsearched``); ``unsearched_rooms`` gives the others' figures.
+    None for a navigator without a map.
+    """
+    occupancy = getattr(nav, "occupancy", None)
+    plan = getattr(nav, "floor_plan", None)
+    if occupancy is None or plan is None:
+        own = getattr(nav, "floor_coverage", None)  # a navigator that measures it itself
+        return own() if callable(own) else None
+    xs, ys = occupancy.cell_centres()
+    seen = occupancy.floor_hits > 0
+    inner = occupancy.wall_distance > occupancy.config.robot_radius_m
+    rooms, others = {}, {}
+    for room in plan["rooms"]:
+        x0, y0, x1, y1 = room["rect"]
+        cells = inner & ((xs[None, :] > x0) & (xs[None, :] < x1))
+        cells &= (ys[:, None] > y0) & (ys[:, None] < y1)
+        if not cells.any():
+            continue
+        value = round(float((seen & cells).sum() / cells.sum()), 4)
+        (others if room["name"] in unsearched else rooms)[room["name"]] = value
+    mean = round(float(np.mean(list(rooms.values()))), 4) if rooms else None
+    return {"mean": mean, "rooms": rooms, "unsearched_rooms": others}
+
+
+def _coverage_text(coverage) -> str:
+    if not isinstance(coverage, dict):
+        return "not measured" if coverage is None else f"{float(coverage):.0%}"
+    rooms = ", ".join(f"{html.escape(str(k))} {v:.0%}" for k, v in coverage.get("rooms", {}).items())
+    mean = coverage.get("mean")
+    return f"{mean:.0%} of reachable rooms' floor ({rooms})" if mean is not None else "none"
 
 
 # ---------------------------------------------------------------------------- pictures
@@ -377,7 +407,7 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
         f"<p>Mission {status}. Sim time {r['sim_time_s']:.1f} s, wall time {r['wall_time_s']:.1f} s, "
         f"path {r['path_length_m']:.1f} m, pose error mean {r['pose_error_m']['mean']} m / max "
         f"{r['pose_error_m']['max']} m{' (oracle pose)' if r['oracle_pose'] else ''}, "
-        f"stranded {r['stranded_events']}×, floor coverage {r['floor_coverage']}.</p>",
+        f"stranded {r['stranded_events']}×, floor coverage {_coverage_text(r['floor_coverage'])}.</p>",
     ]  # fmt: skip
     if "map" in files:
         parts.append(f"<h2>Floor map</h2><p><img src='{files['map']}' alt='floor map'></p>")

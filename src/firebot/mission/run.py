@@ -13,6 +13,7 @@ to the end; then the exception goes on (the CLI turns Ctrl-C into exit code 130)
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -100,6 +101,10 @@ class MissionState:
     gif: list = field(default_factory=list)
     variant_views: list = field(default_factory=list)
     """Per view, per variant: the person observations (benchmark)."""
+    relooks: list = field(default_factory=list)
+    relook_spots: dict = field(default_factory=dict)
+    """track id → stand-points already tried (a failed one is not tried again)."""
+    """One row per second look: track, target, stand-point, reached, reason, what it saw."""
     timing: dict = field(default_factory=lambda: {"fusion": 0.0, "detection": 0.0})
     complete: bool = False
     error: str | None = None
@@ -178,7 +183,7 @@ def _loop(state: MissionState, detector) -> None:
 
     config, robot, nav = state.config, state.robot, state.navigator
     perception = Perception(detector, config.perception, variants=config.variants)
-    state.tracker = tracker = SurvivorTracker(config.perception)
+    state.tracker = SurvivorTracker(config.perception)
     viewpoints = list(nav.viewpoints())
     if config.max_viewpoints is not None:
         viewpoints = viewpoints[: config.max_viewpoints]
@@ -203,22 +208,136 @@ def _loop(state: MissionState, detector) -> None:
             if not reached:
                 continue
             for pan in vp.pans:
-                frames = robot.capture(float(pan), float(vp.tilt), config.n_frames)
-                camera_pose = _camera_pose(robot, frames[-1])
-                view = perception.look(
-                    frames, robot.true_pose(), robot.pose(), None, index, float(pan), camera_pose
-                )
-                for part, seconds in view.timing.items():
-                    state.timing[part] = state.timing.get(part, 0.0) + seconds
-                _record(state, view, tracker.add(view.observations), robot.sim_time)
-                if config.variants:
-                    state.variant_views.append(_variants(perception, view, frames[-1], camera_pose))
-                if state.views % gif_every == 0 and len(state.gif) < config.gif_frames:
-                    state.gif.append(_gif_frame(view))
-                state.views += 1
-                bar.set_postfix(survivors=len(tracker.survivors()))
+                _look(state, perception, index, float(pan), float(vp.tilt), gif_every)
+            _relook(state, perception, vp.room, gif_every)
+            bar.set_postfix(survivors=len(state.tracker.survivors()))
+        for track, why in state.tracker.vetoed():
+            state.events.emit("reject", robot.sim_time, track=track.id, cue="thermal",
+                              what="heated_surface", reason=why,
+                              position=np.round(track.position, 3))  # fmt: skip
     finally:
         bar.close()
+
+
+def _look(state: MissionState, perception: Perception, index: int, pan: float, tilt: float,
+          gif_every: int):  # fmt: skip
+    """One still look: capture, perceive, track, log."""
+    config, robot, tracker = state.config, state.robot, state.tracker
+    frames = robot.capture(pan, tilt, config.n_frames)
+    camera_pose = _camera_pose(robot, frames[-1])
+    view = perception.look(frames, robot.true_pose(), robot.pose(), None, index, pan, camera_pose)
+    for part, seconds in view.timing.items():
+        state.timing[part] = state.timing.get(part, 0.0) + seconds
+    changes = tracker.add(view.observations)
+    _record(state, view, changes, robot.sim_time)
+    if config.variants:
+        state.variant_views.append(_variants(perception, view, frames[-1], camera_pose))
+    if state.views % gif_every == 0 and len(state.gif) < config.gif_frames:
+        state.gif.append(_gif_frame(view))
+    state.views += 1
+    return view
+
+
+RELOOK_VIEWPOINT_BASE = 1000
+"""Second looks get viewpoint indices from here (a direction of their own for the tracker)."""
+RELOOK_ANGLES_DEG = (60.0, -60.0, 100.0, -100.0, 35.0, -35.0, 150.0, -150.0)
+"""Directions tried for a second look, relative to the first look's bearing from the candidate."""
+
+
+def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
+                     tried=(), tilt_camera_height_m: float = 0.43):  # fmt: skip
+    """A stand-point for a second look at ``track``: ``relook_distance_m`` from it, in another
+    direction than the first look's, on a free cell of the robot's own map, with no plan wall
+    and no mapped obstacle on the sight line (except next to the candidate: it is an obstacle
+    itself). Returns (a ``Viewpoint`` facing the candidate, head tilted at its expected height,
+    or None; how many spots failed each check). Uses only what the robot has mapped and the floor plan."""
+    from firebot.mission.navigation import Viewpoint
+
+    target = np.asarray(track.position[:2], float)
+    seen_from = [o.camera_xy for o in track.observations if o.verdict == "person"]
+    first = np.asarray(seen_from[0] if seen_from else target + (1.0, 0.0), float)
+    if not np.all(np.isfinite(first)):
+        first = target + np.array([1.0, 0.0])
+    bearing = math.atan2(first[1] - target[1], first[0] - target[0])
+    distance = config.relook_distance_m if track.has_depth else config.relook_distance_no_depth_m
+    grids = occupancy.grids()
+    blocked, walls = grids["blocked"], occupancy.walls
+    solid = occupancy.walls | occupancy.obstacles
+    misses = {"tried": 0, "outside": 0, "blocked": 0, "wall": 0, "obstacle": 0}
+    tried = np.asarray(tried, float).reshape(-1, 2)
+    for angle in RELOOK_ANGLES_DEG:
+        for scale in (1.0, 1.3, 0.8):
+            a = bearing + math.radians(angle)
+            spot = target + scale * distance * np.array([math.cos(a), math.sin(a)])
+            if len(tried) and np.hypot(*(tried - spot).T).min() < 0.4:
+                misses["tried"] += 1
+                continue
+            row, col, inside = occupancy.cells_of(spot)
+            if not inside[0]:
+                misses["outside"] += 1
+                continue
+            if blocked[row[0], col[0]]:
+                misses["blocked"] += 1
+                continue
+            # the sight line: no plan wall, and no mapped obstacle on its first part (the
+            # candidate is an obstacle itself, up to a body length from its head)
+            length = float(np.hypot(*(target - spot)))
+            steps = np.linspace(0.0, 1.0, max(2, int(length / 0.05)))
+            line = spot[None, :] + steps[:, None] * (target - spot)[None, :]
+            lr, lc, lin = occupancy.cells_of(line)
+            along = steps * length
+            if not lin.all() or walls[lr[along < length - 0.1], lc[along < length - 0.1]].any():
+                misses["wall"] += 1
+                continue
+            before = along < 0.5 * length
+            if solid[lr[before], lc[before]].any():
+                misses["obstacle"] += 1
+                continue
+            yaw = math.atan2(target[1] - spot[1], target[0] - spot[0])
+            height = config.relook_aim_height_m
+            tilt = float(np.clip(math.atan2(tilt_camera_height_m - height, scale * distance), 0.0, 0.6))
+            return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), tilt), misses
+    return None, misses
+
+
+def _relook(state: MissionState, perception: Perception, room: str, gif_every: int) -> None:
+    """Second looks at the candidates seen from one direction only, within the mission's budget."""
+    cfg, tracker, nav, robot = state.config.perception, state.tracker, state.navigator, state.robot
+    occupancy = getattr(nav, "occupancy", None)
+    if occupancy is None:  # a navigator without a map (test stand-ins): no second looks
+        return
+    tried = state.relook_spots
+    while len(state.relooks) < cfg.relook_budget:
+        candidates = tracker.relook_candidates()  # each try spends one of a track's tries
+        if not candidates:
+            return
+        track = candidates[0]
+        track.relooks += 1
+        index = RELOOK_VIEWPOINT_BASE + len(state.relooks)
+        row = {"track": track.id, "index": index, "target": np.round(track.position, 3).tolist()}
+        state.relooks.append(row)
+        vp, misses = relook_viewpoint(track, occupancy, cfg, room, tried.get(track.id, []))
+        if vp is None:
+            why = ", ".join(f"{n} {k}" for k, n in misses.items() if n)
+            row.update(reached=False, reason=f"no free stand-point with a clear sight line ({why})")
+            state.events.emit("relook", robot.sim_time, **row)
+            continue
+        row["stand"] = [round(vp.x, 3), round(vp.y, 3)]
+        tried.setdefault(track.id, []).append((vp.x, vp.y))
+        state.events.emit("relook", robot.sim_time, **row, tilt=round(vp.tilt, 3), status="going")
+        result = nav.go_to(vp)
+        row.update(reached=bool(result.reached), reason=getattr(result, "reason", None))
+        if not result.reached:
+            state.events.emit("relook", robot.sim_time, track=track.id, index=index, reached=False,
+                              reason=row["reason"])  # fmt: skip
+            continue
+        pose = robot.pose()
+        target = track.position
+        bearing = math.atan2(target[1] - pose.y, target[0] - pose.x)
+        pan = float(np.clip(math.remainder(bearing - pose.yaw, 2 * math.pi), -1.3, 1.3))
+        _look(state, perception, index, round(pan, 4), vp.tilt, gif_every)
+        row["confirmed"] = bool(track.confirmed)
+        row["sightings"] = track.sightings
 
 
 def _camera_pose(robot, frame):
