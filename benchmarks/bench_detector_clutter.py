@@ -9,9 +9,10 @@ thermal registered), clean and at 10/20/30/40 % salt-and-pepper, and runs on eve
   × 0.8, the thermal training convention) and ``thermal_box1``, the same detections at the
   visible convention (× 1), so that the better single camera is not undersold;
 - ``paper``: the paper's order, ``Detector.detect(visible, thermal)`` (Kalman-fuse, then detect);
-- ``paired``: ``PairedDetector.detect(visible, thermal)`` (each camera, then weighted box
-  fusion); it reuses the visible and thermal searches above, so its time is theirs plus the
-  fusion;
+- ``paired``: ``PairedDetector.detect(visible, thermal)`` (both cameras' raw windows in one
+  ``camera_boxes`` pass, each mapped onto the face box, then weighted box fusion);
+- ``visible_mapped`` / ``thermal_mapped``: each camera's windows of that pass alone, mapped
+  as the paired pipeline maps them (its box calibration without the fusion);
 - ``haar``: OpenCV's Haar cascade on the visible image (24 px minimum, OpenCV's defaults).
 
 Every CNN pipeline searches faces from 24 px (the set's smallest). AP ranks every box down to
@@ -27,13 +28,24 @@ Writes ``clutter.csv``, ``clutter_ap.png``, ``config.json`` in ``--out`` and pri
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 import sys
 import time
 
 import numpy as np
 
-PIPELINES = ("visible", "thermal", "thermal_box1", "paper", "paired", "haar")
+PIPELINES = (
+    "visible",
+    "thermal",
+    "thermal_box1",
+    "visible_mapped",
+    "thermal_mapped",
+    "paper",
+    "paired",
+    "haar",
+)
+SINGLE_CAMERA = ("visible", "thermal", "thermal_box1", "visible_mapped", "thermal_mapped")
 
 
 def _arrays(detections) -> tuple[np.ndarray, np.ndarray]:
@@ -50,8 +62,10 @@ def _scale(boxes: np.ndarray, factor: float) -> np.ndarray:
 def run_frame(paired, haar, scene, min_face: float, sweep: float) -> dict:
     """Each pipeline's (boxes, scores) and seconds on one scene."""
     from firebot.detection.boxes import THERMAL_BOX_CONTEXT
+    from firebot.detection.paired import map_boxes
 
     detector = paired.detector
+    cfg = dataclasses.replace(paired.config, min_face=min_face)
     common = {"score_threshold": sweep, "min_face": min_face}
     out, seconds = {}, {}
     start = time.perf_counter()
@@ -66,8 +80,19 @@ def run_frame(paired, haar, scene, min_face: float, sweep: float) -> dict:
     out["paper"] = _arrays(detector.detect(scene.visible, scene.thermal, **common))
     seconds["paper"] = time.perf_counter() - start
     start = time.perf_counter()
-    out["paired"] = paired.fuse(out["visible"], thermal)
-    seconds["paired"] = seconds["visible"] + seconds["thermal"] + time.perf_counter() - start
+    cameras = paired.camera_boxes(scene.visible, scene.thermal, cfg)
+    out["paired"] = paired.fuse(*cameras, cfg)
+    seconds["paired"] = time.perf_counter() - start
+    # Each camera's windows alone, mapped onto the face box as the paired pipeline maps them:
+    # the single-camera rows the paired one must beat, box calibration included.
+    for name, (boxes, scores), box_map in zip(
+        ("visible_mapped", "thermal_mapped"),
+        cameras,
+        (cfg.visible_box_map, cfg.thermal_box_map),
+        strict=True,
+    ):
+        out[name] = (map_boxes(boxes, box_map), scores)
+        seconds[name] = seconds["paired"]
     start = time.perf_counter()
     out["haar"] = haar(scene.visible)
     seconds["haar"] = time.perf_counter() - start
@@ -201,6 +226,15 @@ def markdown(rows: list[dict], levels) -> str:
                 f"{r['ap_iou_0.3']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} | {thr} | "
                 f"{r['ms_per_frame']:.0f} |"
             )
+    for level in levels:
+        at = {r["pipeline"]: r for r in rows if r["noise"] == level}
+        best = max(SINGLE_CAMERA, key=lambda n: at[n]["ap_iou_0.5"])
+        margin = at["paired"]["ap_iou_0.5"] - at[best]["ap_iou_0.5"]
+        lines.append(
+            f"\nnoise {level:.0%}: paired AP@0.5 {at['paired']['ap_iou_0.5']:.3f}, best single "
+            f"camera {best} {at[best]['ap_iou_0.5']:.3f} (margin {margin:+.3f}: "
+            f"{'met' if margin >= 0.01 else 'NOT met'} at +0.01)"
+        )
     return "\n".join(lines)
 
 

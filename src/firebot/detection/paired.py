@@ -2,27 +2,29 @@
 
 The paper fuses the visible and thermal frames first (Kalman, per pixel) and searches the fused
 frame. On cluttered frames that loses what the detector needs: a fused face is neither a
-visible face nor a thermal one, and the fused frame scored well below the visible camera alone
+visible face nor a thermal one, and the fused frame scores below the better camera alone
 (``benchmarks/RESULTS.md``, cluttered frames). The paired pipeline keeps both views:
 
-1. the detector searches the visible frame and the registered thermal frame separately, down
-   to a low ``sweep_threshold`` (``Detector.detect_frame``; the same network, box refiner and
-   NMS as ``detect``);
-2. **weighted box fusion** (WBF; Solovyev, Wang & Gabruseva, "Weighted boxes fusion",
-   Image and Vision Computing 2021) clusters the boxes of both cameras by IoU, and each cluster
-   becomes one box: the coordinates averaged with weights source weight × score, the score the
-   weighted mean of each camera's best score in the cluster, a camera without a box there
-   counting 0. A face both cameras see outranks one only a camera sees; a visible face the
-   thermal camera misses keeps ``visible_weight`` of its score, so it is still found;
+1. the detector searches the visible frame and the registered thermal frame, each on its own,
+   down to a low ``sweep_threshold`` (``Detector.detect_pair``: the same network, pyramid,
+   denoising and NMS as ``detect``). The raw windows are kept (no box refiner) and each
+   camera's are mapped onto the face box by a fixed ``*_box_map`` (scale and vertical shift);
+2. **weighted box fusion** (WBF; Solovyev, Wang & Gabruseva, "Weighted boxes fusion", Image
+   and Vision Computing 2021) clusters the boxes of both cameras by IoU. A cluster's box is
+   the score-weighted mean of its members with per-camera coordinate weights (by default the
+   thermal box when there is one: the warm head outlines the face more consistently than the
+   visible window, which profiles and hair pull about). Its score is the weighted mean of each
+   camera's best score, a camera without a box there counting 0, but at least
+   ``lone_weight`` × the best camera's score: a face both cameras see outranks what one
+   camera alone can claim, and a face one camera alone sees (smoke, glass) is still reported
+   when that camera is sure;
 3. a box containing two or more confident boxes (one spanning two people) is dropped, then
    ordinary NMS removes overlaps between clusters.
 
-Boxes follow the visible convention (the refined facial region) for both cameras: the thermal
-frame of a registered pair is searched with ``box_scale=1``. With one image only, ``detect``
-is the plain detector on that image (thermal boxes in the thermal convention, × 0.8).
-
-The weights, the IoU and the default threshold were chosen on the tuning draw of the cluttered
-set (``evaluation.clutter.TUNING_SEED``), never on the benchmark draw.
+With one image only, ``detect`` is the plain detector on that image. All settings, the box
+maps and the default threshold were chosen on the tuning draw of the cluttered set
+(``evaluation.clutter.TUNING_SEED``, faces and backgrounds held out of training), never on the
+benchmark draw.
 """
 
 from __future__ import annotations
@@ -44,8 +46,10 @@ BoxMap = tuple[float, float, float, float]
 class PairedConfig:
     """Late-fusion options (chosen on the clutter set's tuning draw, see the module doc)."""
 
-    score_threshold: float = 0.5
-    """Report fused boxes scoring at least this: the shipped operating point (see README)."""
+    score_threshold: float = 0.6
+    """Report fused boxes scoring at least this: the shipped operating point. On the tuning
+    draw (all noise levels pooled) the best-F1 threshold is 0.63 and precision stays >= 0.9
+    down to 0.47, where it falls steeply (0.87 at 0.45); 0.6 keeps a margin from both."""
     sweep_threshold: float = 0.05
     """Each camera's detector keeps boxes down to this score before fusion."""
     visible_weight: float = 0.5
@@ -59,6 +63,10 @@ class PairedConfig:
     """Weight of the thermal boxes in a cluster's coordinates (× score)."""
     wbf_iou: float = 0.3
     """Boxes of the two cameras overlapping by at least this IoU are one face."""
+    lone_weight: float = 0.7
+    """A cluster scores at least this × its best camera's score: a face one camera alone sees
+    (smoke hides it from the visible camera, glass from the thermal one) is still reported
+    when that camera is sure (>= ``score_threshold`` / 0.7 = 0.86 by default)."""
     refine: bool = False
     """Run the box refiner on each camera's windows. Off: on the tuning draw the refiner's
     boxes (trained on frontal LFW faces and skin-tight thermal boxes) scatter more than the
@@ -90,6 +98,8 @@ class PairedConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.visible_weight + self.thermal_weight <= 0:
             raise ValueError("at least one camera score weight must be positive")
+        if not 0.0 <= self.lone_weight <= 1.0:
+            raise ValueError(f"lone_weight must be in [0, 1], got {self.lone_weight}")
         if not 0.0 < self.wbf_iou <= 1.0:
             raise ValueError(f"wbf_iou must be in (0, 1], got {self.wbf_iou}")
         if not 0.0 <= self.sweep_threshold <= 1.0:
@@ -205,11 +215,7 @@ class PairedDetector:
         """``Detector.load(path, **detector_kwargs)`` wrapped in the paired pipeline."""
         return cls(Detector.load(path, **detector_kwargs), config)
 
-    def camera_boxes(
-        self, frame: np.ndarray, config: PairedConfig | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """One camera's (boxes (N, 4), scores (N,)) down to ``sweep_threshold``, unmapped."""
-        cfg = config or self.config
+    def _camera_overrides(self, cfg: PairedConfig) -> dict:
         overrides = {
             "score_threshold": cfg.sweep_threshold,
             "box_scale": 1.0,
@@ -217,9 +223,27 @@ class PairedDetector:
         }
         if cfg.min_face is not None:
             overrides["min_face"] = cfg.min_face
-        found = self.detector.detect_frame(frame, **overrides)
-        boxes = np.array([d.box for d in found], np.float64).reshape(-1, 4)
-        return boxes, np.array([d.score for d in found], np.float64)
+        return overrides
+
+    def camera_boxes(
+        self, visible: np.ndarray, thermal: np.ndarray, config: PairedConfig | None = None
+    ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """Each camera's (boxes (N, 4), scores (N,)) down to ``sweep_threshold``, unmapped,
+        for a registered pair of equal-size grey float frames."""
+        cfg = config or self.config
+        overrides = self._camera_overrides(cfg)
+        pair = getattr(self.detector, "detect_pair", None)
+        if pair is not None:  # both cameras in one pass where they can share work
+            found = pair(visible, thermal, **overrides)
+        else:
+            found = [self.detector.detect_frame(f, **overrides) for f in (visible, thermal)]
+        return tuple(
+            (
+                np.array([d.box for d in dets], np.float64).reshape(-1, 4),
+                np.array([d.score for d in dets], np.float64),
+            )
+            for dets in found
+        )
 
     def fuse(
         self,
@@ -230,7 +254,7 @@ class PairedDetector:
         """Fused (boxes, scores), best first and unthresholded, of each camera's
         (boxes, scores) as ``camera_boxes`` returns them."""
         cfg = config or self.config
-        boxes, scores, _support = weighted_box_fusion(
+        boxes, scores, support = weighted_box_fusion(
             [
                 map_boxes(visible[0], cfg.visible_box_map),
                 map_boxes(thermal[0], cfg.thermal_box_map),
@@ -242,6 +266,8 @@ class PairedDetector:
         )
         if len(boxes) == 0:
             return boxes, scores
+        # Agreement ranks a face above what one camera alone can claim, never below it.
+        scores = np.maximum(scores, cfg.lone_weight * support.max(axis=1))
         spanning = spanning_boxes(
             boxes, scores, cfg.score_threshold, cfg.containment_fraction, cfg.containment_count
         )
@@ -267,7 +293,7 @@ class PairedDetector:
                 f"thermal image size {t.shape[0]}×{t.shape[1]} (rows × columns) does not match "
                 f"visible image size {v.shape[0]}×{v.shape[1]}; register the pair first"
             )
-        boxes, scores = self.fuse(self.camera_boxes(v, cfg), self.camera_boxes(t, cfg), cfg)
+        boxes, scores = self.fuse(*self.camera_boxes(v, t, cfg), cfg)
         keep = scores >= cfg.score_threshold
         return [
             Detection(tuple(float(c) for c in b), float(s))

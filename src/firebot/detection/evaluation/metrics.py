@@ -168,3 +168,48 @@ def evaluate_detections(
         precision_curve=precision,
         recall_curve=recall,
     )
+
+
+def operating_points(
+    predictions: Sequence[tuple[np.ndarray, np.ndarray]],
+    ground_truths: Sequence[np.ndarray],
+    iou_threshold: float = IOU_THRESHOLD,
+    min_precision: float = 0.9,
+) -> dict[str, dict[str, float]]:
+    """Two candidate default thresholds from the pooled precision-recall curve:
+
+    - ``best_f1``: the score threshold with the highest F1 = 2PR / (P + R);
+    - ``precision_floor``: the lowest threshold whose precision is at least ``min_precision``
+      (the most recall at that precision), or the best-precision threshold when none is.
+
+    Each is ``{"threshold", "precision", "recall", "f1"}``.
+    """
+    all_scores, all_tp, n_gt = [], [], 0
+    for (boxes, scores), gt in zip(predictions, ground_truths, strict=True):
+        gt = as_boxes(gt, "gt_boxes")
+        n_gt += len(gt)
+        all_tp.append(match_detections(boxes, scores, gt, iou_threshold))
+        all_scores.append(np.asarray(scores, dtype=np.float64).reshape(-1))
+    precision, recall, thresholds = precision_recall_curve(
+        np.concatenate(all_scores), np.concatenate(all_tp), n_gt
+    )
+    if len(thresholds) == 0:
+        raise ValueError("no detections: no operating point to choose")
+    f1 = np.divide(
+        2 * precision * recall,
+        precision + recall,
+        out=np.zeros_like(precision),
+        where=precision + recall > 0,
+    )
+
+    def point(i: int) -> dict[str, float]:
+        return {
+            "threshold": float(thresholds[i]),
+            "precision": float(precision[i]),
+            "recall": float(recall[i]),
+            "f1": float(f1[i]),
+        }
+
+    good = np.flatnonzero(precision >= min_precision)
+    floor = int(good[-1]) if len(good) else int(np.argmax(precision))
+    return {"best_f1": point(int(np.argmax(f1))), "precision_floor": point(floor)}
