@@ -64,7 +64,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="network: deep (default detector), paper (the paper's exactly), proposal (the "
         "cascade's first stage) or box (the box refiner; writes box.safetensors)",
     )
+    tr.add_argument(
+        "--recipe",
+        choices=["default", "thermal"],
+        default=None,
+        help="training windows: default (every camera) or thermal (the thermal camera's model, "
+        "weights/thermal.safetensors)",
+    )
     tr.add_argument("--epochs", type=int, default=None, help="epochs (default 10)")
+    tr.add_argument(
+        "--threads", type=int, default=None, help="torch CPU threads (default 2; not for box)"
+    )
     tr.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
     tr.add_argument("--n-negatives", type=int, default=None, help="random scene negatives")
     tr.add_argument("--lfw-limit", type=int, default=None, help="faces_lfw photos used")
@@ -124,6 +134,7 @@ def run_train_box(args: argparse.Namespace) -> int:
         )
         if value is not None
     ]
+    ignored += [f for f, v in (("--recipe", args.recipe), ("--threads", args.threads)) if v]
     if ignored:
         raise ValueError(f"{', '.join(ignored)} do not apply to --arch box")
     overrides = {
@@ -153,7 +164,9 @@ def run_train(args: argparse.Namespace) -> int:
 
     overrides = {
         "arch": args.arch,
+        "recipe": args.recipe,
         "epochs": args.epochs,
+        "torch_threads": args.threads,
         "n_negatives": args.n_negatives,
         "lfw_limit": args.lfw_limit,
         "web_limit": args.web_limit,

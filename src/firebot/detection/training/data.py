@@ -668,3 +668,113 @@ def augment_windows(windows_u8: np.ndarray, rng, config: AugmentConfig | None = 
         block[(u >= d / 2) & (u < d)] = 1.0
         out[sp] = block
     return out
+
+
+# ----------------------------------------------------------------------------- thermal recipe
+
+
+def _is_thermal_scene(name: str) -> bool:
+    """A ``scene_images`` name of a thermal image (VIFB infrared, TNO ``RAD`` frames)."""
+    return name.endswith("/infrared") or name.split("/")[-1].startswith("RAD")
+
+
+def thermal_jittered_face_windows(root=None, split: str = "train", copies: int = 4, rng=None):
+    """``copies`` windows per thermal_faces_boxes face of ``split``, each cut from the scene
+    with its size × 0.85–1.15 and its centre up to 10 % of it off: real surroundings at the
+    edges, where the trainer's own shifts repeat the border."""
+    rng = np.random.default_rng(rng)
+    base = _root(root) / "thermal_faces_boxes"
+    out = []
+    for stem, boxes in load_thermal_boxes(root).items():
+        part = thermal_participant(stem)
+        if split == "train" and not is_thermal_train_file(stem):
+            continue
+        if split == "val" and (not part.isdigit() or int(part) not in THERMAL_HELDOUT_PARTICIPANTS):
+            continue
+        img_path = base / "images" / f"{stem}.jpeg"
+        if not img_path.exists() or len(boxes) == 0:
+            continue
+        grey = _grey(img_path)
+        px = yolo_to_pixel_boxes(boxes, grey.shape[1], grey.shape[0])
+        for x0, y0, x1, y1 in px:
+            if min(x1 - x0, y1 - y0) < 6.0:
+                continue
+            centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+            half = np.array([x1 - x0, y1 - y0]) / 2 * THERMAL_BOX_CONTEXT
+            for _ in range(copies):
+                c = centre + rng.uniform(-0.1, 0.1, 2) * 2 * half
+                h = half * rng.uniform(0.85, 1.15)
+                out.append((crop_to_window(grey, (*(c - h), *(c + h))), "thermal_boxes_jitter"))
+    return out
+
+
+def rgbt_thermal_small_windows(root=None, split: str = "train", rng=None):
+    """faces_rgbt thermal crops at the thermal scenes' scale: each crop shrunk to a face
+    10–28 px wide (the Lepton's 160×120 faces) and stretched back to a window, so the
+    classifier sees the blur of a small thermal face."""
+    import cv2
+
+    from firebot.imageio import load_image, to_grey_float
+
+    rng = np.random.default_rng(rng)
+    out = []
+    for _vis_path, th_path in rgbt_pairs(root, split):
+        th = to_grey_float(load_image(th_path))
+        side = int(rng.integers(10, 29))
+        small = cv2.resize(th, (side, side), interpolation=cv2.INTER_AREA)
+        out.append((crop_to_window(small, (0, 0, side, side)), "rgbt_thermal_small"))
+    return out
+
+
+def thermal_scene_negative_windows(
+    root=None, split: str = "train", n: int = 4000, rng=None, scene_limit=None
+):
+    """``n`` random window crops of the face-free thermal scenes of ``split`` (VIFB infrared,
+    TNO thermal frames), every scale from 16 px."""
+    rng = np.random.default_rng(rng)
+    scenes = [s for s in scene_images(root, split, scene_limit) if _is_thermal_scene(s[1])]
+    per = int(np.ceil(n / max(len(scenes), 1)))
+    out = []
+    for img, name, _exclude in scenes:
+        for box in random_scene_boxes(img.shape, per, rng, min_width=16.0):
+            out.append((crop_to_window(img, box), name.split("/")[0] + "_thermal"))
+    order = rng.permutation(len(out))[:n]
+    return [out[i] for i in order]
+
+
+def build_thermal_window_set(
+    split: str = "train",
+    root=None,
+    seed: int = 0,
+    n_negatives: int = 6000,
+    context_per_scene: int = 12,
+    jitter_copies: int = 4,
+    scene_limit: int | None = None,
+) -> WindowSet:
+    """Windows of the thermal recipe (``firebot detector train --recipe thermal``).
+
+    Train positives: the thermal_faces_boxes faces of participants 1–4 (as in the default
+    recipe, plus ``jitter_copies`` jittered cuts of each), the faces_rgbt thermal crops of the
+    training subjects, and the same crops shrunk to the Lepton's face sizes. Train negatives:
+    crops of the face-free thermal scenes and ``context_per_scene`` context negatives (IoU
+    < 0.45 with every face: radiators, appliances, bodies, parts of faces) from each training
+    participant's scene. Validation: the validation subjects' faces_rgbt thermal crops and
+    participants 5–6's faces against crops of the held-out thermal scenes, as many.
+    """
+    _check_split(split)
+    rng = np.random.default_rng(seed)
+    pos = rgbt_face_windows(root, split, ("thermal",))
+    pos += thermal_box_face_windows(root, split)
+    if split == "train":
+        pos += thermal_jittered_face_windows(root, split, jitter_copies, rng)
+        pos += rgbt_thermal_small_windows(root, split, rng)
+        neg = thermal_scene_negative_windows(root, split, n_negatives, rng, scene_limit)
+        for img, _name, faces in thermal_train_scenes(root, scene_limit):
+            for box in context_negative_boxes(img.shape, faces, context_per_scene, rng, 10.0):
+                neg.append((crop_to_window(img, box), "thermal_context"))
+    else:
+        neg = thermal_scene_negative_windows(root, split, len(pos), rng)
+    windows = np.stack([_to_u8(w) for w, _ in pos + neg])
+    labels = np.array([1] * len(pos) + [0] * len(neg), dtype=np.int64)
+    sources = np.array([s for _, s in pos + neg])
+    return WindowSet(windows, labels, sources)

@@ -47,6 +47,9 @@ class TrainConfig:
 
     arch: str = "deep"
     """Network: "deep" (the default detector) or "paper" (the paper's network exactly)."""
+    recipe: str = "default"
+    """Windows: "default" (every camera, see ``data.build_window_set``) or "thermal" (the
+    thermal camera's model, ``data.build_thermal_window_set``; mining on thermal images only)."""
     epochs: int = 10
     """Passes over the training windows."""
     batch_size: int = 64
@@ -112,6 +115,7 @@ def _data_meta(config: TrainConfig, split: str, seed: int) -> dict:
         "scene_limit": config.scene_limit,
         "context_per_photo": config.context_per_photo if split == "train" else None,
         "version": 6,
+        **({"recipe": config.recipe} if config.recipe != "default" else {}),
     }
 
 
@@ -126,7 +130,17 @@ def load_or_build_windows(
             if json.loads(str(z["meta"])) == meta:
                 return vdata.WindowSet(z["windows"], z["labels"], z["sources"])
     t0 = time.perf_counter()
-    if split == "train":
+    if config.recipe not in ("default", "thermal"):
+        raise ValueError(f"recipe must be 'default' or 'thermal', got {config.recipe!r}")
+    if config.recipe == "thermal":
+        ws = vdata.build_thermal_window_set(
+            split,
+            data_root,
+            seed=seed if split == "train" else seed + 10_000,
+            n_negatives=config.n_negatives // 2,
+            scene_limit=config.scene_limit,
+        )
+    elif split == "train":
         ws = vdata.build_window_set(
             "train",
             data_root,
@@ -214,9 +228,12 @@ def mine_hard_negatives(
         found.sort(key=lambda t: -t[0])
         return found[:n]
 
+    thermal_only = config.recipe == "thermal"
     scene_detector = detector(config.mine_min_face)
     on_scenes = []
-    for img, _name, exclude in vdata.scene_images(data_root, "train", config.scene_limit):
+    for img, name, exclude in vdata.scene_images(data_root, "train", config.scene_limit):
+        if thermal_only and not vdata._is_thermal_scene(name):
+            continue
         if img.shape[0] < config.mine_min_face * 1.16 or img.shape[1] < config.mine_min_face:
             continue
         for d in scene_detector.detect_frame(img):
@@ -230,9 +247,13 @@ def mine_hard_negatives(
     thermal_detector = detector(config.mine_min_face / 4)
     on_people = []
     every = max(config.mine_people_every, 1)
-    people = vdata.people_photos(
-        data_root, config.lfw_limit, config.scene_limit, config.scene_limit
-    )[round_index % every :: every]
+    if thermal_only:
+        people = vdata.thermal_train_scenes(data_root, config.scene_limit)
+    else:
+        people = vdata.people_photos(
+            data_root, config.lfw_limit, config.scene_limit, config.scene_limit
+        )
+    people = people[round_index % every :: every]
     by_shape: dict[tuple, list] = {}
     for photo in people:
         by_shape.setdefault((photo[1].split("/")[0], photo[0].shape), []).append(photo)
