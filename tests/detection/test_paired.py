@@ -203,3 +203,38 @@ def test_cli_pipelines(shared_data, clutter_scenes, tmp_path):
         )
         == 2
     )
+
+
+def test_lone_camera_still_reports_a_sure_face():
+    """A face only one camera sees scores lone_weight × its score (reported when sure); both
+    cameras agreeing score at least that; weak agreement never lowers a score."""
+    paired = PairedDetector.__new__(PairedDetector)
+    paired.config = PairedConfig()
+    face = np.array([[100.0, 100, 140, 146]])
+    none = (np.zeros((0, 4)), np.zeros(0))
+    _, alone = paired.fuse((face, np.array([0.95])), none)
+    np.testing.assert_allclose(alone, [0.7 * 0.95])
+    assert alone[0] >= paired.config.score_threshold
+    _, weak = paired.fuse((face, np.array([0.95])), (face, np.array([0.1])))
+    np.testing.assert_allclose(weak, alone)
+    _, both = paired.fuse((face, np.array([0.95])), (face, np.array([0.9])))
+    np.testing.assert_allclose(both, [(0.95 + 0.9) / 2])
+    _, unsure = paired.fuse((face, np.array([0.8])), none)
+    assert unsure[0] < paired.config.score_threshold
+
+
+def test_operating_points_known_answer():
+    """Best-F1 and precision-floor thresholds read off a hand-made ranking."""
+    from firebot.detection.evaluation.metrics import operating_points
+
+    gt = [np.array([[0.0, 0, 10, 10], [20, 0, 30, 10], [40, 0, 50, 10]])]
+    boxes = np.array([[0.0, 0, 10, 10], [20, 0, 30, 10], [60, 0, 70, 10], [40, 0, 50, 10]])
+    scores = np.array([0.9, 0.8, 0.7, 0.6])  # TP, TP, FP, TP
+    points = operating_points([(boxes, scores)], gt, min_precision=0.9)
+    assert points["precision_floor"] == {
+        "threshold": 0.8,
+        "precision": 1.0,
+        "recall": 2 / 3,
+        "f1": 0.8,
+    }
+    assert points["best_f1"]["threshold"] == 0.6  # P 0.75, R 1: F1 0.857 > 0.8
