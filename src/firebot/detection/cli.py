@@ -36,7 +36,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "shorter side, at least 12)",
     )
     det.add_argument(
-        "--threshold", type=float, default=None, help="score threshold (default: the model's, 0.5)"
+        "--threshold",
+        type=float,
+        default=None,
+        help="score threshold (default: paired 0.6, one camera the model's 0.5)",
     )
     det.add_argument(
         "--pipeline",
@@ -239,14 +242,14 @@ def _run_pipeline(pipeline: str, detector, paired, vis, th):
         frame = prepare_frame(vis, th)
         return detector.detect_frame(frame), frame
     if pipeline == "visible":
-        return detector.detect(visible=vis), prepare_frame(visible=vis)
-    return detector.detect(thermal=th), prepare_frame(thermal=th)
+        return paired.detect(visible=vis), prepare_frame(visible=vis)
+    return paired.detect(thermal=th), prepare_frame(thermal=th)  # the thermal model if shipped
 
 
 def run_detect(args: argparse.Namespace) -> int:
     from firebot._io import prepare_out_dir
     from firebot.detection.detector import DetectConfig, Detector, draw_detections
-    from firebot.detection.paired import PairedConfig, PairedDetector
+    from firebot.detection.paired import THERMAL_WEIGHTS, PairedConfig, PairedDetector
     from firebot.imageio import load_image, save_png
 
     single = args.visible is not None or args.thermal is not None
@@ -263,7 +266,11 @@ def run_detect(args: argparse.Namespace) -> int:
     paired_overrides = {"min_face": args.min_face}
     if args.threshold is not None:
         paired_overrides["score_threshold"] = args.threshold
-    paired = PairedDetector(detector, PairedConfig(**paired_overrides))
+        paired_overrides["single_threshold"] = args.threshold
+    thermal = None
+    if args.weights is None and THERMAL_WEIGHTS.exists():
+        thermal = Detector.load(THERMAL_WEIGHTS, config)
+    paired = PairedDetector(detector, PairedConfig(**paired_overrides), thermal)
     if single:
         pipeline = resolve_pipeline(
             args.pipeline, args.visible is not None, args.thermal is not None

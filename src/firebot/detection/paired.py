@@ -36,7 +36,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from firebot.detection.boxes import as_boxes, box_iou, nms
-from firebot.detection.detector import Detection, Detector, prepare_frame
+from firebot.detection.detector import WEIGHTS_DIR, Detection, Detector, prepare_frame
+
+THERMAL_WEIGHTS = WEIGHTS_DIR / "thermal.safetensors"
+"""The thermal camera's model (``firebot detector train --recipe thermal``), used for a thermal
+image alone when it ships."""
 
 BoxMap = tuple[float, float, float, float]
 """(width ×, height ×, centre x shift / width, centre y shift / height) applied to a box."""
@@ -86,6 +90,8 @@ class PairedConfig:
     """After fusion: drop a box lying more than this fraction inside a better one."""
     min_face: float | None = None
     """Smallest face width searched in each camera (None: the detector's default)."""
+    single_threshold: float | None = None
+    """Threshold for one image alone (the plain detector); None: the model's own."""
 
     def __post_init__(self):
         for name in (
@@ -206,14 +212,33 @@ def spanning_boxes(
 class PairedDetector:
     """The paired (late-fusion) pipeline around a loaded :class:`Detector`."""
 
-    def __init__(self, detector: Detector | None = None, config: PairedConfig | None = None):
+    def __init__(
+        self,
+        detector: Detector | None = None,
+        config: PairedConfig | None = None,
+        thermal_detector: Detector | None = None,
+    ):
         self.detector = detector if detector is not None else Detector.load()
         self.config = config or PairedConfig()
+        self.thermal_detector = thermal_detector
+        """Used for a thermal image alone (None: ``detector``)."""
 
     @classmethod
-    def load(cls, path=None, config: PairedConfig | None = None, **detector_kwargs):
-        """``Detector.load(path, **detector_kwargs)`` wrapped in the paired pipeline."""
-        return cls(Detector.load(path, **detector_kwargs), config)
+    def load(
+        cls, path=None, config: PairedConfig | None = None, thermal_path="auto", **detector_kwargs
+    ):
+        """``Detector.load(path, **detector_kwargs)`` wrapped in the paired pipeline.
+
+        ``thermal_path``: the model for a thermal image alone; "auto" = the shipped
+        ``thermal.safetensors`` when ``path`` is the shipped default, None = ``path``'s model.
+        """
+        detector = Detector.load(path, **detector_kwargs)
+        if thermal_path == "auto":
+            thermal_path = THERMAL_WEIGHTS if path is None and THERMAL_WEIGHTS.exists() else None
+        thermal = None
+        if thermal_path is not None:
+            thermal = Detector.load(thermal_path, **detector_kwargs)
+        return cls(detector, config, thermal)
 
     def _camera_overrides(self, cfg: PairedConfig) -> dict:
         overrides = {
@@ -282,10 +307,13 @@ class PairedDetector:
         precision–recall sweep)."""
         cfg = _override(self.config, overrides)
         if visible is None or thermal is None:
-            single = {"score_threshold": cfg.score_threshold}
-            if cfg.min_face is not None:
-                single["min_face"] = cfg.min_face
-            return self.detector.detect(visible, thermal, **single)
+            single = {} if cfg.min_face is None else {"min_face": cfg.min_face}
+            if cfg.single_threshold is not None:
+                single["score_threshold"] = cfg.single_threshold
+            detector = self.detector
+            if visible is None and self.thermal_detector is not None:
+                detector = self.thermal_detector
+            return detector.detect(visible, thermal, **single)
         v = prepare_frame(visible=visible)
         t = prepare_frame(thermal=thermal)
         if v.shape != t.shape:
@@ -311,4 +339,10 @@ def _override(config: PairedConfig, overrides: dict) -> PairedConfig:
     return dataclasses.replace(config, **overrides)
 
 
-__all__ = ["PairedConfig", "PairedDetector", "spanning_boxes", "weighted_box_fusion"]
+__all__ = [
+    "THERMAL_WEIGHTS",
+    "PairedConfig",
+    "PairedDetector",
+    "spanning_boxes",
+    "weighted_box_fusion",
+]
