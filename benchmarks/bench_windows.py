@@ -1,12 +1,25 @@
-"""Sliding-window speed on a 640×480 frame, every figure against a baseline measured in this run.
+"""Sliding-window speed on 640×480 frames, every figure against a baseline measured in this run.
 
-1. The paper's network at the paper's stride (13 columns, 15 rows): crop-every-window reference
-   vs the shared-convolution fast path (issue: ≥ 30× faster, equal scores).
+0. Denormals (issue 11): the subnormal float32 weights of every shipped network (in the file
+   and after ``load_model``), and the time of a detection with flushing off and on, with the
+   shipped weights and with subnormals planted where the shipped weights are 0 (as the
+   networks came out of training), so a regression shows.
+1. Cluttered frames (issue 11): registered visible/thermal 640×480 composites (validation
+   faces_rgbt pairs pasted at 30–120 px into every held-out VIFB / TNO background, as
+   ``evaluation.composites`` makes them), clean and with 30 % salt-and-pepper on each camera:
+   visible only, thermal only, ``Detector.detect_pair`` (both cameras) and OpenCV's Haar
+   cascade on the visible frame (``evaluation.cascades`` settings: scaleFactor 1.1,
+   minNeighbors 3, minSize 24). Without the shared data: the astronaut as both cameras.
 2. A full pyramid detection (faces 40 px to the whole frame) with the default detector vs
    OpenCV's Haar cascade ``detectMultiScale`` on the same frame (issue: faster), and the peak
    memory of the process (issue: < 1 GB).
+3. The paper's network at the paper's stride (13 columns, 15 rows): crop-every-window reference
+   vs the shared-convolution fast path (issue: ≥ 30× faster, equal scores).
 
-Usage: python benchmarks/bench_windows.py [--repeats N]
+Methods are timed in turn within every repeat (wall clock, medians), so a change of the
+machine's load affects them alike; the CPU time of the process is printed beside it.
+
+Usage: python benchmarks/bench_windows.py [--repeats N] [--threads N] [--no-paper]
 """
 
 from __future__ import annotations
@@ -66,18 +79,193 @@ def _frames():
     return [(n, np.ascontiguousarray(f, np.float32)) for n, f in out]
 
 
-def _time_interleaved(fns: dict, repeats: int) -> dict:
+def _time_interleaved(fns: dict, repeats: int, cpu: dict | None = None) -> dict:
     """Median time of each callable, run in turn within every repeat, so that a change of
-    the machine's load during the run affects all of them alike."""
+    the machine's load during the run affects all of them alike. ``cpu``, when given, gets
+    the median process CPU time of each."""
     for fn in fns.values():
         fn()  # warm-up (thread pools, allocator, oneDNN primitives)
     times = {name: [] for name in fns}
+    cpu_times = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             fn()
             times[name].append(time.perf_counter() - t0)
+            cpu_times[name].append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.update({name: statistics.median(t) for name, t in cpu_times.items()})
     return {name: statistics.median(t) for name, t in times.items()}
+
+
+def _clutter_pairs(rows: int = 480, cols: int = 640):
+    """[(name, visible, thermal)] grey float32 640×480: one composite per held-out VIFB / TNO
+    background (validation faces pasted at 30–120 px, seed 0), or the astronaut as both
+    cameras without the shared data."""
+    import cv2
+
+    try:
+        from firebot.detection.evaluation.composites import (
+            CompositeConfig,
+            ImagePair,
+            heldout_scene_names,
+            load_face_pairs,
+            load_scene_pairs,
+            make_composite_scenes,
+        )
+
+        backgrounds = load_scene_pairs(heldout_scene_names())
+        faces = load_face_pairs()
+    except (FileNotFoundError, OSError, ValueError) as error:
+        print(f"  (no shared data: {error}; the astronaut stands in for both cameras)")
+        from skimage import data
+
+        grey = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255
+        grey = np.ascontiguousarray(cv2.resize(grey, (cols, rows)), np.float32)
+        return [("scikit-image astronaut", grey, grey.copy())]
+
+    def fit(image):  # cover rows × cols, centre crop: both cameras alike, still registered
+        k = max(rows / image.shape[0], cols / image.shape[1])
+        out_r = max(rows, int(np.ceil(image.shape[0] * k)))
+        out_c = max(cols, int(np.ceil(image.shape[1] * k)))
+        interp = cv2.INTER_AREA if k < 1 else cv2.INTER_LINEAR
+        big = cv2.resize(image, (out_c, out_r), interpolation=interp)
+        top, left = (out_r - rows) // 2, (out_c - cols) // 2
+        return np.ascontiguousarray(big[top : top + rows, left : left + cols], np.float32)
+
+    fitted = [ImagePair(p.name, fit(p.visible), fit(p.thermal)) for p in backgrounds]
+    config = CompositeConfig(
+        n_scenes=len(fitted), faces_min=1, faces_max=3, paste_size_min=30, paste_size_max=120
+    )
+    scenes = make_composite_scenes(faces, fitted, config, seed=0)
+    return [(s.meta["background"], s.visible, s.thermal) for s in scenes]
+
+
+def _subnormal_report(detector, frame: np.ndarray, repeats: int) -> None:
+    """Section 0: subnormal weights per network, detection time with flushing off and on."""
+    from safetensors.torch import load
+
+    from firebot.detection import cnn
+    from firebot.detection import detector as detect
+    from firebot.detection.detector import WEIGHTS_DIR, Detector
+
+    print("subnormal float32 weights (0 < |w| < float32 tiny), shipped networks:")
+    for path in sorted(WEIGHTS_DIR.glob("*.safetensors")):
+        raw = load(path.read_bytes())
+        model, _ = cnn.load_model(path)
+        total = sum(v.numel() for v in raw.values())
+        print(
+            f"  {path.stem:10s} {total:7d} weights: {cnn.count_subnormal(raw):5d} in the file, "
+            f"{cnn.count_subnormal(model)} after load_model"
+        )
+    # As trained: a subnormal of random sign wherever the shipped weight is 0 (weight decay
+    # left 12 276 of the detector's and 842 of the proposal net's weights there).
+    as_trained = Detector.load()
+    rng = np.random.default_rng(0)
+    with torch.no_grad():
+        for net in (as_trained.model, as_trained.proposal):
+            for p in net.parameters():
+                zero = p == 0
+                sign = torch.from_numpy(rng.choice([-1.0, 1.0], p.shape).astype(np.float32))
+                p[zero] = (sign * cnn.FLOAT32_TINY / 4)[zero]
+    planted = cnn.count_subnormal(as_trained.model) + cnn.count_subnormal(as_trained.proposal)
+    flushing = detect.flush_denormals
+
+    def without_flush(fn):
+        def run():
+            detect.flush_denormals = lambda: cnn.flush_denormals(False)
+            try:
+                return fn()
+            finally:
+                detect.flush_denormals = flushing
+
+        return run
+
+    supported = torch.set_flush_denormal(True)
+    torch.set_flush_denormal(False)
+    t = _time_interleaved(
+        {
+            "shipped_on": lambda: detector.detect_frame(frame),
+            "shipped_off": without_flush(lambda: detector.detect_frame(frame)),
+            "trained_on": lambda: as_trained.detect_frame(frame),
+            "trained_off": without_flush(lambda: as_trained.detect_frame(frame)),
+        },
+        max(1, min(repeats, 3)),
+    )
+    print(
+        f"detection of one 640×480 frame, flushing off → on "
+        f"(torch.set_flush_denormal supported here: {supported}):"
+    )
+    print(
+        f"  shipped weights (0 subnormal):        {t['shipped_off'] * 1000:7.0f} ms → "
+        f"{t['shipped_on'] * 1000:5.0f} ms"
+    )
+    print(
+        f"  as trained ({planted} subnormal):    {t['trained_off'] * 1000:7.0f} ms → "
+        f"{t['trained_on'] * 1000:5.0f} ms"
+    )
+
+
+def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
+    """Section 1: ms per 640×480 frame on cluttered pairs, clean and at 30 % noise."""
+    from firebot.detection.training.data import salt_and_pepper
+    from firebot.imageio import to_uint8
+
+    pairs = _clutter_pairs()
+    families = sorted({name.split("/")[0] for name, _, _ in pairs})
+    print(
+        f"cluttered 640×480 pairs: {len(pairs)} ({', '.join(families)} backgrounds, one "
+        f"composite each), {repeats} repeats, median ms per frame (CPU ms in brackets):"
+    )
+    rng = np.random.default_rng(7)
+    for min_face in (None, 24.0):
+        label = "default min_face (40 px)" if min_face is None else f"min_face={min_face:g}"
+        opts = {"torch_threads": threads, "min_face": min_face}
+        print(f"  CNN {label}; Haar minSize 24")
+        print(
+            f"    {'frames':12s} {'visible':>14s} {'thermal':>14s} {'pair':>14s} "
+            f"{'Haar visible':>14s}  Haar / pair   noisy / clean (pair)"
+        )
+        clean_pair = None
+        for density in (0.0, 0.3):
+            wall = {k: [] for k in ("visible", "thermal", "pair", "haar")}
+            cpu_all = {k: [] for k in wall}
+            for _name, visible, thermal in pairs:
+                if density:
+                    visible = salt_and_pepper(visible, density, rng)
+                    thermal = salt_and_pepper(thermal, density, rng)
+                grey8 = to_uint8(visible)
+                cpu: dict = {}
+                t = _time_interleaved(
+                    {
+                        "visible": lambda v=visible, o=opts: detector.detect_frame(v, **o),
+                        "thermal": lambda th=thermal, o=opts: detector.detect_frame(th, **o),
+                        "pair": lambda v=visible, th=thermal, o=opts: detector.detect_pair(
+                            v, th, **o
+                        ),
+                        "haar": lambda g=grey8: haar.detectMultiScale(
+                            g, scaleFactor=1.1, minNeighbors=3, minSize=(24, 24)
+                        ),
+                    },
+                    repeats,
+                    cpu,
+                )
+                for k in wall:
+                    wall[k].append(t[k])
+                    cpu_all[k].append(cpu[k])
+            med = {k: statistics.median(v) * 1000 for k, v in wall.items()}
+            med_cpu = {k: statistics.median(v) * 1000 for k, v in cpu_all.items()}
+            ratio = sum(wall["haar"]) / sum(wall["pair"])  # over the whole set
+            if density == 0:
+                clean_pair = sum(wall["pair"])
+            growth = sum(wall["pair"]) / clean_pair
+            cells = " ".join(
+                f"{med[k]:6.0f} ({med_cpu[k]:4.0f})" for k in ("visible", "thermal", "pair", "haar")
+            )
+            print(
+                f"    {'clean' if density == 0 else f'{density:.0%} noise':12s} {cells}  "
+                f"{ratio:5.2f}×       {growth:.2f}×"
+            )
 
 
 def _time(fn, repeats: int) -> float:
@@ -93,6 +281,9 @@ def _time(fn, repeats: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--no-paper", action="store_true", help="skip the paper network's sections (~15 s)"
+    )
     parser.add_argument(
         "--threads",
         type=int,
@@ -119,6 +310,9 @@ def main() -> None:
         f"threads: torch {torch.get_num_threads()} (detector torch_threads={args.threads}), "
         f"OpenCV cv2.getNumThreads() = {cv2.getNumThreads()}"
     )
+
+    _subnormal_report(detector, frame, args.repeats)
+    _clutter_report(detector, haar, args.repeats, args.threads)
 
     def plain(img):
         # The plain module calls with a full-level / crop second stage (the code before the
@@ -153,6 +347,8 @@ def main() -> None:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory after the detector runs (max RSS of this process): {peak_mb:.0f} MB")
 
+    if args.no_paper:
+        return
     paper, _ = load_model(PAPER_WEIGHTS)
     torch.set_num_threads(args.threads)
     print(f"paper net on {source}, 640×480, paper stride (13 columns, 15 rows):")

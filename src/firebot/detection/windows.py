@@ -316,6 +316,45 @@ def _sparse_conv(table, slot, out_flat, out_width, in_width, layer) -> torch.Ten
     return torch.addmm(layer.bias, patches, weight.t())
 
 
+SPARSE_FIRST_LAYER_FRACTION = 0.6
+"""``deep_scores_at`` runs the first convolution on the separate rectangles that groups of
+asked windows cover, instead of on the one rectangle around them all, when those cover less
+than this fraction of it (the layer is memory-bound: 24 channels at the level's resolution)."""
+
+
+def _groups(index: np.ndarray, gap: int) -> list[np.ndarray]:
+    """Positions of ``index`` split where consecutive sorted values differ by more than gap."""
+    order = np.argsort(index, kind="stable")
+    breaks = np.flatnonzero(np.diff(index[order]) > gap) + 1
+    return np.split(order, breaks)
+
+
+def _first_layer_at(model: DeepCNN, sub: np.ndarray, ii, jj, step: int, hk: int, wk: int):
+    """conv1 + 2×2 max pooling + ReLU of ``sub`` (1, c1, h1, w1), computed only on the
+    rectangles the windows at map entries (ii, jj) read (zero elsewhere, never read).
+
+    Windows whose rows (then columns) are more than a window apart form separate groups;
+    each group's rectangle starts at a multiple of the map step, so the pooling grid and
+    every value equal the dense layer's."""
+    x = torch.from_numpy(np.ascontiguousarray(sub))[None, None]
+    rects = []
+    for rows in _groups(ii, (hk - 1) // step):
+        for cols in _groups(jj[rows], (wk - 1) // step):
+            members = rows[cols]
+            i0, i1 = int(ii[members].min()), int(ii[members].max())
+            j0, j1 = int(jj[members].min()), int(jj[members].max())
+            rects.append((step * i0, step * i1 + hk, step * j0, step * j1 + wk))
+    area = sum((b - a) * (d - c) for a, b, c, d in rects)
+    if len(rects) == 1 or area >= SPARSE_FIRST_LAYER_FRACTION * sub.size:
+        return _dense_layer(model, 0, x)
+    h1, w1 = (sub.shape[0] - 2) // 2, (sub.shape[1] - 2) // 2
+    out = torch.zeros((1, model.conv1.out_channels, h1, w1))
+    for a, b, c, d in rects:
+        block = _dense_layer(model, 0, x[:, :, a:b, c:d])  # a, c even: the same grid
+        out[:, :, a // 2 : a // 2 + block.shape[2], c // 2 : c // 2 + block.shape[3]] = block
+    return out
+
+
 @torch.inference_mode()
 def deep_scores_at(model: DeepCNN, pooled_frame: np.ndarray, ii, jj) -> np.ndarray:
     """``deep_fast_scores(model, pooled_frame)[ii, jj]`` computing only what those entries read.
@@ -341,8 +380,7 @@ def deep_scores_at(model: DeepCNN, pooled_frame: np.ndarray, ii, jj) -> np.ndarr
         raise ValueError("asked for a window that does not fit in the frame")
     sub = pooled_frame[step * r0 : step * r1 + hk, step * c0 : step * c1 + wk]
     ii, jj = ii - r0, jj - c0
-    x = torch.from_numpy(np.ascontiguousarray(sub))[None, None]
-    pool1 = _dense_layer(model, 0, x)  # (1, c1, h1, w1)
+    pool1 = _first_layer_at(model, sub, ii, jj, step, hk, wk)  # (1, c1, h1, w1)
     h1, w1 = pool1.shape[2:]
     conv2, conv3, head = model.conv2, model.conv3, model.head
     # Map sizes: conv2 output, pool2 output (= conv3 input), conv3 output (= head input).
