@@ -6,12 +6,17 @@ captured frames:
 
 * visible-only / thermal-only: the CNN on one camera; a survivor is a face seen from 2 directions;
 * fused: the CNN on the Kalman-fused frame, a face confirmed by its registered skin temperature;
-* fused + cue: the mission's own tracker (faces + the thermal skin-region cue).
+* fused + cue: the mission's own tracker (faces + the thermal skin-region cue, second looks);
+* paired: ``firebot.detection.paired`` (each camera searched, boxes merged) with the same
+  skin-temperature check as fused, faces only: to compare with the fused face cue.
 
 Writes ``benchmarks/results/bench_mission.csv`` and ``.md``. Default seeds 0-9; ``--seeds 0-1``
-and ``--smoke light`` to reduce.
+and ``--smoke light`` to reduce. ``--workers 2`` runs two missions at once (spawned processes).
+``--from-sweep light=DIR`` scores the ``seed_<S>/results.json`` of a
+``firebot mission sweep --variants`` instead of running that smoke level again (the acceptance
+sweep is then the table's column).
 
-    python benchmarks/bench_mission.py --seeds 0-9
+    python benchmarks/bench_mission.py --seeds 0-9 --workers 2
 """
 
 from __future__ import annotations
@@ -25,9 +30,10 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-VARIANTS = ("visible", "thermal", "fused", "fused_cue")
+VARIANTS = ("visible", "thermal", "fused", "fused_cue", "paired")
 LABELS = {"visible": "visible-only", "thermal": "thermal-only", "fused": "fused",
-          "fused_cue": "fused + thermal cue"}  # fmt: skip
+          "fused_cue": "fused + thermal cue",
+          "paired": "(paired late fusion, faces only)"}  # fmt: skip
 RADIUS = 0.6
 
 
@@ -57,6 +63,8 @@ def score_variants(results: dict) -> dict:
     pts = [(np.asarray(o[2]), (v["viewpoint"], v["pan"])) for v in views for o in v["fused"]
            if o[1] == "person"]  # fmt: skip
     found["fused"] = [c for c, _ in _clusters(pts)]
+    pts = [(np.asarray(o[2]), (v["viewpoint"], v["pan"])) for v in views for o in v.get("paired", [])]
+    found["paired"] = [c for c, _ in _clusters(pts)]
     found["fused_cue"] = [np.asarray(p) for p in results["survivor_positions_found"]]
     out = {}
     for name, positions in found.items():
@@ -66,27 +74,60 @@ def score_variants(results: dict) -> dict:
     return out
 
 
+def _run_one(seed: int, smoke: str, out: str) -> dict:
+    """One variants mission (module level: a spawned worker pickles it)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from firebot.mission.run import MissionConfig, run_mission
+
+    config = MissionConfig(seed=seed, smoke=smoke, variants=True, progress=False)
+    return run_mission(config, out, overwrite=True)
+
+
 def main(argv=None) -> int:
+    import concurrent.futures
+    import json
+    import multiprocessing
+
     from firebot._io import atomic_write_text, write_csv
     from firebot.mission.cli import parse_seeds
-    from firebot.mission.run import MissionConfig, run_mission
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", default="0-9")
     parser.add_argument("--smoke", default="none,light,dense")
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--from-sweep", action="append", default=[], metavar="SMOKE=DIR",
+                        help="score a `firebot mission sweep --variants` folder for SMOKE")
     parser.add_argument("--out", default=str(Path(__file__).with_name("results")))
     args = parser.parse_args(argv)
     seeds, smokes = parse_seeds(args.seeds), [s.strip() for s in args.smoke.split(",")]
+    swept = dict(item.split("=", 1) for item in args.from_sweep)
     totals = {(v, s): {"true": 0, "hits": 0, "false": 0} for v in VARIANTS for s in smokes}
+
+    def add(smoke, seed, results):
+        if "variant_observations" not in results:
+            raise ValueError(f"{smoke} seed {seed}: results hold no variant_observations "
+                             "(run the sweep with --variants)")  # fmt: skip
+        scores = score_variants(results)
+        for name, score in scores.items():
+            for key in score:
+                totals[(name, smoke)][key] += score[key]
+        print(f"{smoke} seed {seed}: {scores}", flush=True)
+
     with tempfile.TemporaryDirectory() as tmp:
+        jobs = []
         for smoke in smokes:
             for seed in seeds:
-                config = MissionConfig(seed=seed, smoke=smoke, variants=True, progress=False)
-                results = run_mission(config, Path(tmp) / f"{smoke}_{seed}", overwrite=True)
-                for name, score in score_variants(results).items():
-                    for key in score:
-                        totals[(name, smoke)][key] += score[key]
-                print(f"{smoke} seed {seed}: {score_variants(results)}", flush=True)
+                if smoke in swept:
+                    path = Path(swept[smoke]) / f"seed_{seed}" / "results.json"
+                    add(smoke, seed, json.loads(path.read_text()))
+                else:
+                    jobs.append((seed, smoke, str(Path(tmp) / f"{smoke}_{seed}")))
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(max(1, args.workers), mp_context=context) as pool:
+            futures = {pool.submit(_run_one, *job): job for job in jobs}
+            for future in concurrent.futures.as_completed(futures):
+                seed, smoke, _ = futures[future]
+                add(smoke, seed, future.result())
     header = ["variant"] + [f"{s} {m}" for s in smokes for m in ("recall", "false reports")]
     rows = []
     for v in VARIANTS:

@@ -57,11 +57,13 @@ def _faces(path: str | None):
 
 
 def _mission(seed: int, smoke: str, out, faces_dir, oracle_pose: bool, overwrite: bool,
-             max_viewpoints: int | None = None, progress: bool = True) -> dict:  # fmt: skip
+             max_viewpoints: int | None = None, progress: bool = True,
+             variants: bool = False) -> dict:  # fmt: skip
     from firebot.mission.run import MissionConfig, run_mission
 
     config = MissionConfig(seed=seed, smoke=smoke, oracle_pose=oracle_pose,
-                           max_viewpoints=max_viewpoints, progress=progress)  # fmt: skip
+                           max_viewpoints=max_viewpoints, progress=progress,
+                           variants=variants)  # fmt: skip
     return run_mission(config, out, faces=_faces(faces_dir), overwrite=overwrite)
 
 
@@ -96,14 +98,15 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool) -> dict:
+def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool,
+               oracle_pose: bool = False, variants: bool = False) -> dict:  # fmt: skip
     """One seed of a sweep, in a worker process (module level so spawn can pickle it)."""
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
-        return _mission(seed, smoke, Path(out) / f"seed_{seed}", faces_dir, False, overwrite,
-                        progress=False)  # fmt: skip
+        return _mission(seed, smoke, Path(out) / f"seed_{seed}", faces_dir, oracle_pose, overwrite,
+                        progress=False, variants=variants)  # fmt: skip
     except Exception as error:  # noqa: BLE001 -- one bad seed must not lose the others
         return {"seed": seed, "smoke": smoke, "complete": False, "error": f"{type(error).__name__}: {error}"}
 
@@ -142,7 +145,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     rows = []
     with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
         futures = {pool.submit(_sweep_one, s, args.sweep_smoke, str(out), args.sweep_faces,
-                               args.sweep_overwrite): s for s in seeds}  # fmt: skip
+                               args.sweep_overwrite, args.sweep_oracle_pose,
+                               args.sweep_variants): s for s in seeds}  # fmt: skip
         for future in concurrent.futures.as_completed(futures):
             results = future.result()
             rows.append(summary_row(results))
@@ -190,6 +194,11 @@ def register(subparsers) -> None:
     s.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     s.add_argument("--overwrite", dest="sweep_overwrite", action="store_true",
                    help="replace earlier runs")  # fmt: skip
+    s.add_argument("--oracle-pose", dest="sweep_oracle_pose", action="store_true",
+                   help="use the true pose (comparison)")  # fmt: skip
+    s.add_argument("--variants", dest="sweep_variants", action="store_true",
+                   help="also run the CNN on each camera alone (scored by benchmarks/bench_mission.py "
+                        "--from-sweep)")  # fmt: skip
     add_out(s, "output folder: one seed_<S>/ per seed, summary.csv, summary.html")
     s.set_defaults(func=_cmd_mission)
 

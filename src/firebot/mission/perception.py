@@ -413,7 +413,9 @@ def thermal_regions(
             else:
                 verdict, kind = "person", "person"
                 reason = (f"person-sized region at skin temperature: {median_t:.1f} °C, "
-                          f"{extent:.2f} m across, top {top:.2f} m above the floor{where}")  # fmt: skip
+                          f"{extent:.2f} m across, top {top:.2f} m above the floor{where}; "
+                          f"{contrast:+.1f} °C over its border, {int((border & hot).sum())} hot "
+                          "border cells")  # fmt: skip
         out.append(Observation(
             cue="thermal", verdict=verdict, reason=reason, position=centre,
             points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
@@ -582,8 +584,10 @@ class View:
 class Perception:
     """The detector, the stream filter and the cues, for one mission.
 
-    ``variants=True`` also runs the CNN on the visible and on the thermal image alone (for
-    ``benchmarks/bench_mission.py``; three times the detection cost).
+    ``variants=True`` also runs the CNN on the visible and on the thermal image alone, and the
+    paired late-fusion pipeline (``firebot.detection.paired``) on the registered pair (for
+    ``benchmarks/bench_mission.py``; four times the detection cost). The mission's own decisions
+    never read them.
     """
 
     def __init__(self, detector=None, config: PerceptionConfig | None = None, variants: bool = False):
@@ -594,6 +598,7 @@ class Perception:
         self.detector = detector
         self.config = config or PerceptionConfig()
         self.variants = variants
+        self._paired = None  # the late-fusion detector, built on first use (variants only)
 
     def look(
         self,
@@ -650,6 +655,18 @@ class Perception:
         if self.variants:
             detections["visible"] = self.detector.detect(visible=pair.rgb, **options)
             detections["thermal"] = self.detector.detect(thermal=pair.thermal_display, **options)
+            if self._paired is None:
+                from firebot.detection.paired import PairedDetector
+
+                self._paired = PairedDetector(self.detector)
+            detections["paired"] = self._paired.detect(
+                visible=pair.rgb, thermal=pair.thermal_display, min_face=cfg.detect_min_face_px
+            )
+            paired_obs = face_observations(
+                detections["paired"], thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg
+            )
+            detections["paired_people"] = [o.position.tolist() for o in paired_obs
+                                           if o.verdict == "person"]  # fmt: skip
         observations = face_observations(
             detections["fused"], thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg
         )
@@ -712,24 +729,32 @@ class Track:
 
     @property
     def position(self) -> np.ndarray:
-        """Survivors: the median over sightings of each person-sized thermal region's head blob
-        (depth-placed ones first, and of those the nearer views, within ``near_m`` of the nearest:
-        depth noise grows with range), else of the faces; fires and rejects: of their
-        observations' positions."""
-        thermal = [o for o in self.observations if o.cue == "thermal" and o.verdict == "person"]
-        chosen = ([o for o in thermal if o.kind == "person" and o.placement == "depth"]
-                  or [o for o in thermal if o.placement == "depth"])  # fmt: skip
-        if chosen:
-            nearest = min(o.range_m for o in chosen)
-            near = [o for o in chosen if not o.range_m > nearest + self.near_m]  # NaN range kept
-            chosen = near or chosen
-        if not chosen:
-            faces = [o for o in self.observations if o.cue == "face" and o.verdict == self.verdict]
-            chosen = faces or thermal
-        chosen = chosen or [o for o in self.observations if o.verdict == self.verdict]
+        """Survivors: the median over the nearest views (within ``near_m`` of the nearest range:
+        depth noise grows with range, and a near second look sees the whole body) of the faces at
+        skin temperature and of each person-sized thermal region's head blob (depth-placed ones;
+        floor-contact and partial ones only when nothing better was seen); fires and rejects:
+        the median of their observations' positions."""
+        if self.verdict != "person":
+            return np.median(np.stack([o.position for o in self.observations]), axis=0)
+        person = [o for o in self.observations if o.verdict == "person"]
+        chosen = [o for o in person if o.placement == "depth" and o.kind in ("person", "face")]
+        chosen = chosen or [o for o in person if o.placement == "depth"] or person
+        ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
+        if ranges:
+            chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
         return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
 
-    near_m = 1.0
+    @property
+    def spread_m(self) -> float:
+        """Largest horizontal distance of a depth-placed person observation from the position, m."""
+        person = [o for o in self.observations if o.verdict == "person" and o.placement == "depth"
+                  and o.kind in ("person", "face")]  # fmt: skip
+        if len(person) < 2:
+            return 0.0
+        here = self.position[:2]
+        return float(max(np.hypot(*(o.position[:2] - here)) for o in person))
+
+    near_m = 0.5
     """Views farther than the nearest by more than this do not place a survivor, m."""
 
     @property
@@ -774,6 +799,13 @@ class SurvivorTracker:
         self.face_alone = face_alone
         """Variant flag: a CNN face seen twice confirms (no thermal check was possible)."""
         self.tracks: list[Track] = []
+        self.heat_sources = np.zeros((0, 2))
+        """(N, 2) world m of places the robot mapped above ``fire_min_c`` (its navigator's heat
+        map: fires it walked near without a fire track, e.g. behind a doorway)."""
+
+    def set_heat_sources(self, xy) -> None:
+        """Where the robot's own map holds heat above ``fire_min_c`` (for :meth:`heated_by_fire`)."""
+        self.heat_sources = np.asarray(xy, float).reshape(-1, 2)
 
     def _match(self, ob: Observation) -> Track | None:
         cfg = self.config
@@ -832,17 +864,19 @@ class SurvivorTracker:
         temperature vouches for it."""
         if track.verdict != "person" or track.has_skin_face:
             return None
-        fires = self.fires()
-        if not fires:
-            return None
         xy = track.position[:2]
-        gaps = [float(np.linalg.norm(f.position[:2] - xy)) for f in fires]
-        k = int(np.argmin(gaps))
-        if gaps[k] > self.config.fire_heated_radius_m:
+        sources = [(float(np.linalg.norm(f.position[:2] - xy)), f"a fire ({f.peak_c:.0f} °C)")
+                   for f in self.fires()]  # fmt: skip
+        if len(self.heat_sources):
+            gap = float(np.hypot(*(self.heat_sources - xy).T).min())
+            sources.append((gap, f"heat above {self.config.fire_min_c:.0f} °C on the robot's map"))
+        if not sources:
             return None
-        return (f"skin-temperature region {gaps[k]:.1f} m from a fire ({fires[k].peak_c:.0f} °C): "
-                "surfaces there are heated into the skin band, and no face at skin temperature "
-                "vouches for it")  # fmt: skip
+        gap, what = min(sources)
+        if gap > self.config.fire_heated_radius_m:
+            return None
+        return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
+                "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
 
     def survivors(self) -> list[Track]:
         return [t for t in self.tracks
@@ -859,11 +893,20 @@ class SurvivorTracker:
         return out
 
     def relook_candidates(self) -> list[Track]:
-        """Person tracks not yet confirmed, worth a second look (budget per track left, not in a
-        fire's heated surroundings), oldest first."""
-        return [t for t in self.tracks
-                if t.verdict == "person" and not t.confirmed
-                and t.relooks < self.config.relook_per_track and self.heated_by_fire(t) is None]  # fmt: skip
+        """Person tracks worth a second look, oldest first: not yet confirmed (not in a fire's
+        heated surroundings), or confirmed only from one direction with sightings that disagree
+        on the position by more than ``cluster_radius_m`` / 2 (a body cut off at the image edge);
+        each with tries left."""
+        cfg = self.config
+        out = []
+        for t in self.tracks:
+            if t.verdict != "person" or t.relooks >= cfg.relook_per_track:
+                continue
+            if not t.confirmed and self.heated_by_fire(t) is None:
+                out.append(t)
+            elif t.confirmed and t.relooks == 0 and t.spread_m > cfg.cluster_radius_m / 2:
+                out.append(t)
+        return out
 
     def unconfirmed(self) -> list[Track]:
         return [t for t in self.tracks if t.verdict == "person" and not t.confirmed]

@@ -211,6 +211,9 @@ def _loop(state: MissionState, detector) -> None:
                 _look(state, perception, index, float(pan), float(vp.tilt), gif_every)
             _relook(state, perception, vp.room, gif_every)
             bar.set_postfix(survivors=len(state.tracker.survivors()))
+        occupancy = getattr(nav, "occupancy", None)
+        if occupancy is not None:
+            state.tracker.set_heat_sources(_heat_sources(occupancy))
         for track, why in state.tracker.vetoed():
             state.events.emit("reject", robot.sim_time, track=track.id, cue="thermal",
                               what="heated_surface", reason=why,
@@ -240,8 +243,9 @@ def _look(state: MissionState, perception: Perception, index: int, pan: float, t
 
 RELOOK_VIEWPOINT_BASE = 1000
 """Second looks get viewpoint indices from here (a direction of their own for the tracker)."""
-RELOOK_ANGLES_DEG = (60.0, -60.0, 100.0, -100.0, 35.0, -35.0, 150.0, -150.0)
-"""Directions tried for a second look, relative to the first look's bearing from the candidate."""
+RELOOK_ANGLES_DEG = (60.0, -60.0, 100.0, -100.0, 35.0, -35.0, 150.0, -150.0, 20.0, -20.0, 0.0)
+"""Directions tried for a second look, relative to the first look's bearing from the candidate
+(0 last: from nearer along the first line of sight, still another viewpoint)."""
 
 
 def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
@@ -300,6 +304,16 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
     return None, misses
 
 
+def _heat_sources(occupancy) -> np.ndarray:
+    """(N, 2) centres of the cells the robot's map holds as hot (above the navigator's threshold)."""
+    hot = getattr(occupancy, "hot", None)
+    if hot is None or not np.any(hot):
+        return np.zeros((0, 2))
+    rows, cols = np.nonzero(hot)
+    xs, ys = occupancy.cell_centres()
+    return np.stack([xs[cols], ys[rows]], axis=1)
+
+
 def _relook(state: MissionState, perception: Perception, room: str, gif_every: int) -> None:
     """Second looks at the candidates seen from one direction only, within the mission's budget."""
     cfg, tracker, nav, robot = state.config.perception, state.tracker, state.navigator, state.robot
@@ -307,6 +321,7 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
     if occupancy is None:  # a navigator without a map (test stand-ins): no second looks
         return
     tried = state.relook_spots
+    tracker.set_heat_sources(_heat_sources(occupancy))
     while len(state.relooks) < cfg.relook_budget:
         candidates = tracker.relook_candidates()  # each try spends one of a track's tries
         if not candidates:
@@ -408,5 +423,6 @@ def _variants(perception: Perception, view, frame, camera_pose) -> dict:
                     if o.cue == "face"]  # fmt: skip
     out["fused_cue"] = [(o.cue, o.verdict, o.position.tolist()) for o in view.observations
                         if o.verdict == "person"]  # fmt: skip
+    out["paired"] = [("face", "person", p) for p in view.detections.get("paired_people", [])]
     out["viewpoint"], out["pan"] = view.viewpoint, view.pan
     return out

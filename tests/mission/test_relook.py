@@ -1,0 +1,201 @@
+"""Second looks and placement without depth, on the real building (seed 0) at reduced sizes.
+
+* the tracker's evidence rules: one view of a person-sized skin region is a candidate, two views
+  confirm, a partial region never confirms alone, a candidate in a fire's heated surroundings is
+  rejected with the reason;
+* ``relook_viewpoint`` picks a free stand-point on the robot's own map, in another direction,
+  with a clear sight line;
+* in dense smoke (no depth beyond ~1.1 m) skin regions are placed by floor contact;
+* a short real mission makes a second look and confirms a survivor from it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from firebot.mission.navigation import NavigationConfig, OccupancyMap
+from firebot.mission.perception import (
+    Observation,
+    Perception,
+    PerceptionConfig,
+    PlanarPose,
+    SurvivorTracker,
+    thermal_regions,
+)
+from firebot.mission.run import relook_viewpoint
+from firebot.sim.building import BuildingConfig, build_building
+from firebot.sim.cameras import SensorHead, viewpoint_poses
+from firebot.sim.physics import HexapodPhysics
+
+
+def _obs(xy, viewpoint, kind="person", cue="thermal", verdict="person", camera=(0.0, 0.0), **kw):
+    xy = np.asarray(xy, float)
+    points = np.c_[xy[None, :] + np.linspace(-0.3, 0.3, 7)[:, None] * [1, 0], np.full(7, 0.2)]
+    return Observation(cue=cue, verdict=verdict, reason="test", position=np.r_[xy, 0.2],
+                       points=points, box=(0, 0, 1, 1), temperature_c=30.0, peak_c=31.0,
+                       kind=kind, viewpoint=viewpoint, camera_xy=camera, **kw)  # fmt: skip
+
+
+def test_one_view_is_a_candidate_two_views_confirm():
+    """A person-sized region from one direction waits for a second look; from a second direction
+    (a second-look viewpoint) it is confirmed; a partial region twice is never a survivor."""
+    tracker = SurvivorTracker()
+    tracker.add([_obs((2.0, 1.0), viewpoint=0)])
+    assert tracker.survivors() == [] and len(tracker.relook_candidates()) == 1
+    changes = tracker.add([_obs((2.1, 1.0), viewpoint=1000, camera=(2.0, -0.4))])
+    assert [c[0] for c in changes] == ["detection", "confirm"]
+    assert len(tracker.survivors()) == 1 and tracker.relook_candidates() == []
+
+    partial = SurvivorTracker()
+    partial.add([_obs((5.0, 1.0), 0, kind="partial"), _obs((5.0, 1.1), 1000, kind="partial")])
+    assert partial.survivors() == [] and len(partial.relook_candidates()) == 1
+
+
+def test_candidate_heated_by_a_fire_is_rejected_with_reason():
+    """Two views of a skin-temperature region 1.6 m from a fire: not a survivor (surfaces there
+    are heated into the skin band), the reason says so; a face at skin temperature overrides."""
+    tracker = SurvivorTracker()
+    fire = _obs((3.6, 1.0), 0, cue="hot", verdict="fire", kind="fire")
+    fire.peak_c = 600.0
+    tracker.add([fire, _obs((2.0, 1.0), 0), _obs((2.0, 1.1), 1000)])
+    assert tracker.survivors() == [] and tracker.relook_candidates() == []
+    ((_, why),) = tracker.vetoed()
+    assert "from a fire" in why and "heated" in why
+    tracker.add([_obs((2.0, 1.05), 1001, cue="face", kind="face")])
+    assert len(tracker.survivors()) == 1 and tracker.vetoed() == []
+    mapped = SurvivorTracker()  # heat the robot mapped but never saw as a fire track counts too
+    mapped.set_heat_sources([[3.5, 1.0]])
+    mapped.add([_obs((2.0, 1.0), 0), _obs((2.0, 1.1), 1000)])
+    assert mapped.survivors() == [] and "robot's map" in mapped.vetoed()[0][1]
+
+
+@pytest.fixture(scope="module")
+def floor():
+    building = build_building(BuildingConfig(seed=0, smoke="light"))
+    return building, OccupancyMap(building.floor_plan(), NavigationConfig())
+
+
+def test_relook_stand_point_free_other_direction_clear_line(floor):
+    """For each survivor of seed 0 seen from its room's doorway side: a stand-point 1.1-1.9 m away
+    on a free cell of the map, at least 20° from the first bearing, no plan wall on the line,
+    facing the candidate; every spot already tried: None, and the misses say why."""
+    building, occupancy = floor
+    config = PerceptionConfig()
+    blocked = occupancy.grids()["blocked"]
+    for survivor in building.layout.survivors:
+        head = np.asarray(survivor.head[:2])
+        room = next(r for r in building.layout.rooms if r.name == survivor.room)
+        first = np.array([(room.rect[0] + room.rect[2]) / 2, (room.rect[1] + room.rect[3]) / 2])
+        track = SurvivorTracker().tracks
+        tracker = SurvivorTracker()
+        tracker.add([_obs(head, 0, camera=tuple(first))])
+        track = tracker.tracks[0]
+        vp, misses = relook_viewpoint(track, occupancy, config, room.name)
+        assert vp is not None, f"{survivor.name}: no stand-point ({misses})"
+        spot = np.array([vp.x, vp.y])
+        assert 1.1 <= np.hypot(*(spot - head)) <= 1.9
+        row, col, _ = occupancy.cells_of(spot)
+        assert not blocked[row[0], col[0]]
+        b0 = math.atan2(*(first - head)[::-1])
+        b1 = math.atan2(*(spot - head)[::-1])
+        if np.hypot(*(first - head)) > 0.5:
+            assert abs(math.remainder(b1 - b0, 2 * math.pi)) >= math.radians(19.9)
+        assert abs(math.remainder(vp.yaw - math.atan2(*(head - spot)[::-1]), 2 * math.pi)) < 1e-6
+        line = spot + np.linspace(0, 0.9, 40)[:, None] * (head - spot)
+        lr, lc, _ = occupancy.cells_of(line)
+        assert not occupancy.walls[lr, lc].any()
+        assert 0.0 <= vp.tilt <= 0.6 and vp.pans == (0.0,)
+    # every candidate spot tried already: none left, and why
+    ring = [head + r * np.array([math.cos(a), math.sin(a)])
+            for a in np.linspace(0, 2 * math.pi, 72) for r in (0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)]  # fmt: skip
+    vp, misses = relook_viewpoint(track, occupancy, config, room.name, tried=ring)
+    assert vp is None and misses["tried"] > 0
+
+
+@pytest.fixture(scope="module")
+def dense():
+    building = build_building(BuildingConfig(seed=0, smoke="dense"))
+    physics = HexapodPhysics(building.model)
+    head = SensorHead(building.model, physics.data)
+    yield building, physics, head
+    head.close()
+    physics.close()
+
+
+def test_dense_smoke_places_skin_regions_by_floor_contact(dense, detector):
+    """Dense smoke, each survivor of seed 0 faced from 1.5-2.5 m (beyond the depth camera's
+    ~1.1 m): person evidence placed by floor contact, within 0.9 m of the head or torso."""
+    building, physics, head = dense
+    perception = Perception(detector)
+    poses = viewpoint_poses(building, physics.data, 1 + len(building.layout.survivors), seed=0)[1:]
+    placed = 0
+    for k, ((position, yaw, tilt), survivor) in enumerate(zip(poses, building.layout.survivors, strict=True)):
+        physics.set_torso_pose(np.array([position[0], position[1], 0.1]),
+                               np.array([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]))  # fmt: skip
+        head.set_head(0.0, tilt)
+        rng = np.random.default_rng(k)
+        frames = [head.capture(building, rng=rng) for _ in range(2)]
+        pose = PlanarPose(float(position[0]), float(position[1]), float(yaw))
+        view = perception.look(frames, pose, pose, None, k, 0.0)
+        people = [o for o in view.observations if o.cue == "thermal" and o.verdict == "person"]
+        contact = [o for o in people if o.placement == "floor_contact"]
+        if not contact:
+            continue
+        placed += 1
+        error = min(np.linalg.norm(o.position[:2] - np.asarray(p[:2]))
+                    for o in contact for p in (survivor.head, survivor.torso))  # fmt: skip
+        assert error < 0.9, f"{survivor.name}: floor-contact placement {error:.2f} m off"
+        assert all("floor contact" in o.reason for o in contact)
+    assert placed >= 2
+
+
+def test_no_depth_known_answer():
+    """Known answer: a warm 0.8 m × 0.3 m body lying 2 m ahead, no depth at all: ranged where
+    its lowest pixels meet the floor, placed within 0.35 m, marked ``floor_contact``."""
+    from firebot.sim.thermal_registration import CameraIntrinsics, CameraPose
+
+    intr = CameraIntrinsics.from_fovy(320, 240, 55.0)
+    tilt = 0.3  # camera 0.43 m up, looking along +x, tilted down
+    c, s = math.cos(tilt), math.sin(tilt)
+    # camera axes in the world: x right = -y_world, y down, z forward
+    z_axis = np.array([c, 0.0, -s])
+    x_axis = np.array([0.0, -1.0, 0.0])
+    y_axis = np.cross(z_axis, x_axis)
+    pose = CameraPose(np.array([0.0, 0.0, 0.43]), np.stack([x_axis, y_axis, z_axis], axis=1))
+    rows, cols = np.mgrid[0:240, 0:320]
+    rays = np.stack([(cols + 0.5 - intr.cx) / intr.fx, (rows + 0.5 - intr.cy) / intr.fy,
+                     np.ones((240, 320))], axis=-1) @ pose.rotation.T  # fmt: skip
+    # the pixels whose rays pass through a box x 1.85-2.15, y -0.4..0.4, z 0-0.3
+    t = np.linspace(0.5, 4.0, 200)[:, None, None]
+    pts = pose.position + rays[None] * t[..., None]  # (200, H, W, 3)
+    inside = ((pts[..., 0] > 1.85) & (pts[..., 0] < 2.15) & (np.abs(pts[..., 1]) < 0.4)
+              & (pts[..., 2] > 0.0) & (pts[..., 2] < 0.3)).any(axis=0)  # fmt: skip
+    thermal = np.where(inside, 31.0, 22.0).astype(np.float32)
+    depth = np.zeros((240, 320), np.float32)
+    (ob,) = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.verdict == "person"]
+    assert ob.placement == "floor_contact" and ob.kind == "person"
+    assert np.hypot(ob.position[0] - 2.0, ob.position[1]) < 0.35
+
+
+@pytest.mark.slow
+def test_mission_second_look_confirms_a_one_view_survivor(tmp_path, detector):
+    """Seed 0, light smoke, the first three viewpoints: the sitting survivor in north_1 is seen
+    once from the doorway; a second look from another stand-point confirms it within 0.5 m of
+    the truth. The second look is in results.json and events.jsonl."""
+    from firebot.mission.run import MissionConfig, run_mission
+
+    results = run_mission(MissionConfig(seed=0, max_viewpoints=3, progress=False), tmp_path / "m",
+                          detector=detector)  # fmt: skip
+    looks = results["relooks"]
+    assert looks and any(r["reached"] and r.get("confirmed") for r in looks), looks
+    assert results["false_reports"] == []
+    hits = [m for m in results["survivor_matches"] if m["hit"]]
+    assert len(hits) == results["survivors_found"] >= 2
+    events = [json.loads(line) for line in (tmp_path / "m" / "events.jsonl").read_text().splitlines()]
+    assert any(e["kind"] == "relook" for e in events)
+    coverage = results["floor_coverage"]
+    assert 0 < coverage["mean"] <= 1 and set(coverage["rooms"]) >= set(results["rooms_searched"])
