@@ -1,0 +1,104 @@
+"""Thermal detection on the held-out participants (issue 11, item 5): AP@0.5 per model.
+
+Runs ``Detector.detect(thermal=...)`` (boxes at the default thermal convention, the YOLO box:
+× 0.8 of the detector's box) on ``thermal_faces_boxes`` participants 5, 6 and the group shots
+(never trained on), upscaled ×4 as in ``firebot detector evaluate``, for the shipped default
+model and the thermal model (``weights/thermal.safetensors``, ``firebot detector train --recipe
+thermal``), and prints AP@0.5, AP@0.3, precision and recall at each model's threshold, per
+participant and pooled, plus the recall by face size (what limits it).
+
+    python benchmarks/bench_thermal_heldout.py --out runs/thermal_heldout [--every 1]
+
+Writes ``thermal_heldout.csv`` and ``config.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--every", type=int, default=1, help="every k-th held-out frame")
+    parser.add_argument("--data", default=None)
+    parser.add_argument(
+        "--models", default="default,thermal", help="comma-separated: default, thermal or a path"
+    )
+    parser.add_argument("--min-face", type=float, default=None, help="default: the detector's")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    from firebot._io import prepare_out_dir, write_csv, write_json
+    from firebot.detection.boxes import box_iou
+    from firebot.detection.detector import Detector
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
+    from firebot.detection.evaluation.metrics import evaluate_detections
+    from firebot.detection.paired import THERMAL_WEIGHTS
+
+    torch.set_num_threads(1)
+    scenes = load_thermal_scenes(args.data, every=args.every)
+    out = prepare_out_dir(args.out)
+    rows = []
+    for name in args.models.split(","):
+        path = {"default": None, "thermal": THERMAL_WEIGHTS}.get(name, name)
+        detector = Detector.load(path)
+        overrides = {"score_threshold": 0.05}
+        if args.min_face is not None:
+            overrides["min_face"] = args.min_face
+        start = time.perf_counter()
+        predictions = []
+        for scene in scenes:
+            found = detector.detect(thermal=scene.thermal, **overrides)
+            predictions.append(
+                (
+                    np.array([d.box for d in found]).reshape(-1, 4),
+                    np.array([d.score for d in found]),
+                )
+            )
+        seconds = (time.perf_counter() - start) / len(scenes)
+        groups = {"all": range(len(scenes))}
+        for part in ("5", "6", "group1"):
+            groups[part] = [i for i, s in enumerate(scenes) if s.name.rsplit("_", 1)[0] == part]
+        for group, idx in groups.items():
+            preds = [predictions[i] for i in idx]
+            gts = [scenes[i].boxes for i in idx]
+            strict = evaluate_detections(preds, gts, 0.5, detector.threshold)
+            loose = evaluate_detections(preds, gts, 0.3, detector.threshold)
+            row = {
+                "model": name,
+                "participants": group,
+                "frames": len(idx),
+                "faces": strict.n_ground_truth,
+                "ap_iou_0.5": round(strict.ap, 4),
+                "ap_iou_0.3": round(loose.ap, 4),
+                "precision": round(strict.precision, 4),
+                "recall": round(strict.recall, 4),
+                "s_per_frame": round(seconds, 3),
+            }
+            if group == "all":
+                # Recall at IoU 0.5 at the model's threshold by native face width (px at 160×120).
+                hits = []
+                for (boxes, scores), scene in zip(predictions, scenes, strict=True):
+                    kept = boxes[scores >= detector.threshold]
+                    for gt in scene.boxes:
+                        iou = box_iou(gt[None], kept).max() if len(kept) else 0.0
+                        hits.append(((gt[2] - gt[0]) / 4, iou))
+                hits = np.array(hits)
+                for lo, hi in ((0, 10), (10, 20), (20, 40), (40, 200)):
+                    sel = (hits[:, 0] >= lo) & (hits[:, 0] < hi)
+                    row[f"recall_{lo}_{hi}px"] = round(float(np.mean(hits[sel, 1] >= 0.5)), 3)
+            rows.append(row)
+            print(row, flush=True)
+    write_csv(out / "thermal_heldout.csv", rows)
+    write_json(out / "config.json", {"every": args.every, "models": args.models})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
