@@ -140,10 +140,10 @@ def test_walk_to_a_waypoint_reaches_it_and_is_deterministic(building):
     assert ends[0] == ends[1]
 
 
-@pytest.mark.xfail(reason="seed 0's door_north_0: the estimate runs ~0.45 m ahead while the body "
-                   "stalls in the doorway (known issue, see the report)", strict=False)
 def test_go_to_a_room_viewpoint_maps_and_reaches_it(building):
-    """go_to walks from the start into the first room through its doorway, mapping as it goes."""
+    """go_to walks from the start into the first room through its doorway (seed 0's
+    door_north_0, where the body stalls on debris), mapping as it goes; the pose error stays
+    < 0.3 m; the room's floor coverage is measured and a follow-up spot lies inside the room."""
     robot = Robot(building, seed=0)
     navigator = Navigator(robot, building.floor_plan())
     viewpoint = navigator.viewpoints()[0]
@@ -151,6 +151,70 @@ def test_go_to_a_room_viewpoint_maps_and_reaches_it(building):
     assert result.reached, result.reason
     truth = robot.true_pose()
     assert np.hypot(truth.x - viewpoint.x, truth.y - viewpoint.y) < 0.45
+    assert max(robot.pose_errors) < 0.3
     assert navigator.occupancy.obstacle_hits.sum() > 0
     assert viewpoint.room not in {u["room"] for u in navigator.unsearched()}
+    before = navigator.floor_coverage()[viewpoint.room]
+    for pan in viewpoint.pans:
+        robot.capture(pan, viewpoint.tilt)
+    coverage = navigator.floor_coverage()
+    assert 0.0 < before < coverage[viewpoint.room] <= 1.0 and 0.0 < coverage["overall"] < 1.0
+    follow_up = navigator.viewpoints()[1]
+    assert follow_up.follow_up and follow_up.room == viewpoint.room
+    spot, _ = navigator.follow_up_spot(viewpoint.room)
+    x0, y0, x1, y1 = {r.name: r.rect for r in building.layout.rooms}[viewpoint.room]
+    assert x0 < spot[0] < x1 and y0 < spot[1] < y1
+    robot.close()
+
+
+def _with(building_seed: int, **replaced):
+    """Seed ``building_seed``'s layout with some of its parts replaced (a test scenario)."""
+    from dataclasses import replace
+
+    from firebot.sim.building import generate_layout
+
+    layout = replace(generate_layout(BuildingConfig(seed=building_seed, smoke="light")), **replaced)
+    return build_building(BuildingConfig(seed=building_seed, smoke="light"),
+                          robot_spec=robot_spec_with_head(), layout=layout)  # fmt: skip
+
+
+def test_a_fire_behind_the_door_leaves_the_room_unsearched_with_the_reason():
+    """A 600 °C fire just inside north_0's door (seed 0's layout): the thermal camera sees it on
+    the way in, the 1 m keep-out closes the doorway, and the room is reported unsearched because
+    of heat (never silently skipped)."""
+    from firebot.sim.building.layout import Fire
+
+    fire = Fire("fire_test", "north_0", (0.05, 1.35, 0.3), 0.25, 600.0, (0.0, 1.0, 2.0))
+    building = _with(0, fires=(fire,))
+    robot = Robot(building, seed=0)
+    navigator = Navigator(robot, building.floor_plan())
+    viewpoint = next(v for v in navigator.viewpoints() if v.room == "north_0")
+    result = navigator.go_to(viewpoint)
+    assert not result.reached and "heat" in result.reason
+    assert navigator.occupancy.hot.any()
+    reasons = {u["room"]: u["reason"] for u in navigator.unsearched()}
+    assert "heat" in reasons["north_0"]
+    robot.close()
+
+
+def test_a_forced_stall_is_reported_and_relearned():
+    """A 4.5 cm bar across the corridor (above the 3 cm swing clearance, below the mapped
+    obstacle height: the depth map does not block it) strands the tripod; the stuck monitor, fed
+    the scan-matched position, fires; online re-learning (the gait recover machinery) runs
+    within its budget; ``stranded`` and ``recovered`` (with the re-learning's outcome) are
+    reported."""
+    from firebot.mission.events import EventLog
+    from firebot.sim.building.shapes import Box
+
+    bar = Box("debris_test_bar", "debris_low", (0.7, 0.0), (0.03, 0.6), 0.045)
+    building = _with(0, debris=(bar,))
+    events = EventLog(None)
+    robot = Robot(building, seed=0, events=events)
+    result = robot.walk_to((2.0, 0.0), max_time_s=40.0)
+    assert robot.stranded_count >= 1
+    assert robot.relearn_outcomes and robot.relearn_outcomes[0].sim_time_s <= 20.0 + 5.0
+    reported = events.of_kind("stranded", "recovered")
+    assert [e["kind"] for e in reported[:2]] == ["stranded", "recovered"]
+    assert reported[1]["relearn"]["took_s"] <= 25.0
+    assert result.reached or result.reason == "stranded"
     robot.close()

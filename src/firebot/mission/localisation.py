@@ -77,6 +77,30 @@ class LocalisationConfig:
     initial_std_yaw_rad: float = 0.02
     correct_with_scans: bool = True
     """False: odometry and gyro alone (for comparison)."""
+    vertical_surfaces_only: bool = False
+    """Match only depth points on vertical surfaces (:func:`vertical_surface_mask`): furniture
+    tops in front of a wall would drag the pose by their distance to it. Off by default: on
+    seed 0 it left too few points and raised the error (mean 0.076 → 0.21 m, with the slip check)."""
+    slip_check: bool = False
+    """Before matching the walls, check the odometry's advance since the previous scan against
+    that scan (:func:`scan_to_scan_advance`): stance feet that slide (a foot caught on
+    debris, the body pushing against a jamb) look like walking to the leg kinematics, but the
+    depth scene does not move. Off by default: on seed 0 it did not lower the error (the leg
+    odometry's advance was within 2 cm of the scene's during the stall)."""
+    slip_min_advance_m: float = 0.03
+    """Below this odometry advance since the previous scan the check is skipped, m."""
+    slip_grid_m: float = 0.02
+    """Cell of the scan-to-scan displacement search, m."""
+    slip_search_margin_m: float = 0.06
+    """The search reaches this far beyond the odometry's advance, m."""
+    slip_prior_fraction: float = 0.5
+    slip_prior_floor_m: float = 0.03
+    """Std of the weak prior on the odometry's advance: fraction of its length plus floor, m."""
+    slip_min_gain: float = 2.0
+    """The scene's displacement replaces the odometry's only when its score beats the
+    odometry's by this much (log-likelihood units)."""
+    slip_max_range_m: float = 4.0
+    """Scan-to-scan matching uses points this close (noise grows as z²), m."""
 
     def __post_init__(self) -> None:
         for name in ("wall_map_resolution_m", "hit_sigma_m", "max_distance_m", "search_xy_m",
@@ -182,8 +206,33 @@ def level_points(
     return points @ camera_rotation.T.astype(np.float32) + camera_position.astype(np.float32)
 
 
-def scan_points(points: np.ndarray, config: LocalisationConfig) -> np.ndarray:
-    """(M, 2) level-frame x, y of the points at wall height and usable range, evenly subsampled."""
+def vertical_surface_mask(depth: np.ndarray, rays: np.ndarray, camera_rotation: np.ndarray,
+                          stride: int = 1, min_slope: float = 2.0) -> np.ndarray:  # fmt: skip
+    """(N,) bool for :func:`level_points`' points (same order): on a vertical surface.
+
+    Down an image column a wall's points fall in height at the same horizontal range, a table
+    or sofa top's points keep their height while the range changes. A point is kept when the
+    height change to its neighbour below is ``min_slope`` × the range change or more (> 63°);
+    the floor-plan walls are vertical, furniture tops 0.2 m in front of them are not (matched to
+    the wall they would drag the pose by that much).
+    """
+    depth = np.asarray(depth, np.float32)[::stride, ::stride]
+    rays = rays[::stride, ::stride]
+    valid = depth > 0
+    grid = (rays * depth[..., None]) @ camera_rotation.T.astype(np.float32)  # (H, W, 3) level axes
+    rng = np.hypot(grid[..., 0], grid[..., 1])
+    dz = np.abs(np.diff(grid[..., 2], axis=0))  # (H-1, W) to the row below
+    dr = np.abs(np.diff(rng, axis=0))
+    steep = (dz >= min_slope * dr) & valid[1:] & valid[:-1]
+    vertical = np.zeros_like(valid)
+    vertical[:-1] = steep
+    vertical[1:] |= steep
+    return vertical[valid]
+
+
+def scan_points(points: np.ndarray, config: LocalisationConfig, vertical: np.ndarray | None = None) -> np.ndarray:
+    """(M, 2) level-frame x, y of the points at wall height and usable range (and, given the
+    ``vertical`` mask, on vertical surfaces), evenly subsampled."""
     horizontal = np.hypot(points[:, 0], points[:, 1])
     keep = (
         (points[:, 2] >= config.scan_min_height_m)
@@ -191,6 +240,8 @@ def scan_points(points: np.ndarray, config: LocalisationConfig) -> np.ndarray:
         & (horizontal >= config.scan_min_range_m)
         & (horizontal <= config.scan_max_range_m)
     )
+    if vertical is not None:
+        keep &= vertical
     kept = points[keep, :2]
     if len(kept) > config.scan_max_points:
         # an even subsample (deterministic): every k-th point over the image's row-major order
@@ -296,6 +347,52 @@ def _point_distances(points: np.ndarray, pose: np.ndarray, walls: WallMap) -> np
     return walls.lookup(world)
 
 
+# ---------------------------------------------------------------------- scan to scan
+def points_field(world_xy: np.ndarray, resolution: float, margin: float = 0.6) -> WallMap:
+    """A likelihood field (distance to the nearest point) of world points (N, 2) over their
+    bounding box plus ``margin`` m: the previous scan as a map for the next one."""
+    low = world_xy.min(axis=0) - margin
+    high = world_xy.max(axis=0) + margin
+    cols, rows = np.ceil((high - low) / resolution).astype(int) + 1
+    occupied = np.zeros((rows, cols), bool)
+    index = np.floor((world_xy - low) / resolution).astype(int)
+    occupied[index[:, 1], index[:, 0]] = True
+    distance = ndimage.distance_transform_edt(~occupied) * resolution
+    return WallMap(distance.astype(np.float32), (float(low[0]), float(low[1])), resolution)
+
+
+def scan_to_scan_advance(
+    points: np.ndarray,
+    previous: WallMap,
+    previous_pose: np.ndarray,
+    advance_xy: np.ndarray,
+    yaw: float,
+    config: LocalisationConfig,
+) -> tuple[np.ndarray, float]:
+    """(the world (dx, dy) since the previous scan that the depth scene shows, its
+    log-likelihood gain over the odometry's ``advance_xy``).
+
+    The current scan's level points (N, 2) are placed at ``previous_pose`` + d (heading ``yaw``,
+    the gyro's) for d on a grid of ``slip_grid_m`` cells reaching ``slip_search_margin_m``
+    beyond the odometry's advance, scored against the previous scan's field (the walls'
+    likelihood model) plus a weak Gaussian prior on the odometry's advance
+    (``slip_prior_fraction`` × its length + ``slip_prior_floor_m``).
+    """
+    reach = float(np.hypot(*advance_xy)) + config.slip_search_margin_m
+    axis = np.arange(-reach, reach + 1e-9, config.slip_grid_m)
+    dx, dy = np.meshgrid(axis, axis, indexing="ij")
+    offsets = np.stack([dx.ravel(), dy.ravel()], axis=1)  # (K, 2) world displacements
+    offsets = np.vstack([advance_xy[None], offsets])  # the odometry's own as candidate 0
+    poses = np.empty((len(offsets), 3))
+    poses[:, :2] = previous_pose[:2] + offsets
+    poses[:, 2] = yaw
+    prior_std = config.slip_prior_fraction * float(np.hypot(*advance_xy)) + config.slip_prior_floor_m
+    log_prior = -0.5 * np.square(np.hypot(*(offsets - advance_xy).T) / prior_std)
+    score = _log_likelihoods(points, poses, previous, config) + log_prior  # (K,)
+    k = int(np.argmax(score))
+    return offsets[k], float(score[k] - score[0])
+
+
 # ---------------------------------------------------------------------- the estimator
 class PoseEstimator:
     """Odometry + gyro prediction, scan-matching correction (a Gaussian pose, x y yaw)."""
@@ -309,14 +406,21 @@ class PoseEstimator:
             [config.initial_std_xy_m**2, config.initial_std_xy_m**2, config.initial_std_yaw_rad**2]
         )
         self.last_match: ScanMatch | None = None
+        self.advance_since_scan = np.zeros(2)
+        """World (dx, dy) the odometry moved the estimate since the last correction, m."""
+        self._previous_field: WallMap | None = None
+        self._previous_pose = self.pose.copy()
+        self.slip_corrections = 0
+        """Scans at which the depth scene overruled the odometry's advance."""
 
     def predict(self, forward_m: float, sideways_m: float, yaw_change_rad: float, dt: float) -> None:
         """Move by a body-frame displacement (at the mid-step heading) and a yaw change."""
         c = self.config
         heading = self.pose[2] + 0.5 * yaw_change_rad
         cos, sin = math.cos(heading), math.sin(heading)
-        self.pose[0] += cos * forward_m - sin * sideways_m
-        self.pose[1] += sin * forward_m + cos * sideways_m
+        step = np.array([cos * forward_m - sin * sideways_m, sin * forward_m + cos * sideways_m])
+        self.pose[:2] += step
+        self.advance_since_scan += step
         self.pose[2] = float(wrap_angle(self.pose[2] + yaw_change_rad))
         # noise grows with the motion: along/across the heading, and the yaw's scale and drift
         distance = math.hypot(forward_m, sideways_m)
@@ -335,10 +439,39 @@ class PoseEstimator:
         """Scan-match level points (N, 2); the estimate becomes the posterior. None: too few."""
         if not self.config.correct_with_scans:
             return None
+        near = self._check_slip(points_xy)
         match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config)
-        if match is None:
-            return None
-        self.pose = match.pose.copy()
-        self.covariance = match.covariance.copy()
-        self.last_match = match
+        if match is not None:
+            self.pose = match.pose.copy()
+            self.covariance = match.covariance.copy()
+            self.last_match = match
+        self._remember(near)
         return match
+
+    def _check_slip(self, points_xy: np.ndarray) -> np.ndarray:
+        """Scale the odometry's advance since the previous scan by what the depth scene shows;
+        returns the scan's points used for it (N, 2)."""
+        c = self.config
+        points = np.asarray(points_xy, np.float32).reshape(-1, 2)
+        near = points[np.hypot(points[:, 0], points[:, 1]) <= c.slip_max_range_m]
+        advance = self.advance_since_scan.copy()
+        if (c.slip_check and self._previous_field is not None and len(near) >= c.min_scan_points
+                and np.hypot(*advance) >= c.slip_min_advance_m):  # fmt: skip
+            seen, gain = scan_to_scan_advance(near, self._previous_field, self._previous_pose,
+                                              advance, float(self.pose[2]), c)  # fmt: skip
+            if gain >= c.slip_min_gain:
+                self.pose[:2] += seen - advance
+                self.slip_corrections += 1
+        return near
+
+    def _remember(self, near: np.ndarray) -> None:
+        """Keep this scan, placed at the corrected pose, as the field for the next one."""
+        c = self.config
+        if len(near) >= c.min_scan_points:
+            cos, sin = math.cos(self.pose[2]), math.sin(self.pose[2])
+            world = near @ np.array([[cos, sin], [-sin, cos]]) + self.pose[:2]
+            self._previous_field = points_field(world, c.wall_map_resolution_m)
+            self._previous_pose = self.pose.copy()
+        else:
+            self._previous_field = None
+        self.advance_since_scan[:] = 0.0

@@ -86,6 +86,13 @@ class NavigationConfig:
     """If a viewpoint's cell is blocked (furniture), the nearest free cell within this is used."""
     stuck_obstacle_radius_m: float = 0.15
     """Where the robot got stranded, a disc this size ahead of it is marked blocked, m."""
+    coverage_target: float = 0.6
+    """A room whose floor is seen less than this after its viewpoints gets a follow-up one."""
+    coverage_view_range_m: tuple[float, float] = (0.6, 3.0)
+    """Floor cells this far from a candidate spot count as what it would see, m (the head at
+    0.42 m tilted 0.35 rad sees the floor from 0.6 m; depth is mapped to 4 m)."""
+    coverage_candidate_step_m: float = 0.25
+    """Spacing of the candidate spots for a follow-up viewpoint, m."""
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "robot_radius_m", "heat_keepout_m", "reach_tolerance_m"):
@@ -105,6 +112,10 @@ class Viewpoint:
     room: str
     pans: tuple[float, ...]
     tilt: float
+    follow_up: bool = False
+    """A coverage follow-up: ``go_to`` walks there only if the room's floor coverage is still
+    below ``coverage_target``, to a spot chosen from the plan and the map then (x, y, yaw here
+    are the room's centre, a placeholder); otherwise it returns ``not needed``."""
 
 
 @dataclass(frozen=True)
@@ -188,6 +199,12 @@ class OccupancyMap:
         self.obstacle_hits = np.zeros(self.shape, np.int32)
         self.floor_hits = np.zeros(self.shape, np.int32)
         self.hot_hits = np.zeros(self.shape, np.int32)
+        self.room_cells = {
+            room["name"]: rasterise_boxes([_rect_box(room["rect"])], self.origin, res, self.shape)
+            & ~(self.wall_distance < res)
+            for room in floor_plan["rooms"]
+        }
+        """Room → (rows, cols) bool cells of its rectangle off the plan's walls."""
         self.virtual = np.zeros(self.shape, bool)
         """Cells marked blocked where the robot was stranded (an obstacle depth did not show)."""
         self._cache: dict | None = None
@@ -235,6 +252,25 @@ class OccupancyMap:
             self._count(self.hot_hits, world[hot, :2])
         self._cache = None
 
+    @property
+    def floor_seen(self) -> np.ndarray:
+        """(rows, cols) bool cells where depth has seen the floor."""
+        return self.floor_hits > 0
+
+    def floor_coverage(self) -> dict[str, float]:
+        """Room → fraction of its floor cells (less those under mapped furniture) seen as floor
+        by depth; ``overall`` over all rooms but the corridor."""
+        seen, obstacles = self.floor_seen, self.obstacles
+        out, total, hit = {}, 0, 0
+        for name, cells in self.room_cells.items():
+            floor = cells & ~obstacles
+            n, k = int(floor.sum()), int((floor & seen).sum())
+            out[name] = round(k / n, 4) if n else 0.0
+            if name != "corridor":
+                total, hit = total + n, hit + k
+        out["overall"] = round(hit / total, 4) if total else 0.0
+        return out
+
     def mark_blocked(self, xy, radius_m: float) -> None:
         xs, ys = self.cell_centres()
         disc = np.hypot(xs[None, :] - xy[0], ys[:, None] - xy[1]) <= radius_m
@@ -274,6 +310,11 @@ class OccupancyMap:
         self._cache = {"blocked_walls": blocked_walls, "blocked_map": blocked_map, "heat": heat,
                        "blocked": blocked_map | heat, "cost": cost}  # fmt: skip
         return self._cache
+
+
+def _rect_box(rect) -> dict:
+    x0, y0, x1, y1 = rect
+    return {"center": ((x0 + x1) / 2, (y0 + y1) / 2), "half": ((x1 - x0) / 2, (y1 - y0) / 2), "yaw": 0.0}
 
 
 # ---------------------------------------------------------------------- the navigator
@@ -353,8 +394,49 @@ class Navigator:
             k = int(np.argmin([np.hypot(v.x - here[0], v.y - here[1]) for v in remaining]))
             ordered.append(remaining.pop(k))
             here = np.array([ordered[-1].x, ordered[-1].y])
-        self._viewpoints = ordered
-        return ordered
+        # a coverage follow-up after each room's last viewpoint (used only if still needed)
+        with_follow_ups = []
+        for k, v in enumerate(ordered):
+            with_follow_ups.append(v)
+            if not any(w.room == v.room for w in ordered[k + 1 :]):
+                x0, y0, x1, y1 = rooms[v.room]["rect"]
+                with_follow_ups.append(Viewpoint((x0 + x1) / 2, (y0 + y1) / 2, v.yaw, v.room,
+                                                 v.pans, v.tilt, follow_up=True))  # fmt: skip
+        self._viewpoints = with_follow_ups
+        return with_follow_ups
+
+    # -------------------------------------------------------------- coverage
+    def floor_coverage(self) -> dict[str, float]:
+        """Room → fraction of its floor seen by depth so far, and ``overall`` (rooms only)."""
+        return self.occupancy.floor_coverage()
+
+    def follow_up_spot(self, room: str) -> tuple[np.ndarray, float] | None:
+        """((x, y), yaw) of the free spot in ``room`` from which the most of its unseen floor
+        lies within ``coverage_view_range_m``, facing their centroid; None if no free spot.
+        Uses the plan's room rectangle and the map only."""
+        c, occupancy = self.config, self.occupancy
+        cells = occupancy.room_cells[room]
+        unseen = cells & ~occupancy.floor_seen & ~occupancy.obstacles
+        if not unseen.any():
+            return None
+        xs, ys = occupancy.cell_centres()
+        rows, cols = np.nonzero(unseen)
+        targets = np.stack([xs[cols], ys[rows]], axis=1)  # (U, 2)
+        step = max(1, int(round(c.coverage_candidate_step_m / c.resolution_m)))
+        free = cells & ~occupancy.grids()["blocked"]
+        free_sub = np.zeros_like(free)
+        free_sub[::step, ::step] = free[::step, ::step]
+        rows, cols = np.nonzero(free_sub)
+        if not len(rows):
+            return None
+        candidates = np.stack([xs[cols], ys[rows]], axis=1)  # (C, 2)
+        distance = np.hypot(*(candidates[:, None, :] - targets[None, :, :]).transpose(2, 0, 1))  # (C, U)
+        near, far = c.coverage_view_range_m
+        seen = (distance >= near) & (distance <= far)
+        k = int(np.argmax(seen.sum(axis=1)))
+        centroid = targets[seen[k]].mean(axis=0) if seen[k].any() else targets.mean(axis=0)
+        spot = candidates[k]
+        return spot, float(math.atan2(centroid[1] - spot[1], centroid[0] - spot[0]))
 
     # -------------------------------------------------------------- planning
     def _nearest_free(self, blocked: np.ndarray, xy: np.ndarray, within_m: float):
@@ -430,7 +512,19 @@ class Navigator:
     def go_to(self, viewpoint: Viewpoint) -> GoResult:
         """Walk to ``viewpoint`` (or the nearest free spot to it) and face its heading."""
         c, robot = self.config, self.robot
-        goal = np.array([viewpoint.x, viewpoint.y])
+        goal, yaw = np.array([viewpoint.x, viewpoint.y]), viewpoint.yaw
+        if viewpoint.follow_up:
+            coverage = self.floor_coverage().get(viewpoint.room, 0.0)
+            if self.room_status.get(viewpoint.room) != "searched":
+                return GoResult(False, "not needed: the room's first viewpoint was not reached")
+            if coverage >= c.coverage_target:
+                return GoResult(False, f"not needed: floor coverage {coverage:.2f} >= {c.coverage_target:g}")
+            spot = self.follow_up_spot(viewpoint.room)
+            if spot is None:
+                return GoResult(False, "no free spot left that sees the room's unseen floor")
+            goal, yaw = spot
+            self._emit("replan", room=viewpoint.room, reason="coverage follow-up", coverage=coverage,
+                       spot=[round(float(goal[0]), 3), round(float(goal[1]), 3)], yaw=round(yaw, 4))  # fmt: skip
         reason = "too many re-plans"
         for attempt in range(c.max_replans + 1):
             here = robot.pose().xy
@@ -447,7 +541,9 @@ class Navigator:
                                      max_time_s=c.max_walk_s, abort=self._path_blocked)  # fmt: skip
             if walk.reached:
                 break
-            if walk.reason == "stranded" and walk.stuck_at is not None:
+            if walk.reason == "stranded":
+                reason = f"stranded ({robot.stranded_count}x) on the way"
+            if walk.reason == "stranded" and walk.stuck_at is not None and walk.recovered_by != "re-learned":
                 # an obstacle the depth camera missed (low, dark or thin): block it and go round
                 yaw = robot.pose().yaw
                 ahead = np.asarray(walk.stuck_at) + 0.3 * np.array([math.cos(yaw), math.sin(yaw)])
@@ -457,14 +553,16 @@ class Navigator:
                        pose=robot.pose().as_dict())  # fmt: skip
         else:
             return self._fail(viewpoint, reason)
-        robot.turn_to(viewpoint.yaw)
+        robot.turn_to(yaw)
         self.room_status[viewpoint.room] = "searched"
         return GoResult(True, None)
 
     def _fail(self, viewpoint: Viewpoint, reason: str) -> GoResult:
+        if viewpoint.follow_up:
+            return GoResult(False, reason)
         if self.room_status.get(viewpoint.room) != "searched":
             self.room_status[viewpoint.room] = reason
-            of_room = [v for v in self.viewpoints() if v.room == viewpoint.room]
+            of_room = [v for v in self.viewpoints() if v.room == viewpoint.room and not v.follow_up]
             if not of_room or of_room[-1] == viewpoint:  # the room's last chance has gone
                 self._emit("unsearched", room=viewpoint.room, reason=reason)
         return GoResult(False, reason)

@@ -43,7 +43,12 @@ from firebot.locomotion.gaits.generator import (
     swing_lift,
     swing_profile,
 )
-from firebot.locomotion.gaits.kinematics import inverse_kinematics, neutral_foot_positions
+from firebot.locomotion.gaits.kinematics import (
+    forward_kinematics,
+    inverse_kinematics,
+    neutral_foot_positions,
+)
+from firebot.locomotion.gaits.metrics import support_polygon_margin
 from firebot.locomotion.gaits.recovery import StuckMonitor, StuckMonitorConfig
 from firebot.mission.events import EventLog
 from firebot.mission.localisation import (
@@ -51,8 +56,10 @@ from firebot.mission.localisation import (
     PoseEstimator,
     level_points,
     scan_points,
+    vertical_surface_mask,
     wrap_angle,
 )
+from firebot.mission.relearning import StrandedRelearnConfig, relearn_where_stranded
 from firebot.sim.cameras import FrameSet, RGBDCameraConfig, SensorHead, SensorHeadConfig
 from firebot.sim.model import STANDING_HEIGHT
 from firebot.sim.physics import HexapodPhysics
@@ -86,6 +93,9 @@ class WalkResult:
     """Simulated time the walk took, s."""
     stuck_at: tuple[float, float] | None = None
     """Estimated (x, y) where the stuck monitor fired, m."""
+    recovered_by: str | None = None
+    """After a stranding: ``re-learned`` (the robot walks again where it was stuck: re-plan
+    from here) or ``backed off`` (re-plan around the spot)."""
 
 
 @dataclass(frozen=True)
@@ -108,8 +118,12 @@ class RobotConfig:
     slow_radius_m: float = 0.4
     """Within this of the goal, speed falls linearly (to ``min_speed_fraction``), m."""
     min_speed_fraction: float = 0.3
+    odometry: str = "legs"
+    """``legs``: the body's motion from the stance feet's measured displacement in the body
+    frame (joint encoders through the forward kinematics, foot-contact switches), so the
+    estimate stops when the body stalls; ``planned``: the gait's commanded advance."""
     odometry_scale: float = 1.0
-    """Measured body advance per planned advance (the tripod makes 0.21 m/s of a planned 0.2)."""
+    """Multiplies the odometry's translation (1: calibrated; the tests miscalibrate it)."""
     control_substeps: int = 5
     """Physics steps (2 ms) per gait update: a 100 Hz controller, as WalkerConfig."""
     stand_height_m: float = 0.10
@@ -132,7 +146,12 @@ class RobotConfig:
     """Period of the recorded path samples, s."""
     stuck: StuckMonitorConfig = field(default_factory=StuckMonitorConfig)
     back_off_s: float = 2.0
-    """After a stranding, walk backwards this long at half speed, s (≈ 0.2 m)."""
+    """After a stranding (when re-learning did not free the robot), walk backwards this long at
+    half speed, s (≈ 0.2 m)."""
+    relearn_when_stranded: bool = True
+    """On the stuck monitor's alarm, re-learn the support patterns online first
+    (:mod:`firebot.mission.relearning`, the ``gait recover`` machinery); back off if that fails."""
+    relearn: StrandedRelearnConfig = field(default_factory=StrandedRelearnConfig)
     localisation: LocalisationConfig = field(default_factory=LocalisationConfig)
 
     @property
@@ -252,12 +271,15 @@ class Robot:
             np.array([math.cos(start[2] / 2), 0.0, 0.0, math.sin(start[2] / 2)]),
         )
         self.estimator = PoseEstimator(building.floor_plan(), start, config.localisation)
+        self._feet_state = self._level_feet()
         self.scan_listeners: list[Callable[[Scan], None]] = []
         self.path: list[dict] = []
         """Samples ``{t, true: [x, y], estimate: [x, y]}`` every ``path_sample_s`` of walking."""
         self.pose_errors: list[float] = []
         """Estimate-to-truth distance at every scan, m."""
         self.stranded_count = 0
+        self.relearn_outcomes: list = []
+        """One :class:`~firebot.mission.relearning.RelearnOutcome` per re-learning episode."""
         self._camera_estimates: dict[float, tuple[CameraPose, CameraPose]] = {}
         self._next_scan = 0.0
         self._next_sample = 0.0
@@ -290,19 +312,50 @@ class Robot:
             self.events.emit(kind, self.sim_time, **fields)
 
     # ------------------------------------------------------------------ low level
+    def _level_feet(self) -> tuple[np.ndarray, np.ndarray]:
+        """(6, 2) foot positions in the level frame from the joint encoders (forward kinematics,
+        levelled by the IMU's roll and pitch), and the (6,) foot-contact switches."""
+        feet = forward_kinematics(self.physics.joint_angles())  # (6, 3) torso frame
+        roll, pitch, _ = self.physics.torso_rpy()
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        # R_y(pitch) @ R_x(roll): the torso's tilt, without its yaw
+        tilt = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])
+        return (feet @ tilt.T)[:, :2], self.physics.foot_contacts()
+
+    def _leg_odometry(self, feet_before, contact_before, feet_after, contact_after, yaw_change):
+        """Body displacement (forward, left) m in the body frame before the step, from the feet
+        in contact before and after it: a planted foot stays put in the world, so the body moved
+        by the opposite of its apparent motion, ``f_before − R(Δψ) f_after`` (mean over them)."""
+        planted = contact_before & contact_after
+        if not planted.any():
+            return 0.0, 0.0
+        c, s = math.cos(yaw_change), math.sin(yaw_change)
+        after = feet_after[planted] @ np.array([[c, s], [-s, c]])  # R(Δψ) f, row vectors
+        forward, left = (feet_before[planted] - after).mean(axis=0)
+        return float(forward), float(left)
+
     def _physics_steps(self, targets_feet: np.ndarray, forward_m_s: float) -> None:
         """One control step: servo targets for ``control_substeps`` physics steps, the gyro
-        integrated at the physics rate, odometry predicted from the planned advance."""
+        integrated at the physics rate, odometry from the legs (or the planned advance)."""
         started = time.perf_counter()
         joints = inverse_kinematics(targets_feet)
         yaw_change = 0.0
         dt = self.physics.timestep
+        legs = self.config.odometry == "legs"
+        if legs:
+            feet_before, contact_before = self._feet_state
         for _ in range(self.config.control_substeps):
             self.physics.step(joints)
             yaw_change += float(self.physics.torso_angular_velocity()[2]) * dt
+        if legs:
+            self._feet_state = feet_after, contact_after = self._level_feet()
+            forward, left = self._leg_odometry(feet_before, contact_before, feet_after,
+                                               contact_after, yaw_change)  # fmt: skip
+        else:
+            forward, left = forward_m_s * self.control_dt, 0.0
         self.timing["physics"] += time.perf_counter() - started
-        advance = forward_m_s * self.control_dt * self.config.odometry_scale
-        self.estimator.predict(advance, 0.0, yaw_change, self.control_dt)
+        scale = self.config.odometry_scale
+        self.estimator.predict(forward * scale, left * scale, yaw_change, self.control_dt)
         if self.sim_time >= self._next_sample:
             self._next_sample = self.sim_time + self.config.path_sample_s
             truth, estimate = self.true_pose(), self.pose()
@@ -312,6 +365,51 @@ class Robot:
     def _command(self, forward_m_s: float, yaw_rate: float) -> None:
         feet = self.driver.targets(forward_m_s, yaw_rate, self.control_dt)
         self._physics_steps(feet, forward_m_s)
+
+    @property
+    def next_scan_time(self) -> float:
+        """Sim time of the next walking scan, s."""
+        return self._next_scan
+
+    def step_feet(self, feet: np.ndarray) -> None:
+        """One control step towards torso-frame foot targets (6, 3) (any gait's), with the leg
+        odometry and gyro integrated (no scan: call :meth:`scan` when it is due)."""
+        self._physics_steps(np.asarray(feet, float), 0.0)
+
+    def tilt_deg(self) -> float:
+        """The torso's tilt from vertical by the IMU's gravity direction, deg."""
+        down = -self.physics.gravity_in_torso()
+        return float(np.degrees(np.arccos(np.clip(down[2], -1.0, 1.0))))
+
+    def support_margin(self) -> float:
+        """Static margin of the torso centre in the feet-in-contact polygon (leg kinematics and
+        contact switches, level frame), m."""
+        feet, contacts = self._feet_state
+        return float(support_polygon_margin(np.zeros(2), feet[contacts], feet))
+
+    def restand(self) -> None:
+        """From standing on all six feet, put each tripod back at its neutral foothold (one swing
+        each): the start of any support-pattern gait."""
+        start = self.driver.hold_targets()
+        n = max(1, int(round(self.params.swing_time_s / self.control_dt)))
+        feet = start.copy()
+        offsets = np.asarray(self.driver.pattern.phase_offsets)
+        for group in (offsets == offsets[0], offsets != offsets[0]):
+            origin = feet.copy()
+            for k in range(1, n + 1):
+                s = np.array(k / n)
+                feet = origin.copy()
+                feet[group] += (self.driver.neutral[group] - origin[group]) * swing_profile(s)
+                feet[group, 2] += swing_lift(s, self.params.step_height_m)
+                self.step_feet(feet)
+        self.driver.offsets[:] = 0.0
+        self.driver.heights[:] = 0.0
+
+    def resume_tripod(self, feet: np.ndarray) -> None:
+        """Hand the feet (torso-frame targets (6, 3), all down) back to the velocity tripod."""
+        self.driver.offsets[:] = np.asarray(feet, float)[:, :2] - self.driver.neutral[:, :2]
+        self.driver.heights[:] = 0.0
+        self.stop()
 
     def _hold(self, duration_s: float) -> None:
         """Stand still (feet where they are, all down) for ``duration_s``."""
@@ -368,7 +466,9 @@ class Robot:
         points = level_points(frame.depth, rays, rotation, position, stride)
         temperature = registered.thermal_c[::stride, ::stride][depth > 0].astype(np.float32)
         if not self.oracle_pose:
-            self.estimator.correct(scan_points(points, self.config.localisation))
+            vertical = (vertical_surface_mask(frame.depth, rays, rotation, stride)
+                        if self.config.localisation.vertical_surfaces_only else None)  # fmt: skip
+            self.estimator.correct(scan_points(points, self.config.localisation, vertical))
         thermal_rotation, thermal_position = self._camera_in_level_frame(frame.thermal_pose)
         self._camera_estimates[frame.time] = (
             self._estimated_world_camera(rotation, position),
@@ -436,6 +536,7 @@ class Robot:
         progress = 0.0
         last = self.pose()
         nearest = 0
+        walking_on = False
         self._next_scan = min(self._next_scan, self.sim_time + config.scan_every_s)
         while True:
             pose = self.pose()
@@ -456,41 +557,57 @@ class Robot:
                 near = min(1.0, max(config.min_speed_fraction, goal_distance / config.slow_radius_m))
                 forward = speed * near * max(0.0, math.cos(error))
             self._command(forward, yaw_rate)
-
+            walking_on &= forward >= 0.8 * speed
+            if self.sim_time < self._next_scan:
+                continue
+            self.scan()
+            # the stuck monitor is fed the scan-matched position (not the odometry between scans)
             now = self.pose()
-            step = (now.xy - last.xy) @ np.array([math.cos(now.yaw), math.sin(now.yaw)])
+            step = float((now.xy - last.xy) @ np.array([math.cos(now.yaw), math.sin(now.yaw)]))
             last = now
-            if self.sim_time >= self._next_scan:
-                self.scan()
-                now = self.pose()
-                step += (now.xy - last.xy) @ np.array([math.cos(now.yaw), math.sin(now.yaw)])
-                last = now
-                if abort is not None:
-                    reason = abort(self)
-                    if reason:
-                        self.stop()
-                        return WalkResult(False, f"aborted: {reason}", self.sim_time - t0)
-            if forward < 0.8 * speed:
+            if abort is not None:
+                reason = abort(self)
+                if reason:
+                    self.stop()
+                    return WalkResult(False, f"aborted: {reason}", self.sim_time - t0)
+            if not walking_on:
                 # turning or slowing for the goal is not being stuck
                 monitor.reset_history((self.sim_time, progress))
+                walking_on = True
                 continue
-            progress += float(step)
+            progress += step
+            walking_on = True
             if monitor.update(self.sim_time, progress) == "alarm":
-                return self._stranded(monitor, t0)
+                return self._stranded(monitor, t0, path)
 
-    def _stranded(self, monitor: StuckMonitor, t0: float) -> WalkResult:
+    def _stranded(self, monitor: StuckMonitor, t0: float, path: np.ndarray | None = None) -> WalkResult:
+        """The stuck monitor fired: re-learn online (budgeted); if that fails, back off."""
         stuck = self.pose()
         self.stranded_count += 1
+        config = self.config
         self._emit("stranded", pose=stuck.as_dict(), truth=self.true_pose().as_dict(),
-                   windowed_speed_m_s=monitor.windowed_speed(self.config.stuck.window_s),
-                   action="back off and re-plan around")  # fmt: skip
-        for _ in range(int(round(self.config.back_off_s / self.control_dt))):
-            self._command(-0.5 * self.config.walk_speed_m_s, 0.0)
+                   windowed_speed_m_s=monitor.windowed_speed(config.stuck.window_s),
+                   action="re-learn online" if config.relearn_when_stranded else "back off")  # fmt: skip
+        if config.relearn_when_stranded:
+            outcome = relearn_where_stranded(self, config.relearn, self.rng)
+            self.relearn_outcomes.append(outcome)
+            relearned = {"resumed": outcome.resumed, "took_s": round(outcome.sim_time_s, 2),
+                         "bouts": outcome.bouts, "steps": outcome.steps,
+                         "progress_m": round(outcome.progress_m, 3),
+                         "step_height_m": outcome.step_height_m, "cycle": outcome.cycle}  # fmt: skip
+            if outcome.resumed:
+                self.scan()
+                self._emit("recovered", pose=self.pose().as_dict(), how="re-learned",
+                           relearn=relearned)  # fmt: skip
+                return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y), "re-learned")
+        for _ in range(int(round(config.back_off_s / self.control_dt))):
+            self._command(-0.5 * config.walk_speed_m_s, 0.0)
         self.stop()
         self.scan()
         self._emit("recovered", pose=self.pose().as_dict(), how="backed off",
-                   backed_off_m=round(float(np.hypot(*(self.pose().xy - stuck.xy))), 3))  # fmt: skip
-        return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y))
+                   backed_off_m=round(float(np.hypot(*(self.pose().xy - stuck.xy))), 3),
+                   relearn=relearned if config.relearn_when_stranded else None)  # fmt: skip
+        return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y), "backed off")
 
     def walk_to(self, xy, stop_within_m: float = 0.15, max_time_s: float = 120.0,
                 abort: Callable[[Robot], str | None] | None = None) -> WalkResult:  # fmt: skip
