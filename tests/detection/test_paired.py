@@ -162,14 +162,16 @@ def test_paired_finds_pasted_faces_deterministically(paired, clutter_scenes):
 
 @pytest.mark.shared_data
 def test_paired_bad_input_and_single_camera(paired, clutter_scenes):
-    """Pairs of different shapes are refused; one image alone is the plain detector."""
+    """Pairs of different shapes are refused; one image alone is the plain detector (less
+    boxes spanning two confident ones)."""
     scene = clutter_scenes[0]
     with pytest.raises(ValueError, match="does not match visible image size"):
         paired.detect(scene.visible, scene.thermal[:-10])
     with pytest.raises(TypeError, match="unknown paired option"):
         paired.detect(scene.visible, scene.thermal, bogus=1)
     alone = paired.detect(visible=scene.visible)
-    assert alone == paired.detector.detect(visible=scene.visible)
+    plain = paired.detector.detect(visible=scene.visible)
+    assert alone and set(alone) <= set(plain)  # the plain detector's, less spanning boxes
 
 
 @pytest.mark.shared_data

@@ -301,7 +301,8 @@ class PairedDetector:
         return boxes[keep], scores[keep]
 
     def detect(self, visible=None, thermal=None, **overrides) -> list[Detection]:
-        """Faces in a registered visible/thermal pair (either alone: the plain detector).
+        """Faces in a registered visible/thermal pair (either alone: the plain detector, its
+        boxes spanning two confident ones dropped as in the pair).
 
         Keyword overrides are ``PairedConfig`` fields (``score_threshold=0.05`` for a
         precision–recall sweep)."""
@@ -313,7 +314,16 @@ class PairedDetector:
             detector = self.detector
             if visible is None and self.thermal_detector is not None:
                 detector = self.thermal_detector
-            return detector.detect(visible, thermal, **single)
+            found = detector.detect(visible, thermal, **single)
+            if len(found) <= cfg.containment_count:
+                return found
+            boxes = np.array([d.box for d in found])
+            scores = np.array([d.score for d in found])
+            confident = single.get("score_threshold", detector.threshold)
+            spanning = spanning_boxes(
+                boxes, scores, confident, cfg.containment_fraction, cfg.containment_count
+            )
+            return [d for d, drop in zip(found, spanning, strict=True) if not drop]
         v = prepare_frame(visible=visible)
         t = prepare_frame(thermal=thermal)
         if v.shape != t.shape:
