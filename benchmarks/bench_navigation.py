@@ -50,7 +50,9 @@ def run(seed: int, smoke: str, oracle: bool, captures: int) -> dict:
         "pose_error_mean_m": round(float(errors.mean()), 3), "pose_error_max_m": round(float(errors.max()), 3),
         "rooms_reached": f"{len(rooms) - len(navigator.unsearched())}/{len(rooms)}",
         "unsearched": navigator.unsearched(), "replans": navigator.replans,
-        "stranded": robot.stranded_count, "viewpoints": per_viewpoint,
+        "stranded": robot.stranded_count,
+        "relearned": sum(o.resumed for o in robot.relearn_outcomes),
+        "floor_coverage": navigator.floor_coverage(), "viewpoints": per_viewpoint,
     }  # fmt: skip
 
 
