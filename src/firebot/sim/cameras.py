@@ -384,8 +384,11 @@ class SensorHead:
 
     def render_rgbd_geoms(self) -> np.ndarray:
         """(H, W) int32 geom id under each colour pixel (−1 none): the segmentation truth."""
-        renderer = self._rgbd_renderer
-        renderer.update_scene(self.data, camera=self._rgbd_camera)
+        return self._segmentation(self._rgbd_renderer, self._rgbd_camera)
+
+    def _segmentation(self, renderer: mujoco.Renderer, camera: int) -> np.ndarray:
+        """(h, w) int32 geom id under each pixel of ``camera`` (−1 where no geom)."""
+        renderer.update_scene(self.data, camera=camera)
         renderer.enable_segmentation_rendering()
         try:
             segmentation = renderer.render()
@@ -396,13 +399,7 @@ class SensorHead:
     def _render_thermal_inputs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """(geom ids (h, w) int32, z-depth (h, w) float32, texture grey (h, w) float32 or None)."""
         renderer = self._thermal_renderer
-        renderer.update_scene(self.data, camera=self._thermal_camera)
-        renderer.enable_segmentation_rendering()
-        try:
-            segmentation = renderer.render()
-        finally:
-            renderer.disable_segmentation_rendering()
-        geoms = np.where(segmentation[..., 1] == _GEOM, segmentation[..., 0], -1)
+        geoms = self._segmentation(renderer, self._thermal_camera)
         renderer.enable_depth_rendering()
         try:
             depth = renderer.render()
