@@ -83,6 +83,9 @@ class PerceptionConfig:
     halo_fraction: float = 0.25
     """A skin region whose 1-cell border is more than this fraction hot (> ``hot_min_c``) is the
     blurred rim of a hot object."""
+    halo_min_cells: int = 4
+    """...as is one with at least this many hot border cells (a pet's 38.5 °C body inside its
+    blurred rim; a person's border is room-temperature floor and wall)."""
     max_depth_m: float = 6.0
     """Ignore points farther than this (noise grows with z²; the next viewpoint is nearer)."""
     cluster_radius_m: float = 0.6
@@ -217,6 +220,9 @@ class Observation:
     contrast_c: float = float("nan")
     """Region median minus the median of its (not hot) border, °C: a body on a room-temperature
     floor stands out; a surface heated by a fire fades into its surroundings."""
+    cut_off: bool = False
+    """The region touches the edge of the thermal view: part of the body (often the head) may be
+    outside, so its head blob is not trusted for the position while an uncut view exists."""
     camera_xy: tuple[float, float] = (float("nan"), float("nan"))
     """Where the (estimated) camera stood, m: a second look comes from another direction."""
 
@@ -234,7 +240,7 @@ class Observation:
             "peak_c": round(float(self.peak_c), 2), "score": round(float(self.score), 4),
             "extent_m": round(float(self.extent_m), 3), "top_m": round(float(self.top_m), 3),
             "viewpoint": self.viewpoint, "pan": round(float(self.pan), 4),
-            "placement": self.placement,
+            "placement": self.placement, "cut_off": self.cut_off,
             "contrast_c": None if not np.isfinite(self.contrast_c) else round(float(self.contrast_c), 2),
         }  # fmt: skip
 
@@ -353,6 +359,9 @@ def thermal_regions(
     closed = ndimage.binary_closing(skin, structure=structure) | skin
     labels, n = ndimage.label(closed, structure=structure)
     contact = None  # floor-contact world points of every grid cell, computed on first need
+    # the thermal view's edge on the grid: a region touching it may be cut off
+    valid_inner = ndimage.binary_erosion(valid_t, structure=structure, border_value=0)
+    view_edge = valid_t & ~valid_inner
     for k in range(1, n + 1):
         region = (labels == k) & skin
         cells = int(region.sum())
@@ -384,10 +393,12 @@ def thermal_regions(
         extent = _extent(pts)
         top = float(np.quantile(pts[:, 2], 0.95))
         flat = float(np.mean(pts[:, 2] < 0.04)) if placement == "depth" else 0.0
-        if hot_border > cfg.halo_fraction or encloses_hot:
+        hot_cells = int((border & hot).sum())
+        if hot_border > cfg.halo_fraction or encloses_hot or hot_cells >= cfg.halo_min_cells:
             verdict, kind = "reject", "halo"
             reason = (f"rim of a hot object: {hot_border:.0%} of its border is above "
-                      f"{cfg.hot_min_c:.0f} °C" + (", and it surrounds hotter cells" if encloses_hot else ""))  # fmt: skip
+                      f"{cfg.hot_min_c:.0f} °C ({hot_cells} cells)"
+                      + (", and it surrounds hotter cells" if encloses_hot else ""))  # fmt: skip
         elif flat > cfg.floor_flat_fraction:
             verdict, kind = "reject", "warm_floor"
             reason = f"warm floor: {flat:.0%} of it lies on the floor (heated by a fire)"
@@ -414,12 +425,12 @@ def thermal_regions(
                 verdict, kind = "person", "person"
                 reason = (f"person-sized region at skin temperature: {median_t:.1f} °C, "
                           f"{extent:.2f} m across, top {top:.2f} m above the floor{where}; "
-                          f"{contrast:+.1f} °C over its border, {int((border & hot).sum())} hot "
-                          "border cells")  # fmt: skip
+                          f"{contrast:+.1f} °C over its border")  # fmt: skip
         out.append(Observation(
             cue="thermal", verdict=verdict, reason=reason, position=centre,
             points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
             extent_m=extent, top_m=top, kind=kind, placement=placement, contrast_c=float(contrast),
+            cut_off=bool((region & view_edge).any()),
         ))  # fmt: skip
     del ambient_c  # the skin band is absolute; ambient is used by the face check
     return out
@@ -737,12 +748,22 @@ class Track:
         if self.verdict != "person":
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
-        chosen = [o for o in person if o.placement == "depth" and o.kind in ("person", "face")]
-        chosen = chosen or [o for o in person if o.placement == "depth"] or person
+        good = [o for o in person if o.placement == "depth" and o.kind in ("person", "face")]
+        chosen = ([o for o in good if not o.cut_off] or good
+                  or [o for o in person if o.placement == "depth"] or person)  # fmt: skip
         ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
         if ranges:
             chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
         return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
+
+    @property
+    def only_cut_off(self) -> bool:
+        """Every depth-placed thermal region of this track touches the edge of the view (and no
+        face places the head): the position may be the body's visible part, not its head."""
+        regions = [o for o in self.observations if o.verdict == "person" and o.cue == "thermal"
+                   and o.placement == "depth"]  # fmt: skip
+        faces = [o for o in self.observations if o.verdict == "person" and o.cue == "face"]
+        return bool(regions) and not faces and all(o.cut_off for o in regions)
 
     @property
     def spread_m(self) -> float:
@@ -904,7 +925,8 @@ class SurvivorTracker:
                 continue
             if not t.confirmed and self.heated_by_fire(t) is None:
                 out.append(t)
-            elif t.confirmed and t.relooks == 0 and t.spread_m > cfg.cluster_radius_m / 2:
+            elif t.confirmed and t.relooks == 0 and (t.spread_m > cfg.cluster_radius_m / 2
+                                                     or t.only_cut_off):
                 out.append(t)
         return out
 

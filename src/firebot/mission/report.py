@@ -147,10 +147,18 @@ def evaluate(state) -> dict:
         "viewpoints_reached": sum(1 for v in state.viewpoints_visited if v["reached"]),
         "views": state.views,
         "timing_s": {k: round(v, 2) for k, v in sorted(timing.items())},
+        "peak_rss_mb": _peak_rss_mb(),
     }  # fmt: skip
     if config.variants:
         results["variant_observations"] = state.variant_views
     return results
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process so far, MiB (a sweep worker: over its missions)."""
+    import resource
+
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)  # Linux: KiB
 
 
 def _cue(track) -> str:
@@ -432,12 +440,25 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
                      f"error {m['error_m']} m ({e(str(m['true']))}, {e(str(m['matched_to']))})</h3>"
                      f"<p>visible | thermal | fused (green: face at skin temperature; yellow: "
                      f"person-sized thermal region)</p><p><img src='{name}' alt='{key}'></p>")  # fmt: skip
+    if r.get("relooks"):
+        parts.append("<h2>Second looks</h2><p>Candidates seen from one direction only (or whose "
+                     "sightings disagreed) were looked at again from another stand-point.</p>"
+                     + _table(["track", "target (m)", "stand-point (m)", "reached", "why not",
+                               "confirmed after"],
+                              [[x["track"], str(x["target"]), str(x.get("stand", "")),
+                                x.get("reached"), x.get("reason") or "", x.get("confirmed", "")]
+                               for x in r["relooks"]]))  # fmt: skip
+    if r.get("rejected_after_confirmation"):
+        parts.append("<h3>Rejected after two views</h3>" + _table(
+            ["track", "position (m)", "reason"],
+            [[x["track"], str(x["position"]), x["reason"]] for x in r["rejected_after_confirmation"]]))
     parts.append("<h2>Fires</h2>" + _table(
         ["position (m)", "peak °C"], [[str(f["position"]), f["peak_c"]] for f in r["fires_found"]]))
     parts.append("<h2>Rejected (and why)</h2>" + _table(
         ["kind", "position (m)", "reason"],
         [[x["kind"], str(x["position"]), x["reason"]] for x in r["rejections"]]))
-    parts.append("<h2>Rooms</h2><p>Searched: " + e(", ".join(r["rooms_searched"]) or "none") + "</p>"
+    parts.append("<h2>Rooms</h2><p>Searched: " + e(", ".join(r["rooms_searched"]) or "none")
+                 + f". Floor seen by the depth camera: {_coverage_text(r['floor_coverage'])}.</p>"
                  + _table(["unsearched room", "reason"],
                           [[u["room"], u["reason"]] for u in r["rooms_unsearched"]]))  # fmt: skip
     if "timeline" in files:
@@ -485,6 +506,7 @@ def write_outputs(state, out: Path) -> dict:
 
 
 def results_without_wall_time(results: dict) -> str:
-    """results.json's content minus wall-clock fields, as canonical JSON (the determinism check)."""
-    data = {k: v for k, v in results.items() if k not in ("wall_time_s", "timing_s")}
+    """results.json's content minus wall-clock and memory fields, as canonical JSON (the
+    determinism check)."""
+    data = {k: v for k, v in results.items() if k not in ("wall_time_s", "timing_s", "peak_rss_mb")}
     return json.dumps(data, sort_keys=True)

@@ -298,7 +298,8 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
                 misses["obstacle"] += 1
                 continue
             yaw = math.atan2(target[1] - spot[1], target[0] - spot[0])
-            height = config.relook_aim_height_m
+            # a body cut off at the view's edge: aim higher (a sitting head is at 0.8 m)
+            height = config.relook_aim_height_m + (0.3 if getattr(track, "only_cut_off", False) else 0.0)
             tilt = float(np.clip(math.atan2(tilt_camera_height_m - height, scale * distance), 0.0, 0.6))
             return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), tilt), misses
     return None, misses
