@@ -2,12 +2,12 @@
 
 A dead or saturated pixel reads 0 or 1 whatever the scene shows there; the paper's noise
 experiment sets a fraction ``d`` of the pixels so, half each. Left in, it costs the detector
-accuracy and time: at 30 % the proposal stage passes 27× more windows of a cluttered frame
-(``benchmarks/RESULTS.md``).
+accuracy and time: at 30 % the proposal stage passed 28× more windows of cluttered frames
+(52 998 against 1 889 on 12 frames), and the detector reported many false boxes.
 
 ``impulse_noise_density`` estimates ``d`` from one 3×3 median of the frame. An impulse is a pixel
-at an extreme (≤ 1/255 or ≥ 254/255) that differs from its 3×3 median by more than
-``ImpulseConfig.contrast``. Salt on a bright area or pepper on a dark one cannot be told from
+at an extreme (≤ 1/255 or ≥ 254/255) whose 3×3 median lies at least ``ImpulseConfig.contrast``
+away from that extreme. Salt on a bright area or pepper on a dark one cannot be told from
 the scene, so each kind is counted only where it could be seen: the salt density is the salt
 impulses over the pixels whose median is at least ``contrast`` below white, and the same for
 pepper. The estimate is 0.000 on clean photographs and thermal frames (saturated areas equal
@@ -15,9 +15,10 @@ their median), within 0.012 of the true density from 5 to 30 % and 0.03–0.05 l
 median of a neighbourhood that is half impulses is sometimes one itself), measured on VIFB,
 TNO, thermal-face and scikit-image frames (``tests/detection/test_noise.py``).
 
-``remove_impulse_noise`` is a switching median filter: only the impulses are replaced, by the
-3×3 median (5×5 from ``ImpulseConfig.large_kernel_density``, where a 3×3 neighbourhood often
-holds more impulses than scene), so the clean pixels stay exactly as they were.
+``remove_impulse_noise`` is a switching median filter: only the impulses (the salt and pepper
+counted above) are replaced, by their 3×3 median (5×5 from
+``ImpulseConfig.large_kernel_density``, where a 3×3 neighbourhood often holds more impulses
+than scene), so the clean pixels stay exactly as they were.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class ImpulseConfig:
     """How impulses are recognised and removed."""
 
     contrast: float = 0.2
-    """An extreme pixel is an impulse when it differs from its 3×3 median by more than this."""
+    """An extreme pixel is an impulse when its 3×3 median is at least this far from it."""
     min_density: float = 0.005
     """Below this estimated density the frame is left as it is (clean frames: ~0)."""
     large_kernel_density: float = 0.35
@@ -62,29 +63,29 @@ def _median(frame: np.ndarray, size: int) -> np.ndarray:
 
 
 def _impulses(frame: np.ndarray, median: np.ndarray, contrast: float):
-    """(salt mask, pepper mask, pixels where salt is visible, pixels where pepper is)."""
-    salt_visible = median <= HIGH - contrast
-    pepper_visible = median >= LOW + contrast
-    salt = (frame >= HIGH) & salt_visible
-    pepper = (frame <= LOW) & pepper_visible
-    return salt, pepper, salt_visible, pepper_visible
+    """(impulse mask, salt count, pepper count, pixels where salt is visible, where pepper
+    is); masks are OpenCV uint8 (0/255): one pass each, no float temporaries."""
+    import cv2
+
+    salt_visible = cv2.compare(median, HIGH - contrast, cv2.CMP_LE)
+    pepper_visible = cv2.compare(median, LOW + contrast, cv2.CMP_GE)
+    salt = cv2.bitwise_and(cv2.compare(frame, HIGH, cv2.CMP_GE), salt_visible)
+    pepper = cv2.bitwise_and(cv2.compare(frame, LOW, cv2.CMP_LE), pepper_visible)
+    counts = [cv2.countNonZero(m) for m in (salt, pepper, salt_visible, pepper_visible)]
+    return cv2.bitwise_or(salt, pepper), *counts
 
 
-def _density(frame, median, contrast) -> float:
-    salt, pepper, salt_visible, pepper_visible = _impulses(frame, median, contrast)
+def _density(counts) -> float:
+    n_salt, n_pepper, n_salt_visible, n_pepper_visible = counts
     # Each kind over the pixels where it can be seen; 1 pixel floor against an all-white frame.
-    n_salt_visible = max(int(np.count_nonzero(salt_visible)), 1)
-    n_pepper_visible = max(int(np.count_nonzero(pepper_visible)), 1)
-    return float(
-        np.count_nonzero(salt) / n_salt_visible + np.count_nonzero(pepper) / n_pepper_visible
-    )
+    return min(n_salt / max(n_salt_visible, 1) + n_pepper / max(n_pepper_visible, 1), 1.0)
 
 
 def impulse_noise_density(frame: np.ndarray, config: ImpulseConfig | None = None) -> float:
     """Estimated fraction of a grey float [0, 1] frame's pixels hit by salt-and-pepper noise."""
     cfg = config or ImpulseConfig()
     frame = _check_grey(frame)
-    return min(_density(frame, _median(frame, 3), cfg.contrast), 1.0)
+    return _density(_impulses(frame, _median(frame, 3), cfg.contrast)[1:])
 
 
 def remove_impulse_noise(
@@ -94,16 +95,21 @@ def remove_impulse_noise(
 
     A frame whose estimated density is below ``config.min_density`` comes back unchanged (the
     same array, as float32)."""
+    import cv2
+
     cfg = config or ImpulseConfig()
     frame = _check_grey(frame)
     median = _median(frame, 3)
-    density = min(_density(frame, median, cfg.contrast), 1.0)
+    impulse, *counts = _impulses(frame, median, cfg.contrast)
+    density = _density(counts)
     if density < cfg.min_density:
         return frame, density
     if density >= cfg.large_kernel_density:
         median = _median(frame, 5)
-    impulse = ((frame >= HIGH) | (frame <= LOW)) & (np.abs(frame - median) > cfg.contrast)
-    return np.where(impulse, median, frame), density
+        impulse = _impulses(frame, median, cfg.contrast)[0]
+    out = frame.copy()
+    cv2.copyTo(median, impulse, out)  # out = median where impulse, else the frame
+    return out, density
 
 
 __all__ = ["ImpulseConfig", "impulse_noise_density", "remove_impulse_noise"]
