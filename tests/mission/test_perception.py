@@ -117,7 +117,8 @@ def test_fire_reported_with_peak_temperature(scene, detector):
 
 
 def test_face_at_room_temperature_is_a_poster():
-    """Known answer: a face box over a 22 °C patch is rejected as a poster, over 34 °C it is a person."""
+    """Known answer: a face box over a 22 °C patch is rejected as a poster, over 34 °C it is a
+    person, over 38 °C an animal."""
     intr = CameraIntrinsics.from_fovy(64, 48, 55.0)
     pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
     depth = np.full((48, 64), 2.0, np.float32)
@@ -129,6 +130,9 @@ def test_face_at_room_temperature_is_a_poster():
     (face,) = face_observations([box], thermal, depth, intr, pose, 22.0)
     assert face.verdict == "person" and face.cue == "face"
     assert face.position[0] == pytest.approx(2.0, abs=0.01)  # 2 m along the camera's view (+x)
+    thermal[10:30, 20:40] = 38.0  # a dog's face: warmer than any human skin
+    (pet,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert pet.verdict == "reject" and pet.kind == "animal_face" and "animal" in pet.reason
 
 
 def test_config_errors_are_clear():

@@ -553,6 +553,10 @@ def face_observations(
         elif peak > cfg.hot_min_c + 2.0:
             verdict, kind = "reject", "hot_face"
             reason = f"face-like pattern on a hot surface ({peak:.0f} °C): not skin"
+        elif warm_t > hi:
+            verdict, kind = "reject", "animal_face"
+            reason = (f"face-like pattern too warm for human skin ({warm_t:.1f} °C > {hi:.1f} °C, "
+                      f"CNN {d.score:.2f}): an animal (38–39 °C)")  # fmt: skip
         elif warm_t >= cfg.face_skin_min_c and centre[2] > 0.05:
             verdict, kind = "person", "face"
             reason = f"face (CNN {d.score:.2f}) at skin temperature {warm_t:.1f} °C"
