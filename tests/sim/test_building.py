@@ -275,3 +275,21 @@ def test_hundred_seeds_compile_with_the_robot_standing_at_the_start(faces):
         torso = building.model.body("torso").id
         start = building.layout.start
         assert np.hypot(*(data.xpos[torso][:2] - np.asarray(start[:2]))) < 0.05, seed
+
+
+@pytest.mark.slow
+def test_same_seed_same_files_bit_for_bit(tmp_path):
+    """`firebot building` twice with one seed: every file it writes (building.json, the floor
+    plan, each viewpoint's visible, depth, thermal, radiometric TIFF, registered and fused
+    images) is byte-identical; another seed's differ."""
+    from firebot.sim import cli as sim_cli
+
+    runs = [sim_cli.run_building(2, "dense", None, tmp_path / name) for name in ("a", "b")]
+    files = sorted(p.relative_to(runs[0]) for p in runs[0].rglob("*") if p.is_file())
+    assert any(f.suffix == ".tiff" for f in files) and any(f.name == "fused.png" for f in files)
+    for name in files:
+        assert (runs[0] / name).read_bytes() == (runs[1] / name).read_bytes(), name
+    other = sim_cli.run_building(3, "dense", None, tmp_path / "c", viewpoints=True)
+    assert (other / "view_0" / "visible.png").read_bytes() != (
+        runs[0] / "view_0" / "visible.png"
+    ).read_bytes()
