@@ -207,7 +207,8 @@ def _subnormal_report(detector, frame: np.ndarray, repeats: int) -> None:
 
 
 def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
-    """Section 1: ms per 640×480 frame on cluttered pairs, clean and at 30 % noise."""
+    """Section 1: ms per 640×480 frame on cluttered pairs, clean and at 30 % noise. For each
+    frame the clean and the noisy pair and all methods are timed in turn in every repeat."""
     from firebot.detection.training.data import salt_and_pepper
     from firebot.imageio import to_uint8
 
@@ -218,54 +219,49 @@ def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
         f"composite each), {repeats} repeats, median ms per frame (CPU ms in brackets):"
     )
     rng = np.random.default_rng(7)
+    noisy = [(salt_and_pepper(v, 0.3, rng), salt_and_pepper(t, 0.3, rng)) for _, v, t in pairs]
+    methods = ("visible", "thermal", "pair", "haar")
     for min_face in (None, 24.0):
         label = "default min_face (40 px)" if min_face is None else f"min_face={min_face:g}"
         opts = {"torch_threads": threads, "min_face": min_face}
+        wall = {(d, k): [] for d in ("clean", "noisy") for k in methods}
+        cpu_all = {key: [] for key in wall}
+        for (_name, visible, thermal), noisy_pair in zip(pairs, noisy, strict=True):
+            fns = {}
+            for density, (v, th) in (("clean", (visible, thermal)), ("noisy", noisy_pair)):
+                g = to_uint8(v)
+                fns[density, "visible"] = lambda v=v, o=opts: detector.detect_frame(v, **o)
+                fns[density, "thermal"] = lambda th=th, o=opts: detector.detect_frame(th, **o)
+                fns[density, "pair"] = lambda v=v, th=th, o=opts: detector.detect_pair(v, th, **o)
+                fns[density, "haar"] = lambda g=g: haar.detectMultiScale(
+                    g, scaleFactor=1.1, minNeighbors=3, minSize=(24, 24)
+                )
+            cpu: dict = {}
+            t = _time_interleaved(fns, repeats, cpu)
+            for key in wall:
+                wall[key].append(t[key])
+                cpu_all[key].append(cpu[key])
         print(f"  CNN {label}; Haar minSize 24")
         print(
-            f"    {'frames':12s} {'visible':>14s} {'thermal':>14s} {'pair':>14s} "
-            f"{'Haar visible':>14s}  Haar / pair   noisy / clean (pair)"
+            f"    {'frames':14s} {'visible':>13s} {'thermal':>13s} {'pair':>13s} "
+            f"{'Haar visible':>13s}  Haar/pair  noisy/clean pair"
         )
-        clean_pair = None
-        for density in (0.0, 0.3):
-            wall = {k: [] for k in ("visible", "thermal", "pair", "haar")}
-            cpu_all = {k: [] for k in wall}
-            for _name, visible, thermal in pairs:
-                if density:
-                    visible = salt_and_pepper(visible, density, rng)
-                    thermal = salt_and_pepper(thermal, density, rng)
-                grey8 = to_uint8(visible)
-                cpu: dict = {}
-                t = _time_interleaved(
-                    {
-                        "visible": lambda v=visible, o=opts: detector.detect_frame(v, **o),
-                        "thermal": lambda th=thermal, o=opts: detector.detect_frame(th, **o),
-                        "pair": lambda v=visible, th=thermal, o=opts: detector.detect_pair(
-                            v, th, **o
-                        ),
-                        "haar": lambda g=grey8: haar.detectMultiScale(
-                            g, scaleFactor=1.1, minNeighbors=3, minSize=(24, 24)
-                        ),
-                    },
-                    repeats,
-                    cpu,
+        for name, rows in [("all", range(len(pairs)))] + [
+            (f, [i for i, (n, _, _) in enumerate(pairs) if n.startswith(f)]) for f in families
+        ] * (len(families) > 1):
+            for density in ("clean", "noisy"):
+                cells = []
+                for k in methods:
+                    w = statistics.median([wall[density, k][i] for i in rows]) * 1000
+                    c = statistics.median([cpu_all[density, k][i] for i in rows]) * 1000
+                    cells.append(f"{w:5.0f} ({c:4.0f})")
+                total = {k: sum(wall[density, k][i] for i in rows) for k in methods}
+                clean_pair = sum(wall["clean", "pair"][i] for i in rows)
+                title = f"{name} ({len(rows)}) " + ("clean" if density == "clean" else "30 %")
+                print(
+                    f"    {title:14s} {' '.join(cells)}  {total['haar'] / total['pair']:6.2f}×"
+                    f"   {total['pair'] / clean_pair:6.2f}×"
                 )
-                for k in wall:
-                    wall[k].append(t[k])
-                    cpu_all[k].append(cpu[k])
-            med = {k: statistics.median(v) * 1000 for k, v in wall.items()}
-            med_cpu = {k: statistics.median(v) * 1000 for k, v in cpu_all.items()}
-            ratio = sum(wall["haar"]) / sum(wall["pair"])  # over the whole set
-            if density == 0:
-                clean_pair = sum(wall["pair"])
-            growth = sum(wall["pair"]) / clean_pair
-            cells = " ".join(
-                f"{med[k]:6.0f} ({med_cpu[k]:4.0f})" for k in ("visible", "thermal", "pair", "haar")
-            )
-            print(
-                f"    {'clean' if density == 0 else f'{density:.0%} noise':12s} {cells}  "
-                f"{ratio:5.2f}×       {growth:.2f}×"
-            )
 
 
 def _time(fn, repeats: int) -> float:
