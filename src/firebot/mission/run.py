@@ -354,6 +354,9 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
         _look(state, perception, index, round(pan, 4), vp.tilt, gif_every)
         row["confirmed"] = bool(track.confirmed)
         row["sightings"] = track.sightings
+        state.events.emit("relook", robot.sim_time, track=track.id, index=index, reached=True,
+                          status="looked", confirmed=row["confirmed"], sightings=row["sightings"],
+                          position=np.round(track.position, 3))  # fmt: skip
 
 
 def _camera_pose(robot, frame):
