@@ -22,7 +22,8 @@ medians over frames, one thread for torch and OpenCV, all methods in the same ru
 
     python benchmarks/bench_detector_clutter.py --out runs/clutter [--seed 0] [--n-scenes 80]
 
-Writes ``clutter.csv``, ``clutter_ap.png``, ``config.json`` in ``--out`` and prints the table.
+Writes ``clutter.csv``, ``clutter_ap.png``, ``config.json`` and ``predictions.json`` (every
+frame's boxes, scores and seconds per pipeline) in ``--out`` and prints the table.
 """
 
 from __future__ import annotations
@@ -141,10 +142,22 @@ def main(argv=None) -> int:
     thresholds["haar"] = -np.inf
     out = prepare_out_dir(args.out)
 
-    rows = []
+    rows, saved = [], {}
     for level in levels:
         scenes = sets[level]
         frames = [run_frame(paired, haar, s, CLUTTER_MIN_FACE, sweep) for s in scenes]
+        saved[f"{level:g}"] = [
+            {
+                "scene": scene.name,
+                "seconds": f["seconds"],
+                "predictions": {
+                    k: {"boxes": np.round(b, 2).tolist(), "scores": np.round(sc, 6).tolist()}
+                    for k, (b, sc) in f["predictions"].items()
+                },
+            }
+            for scene, f in zip(scenes, frames, strict=True)
+        ]
+        write_json(out / "predictions.json", saved)  # after every level: a crash keeps them
         gts = [s.boxes for s in scenes]
         for name in PIPELINES:
             predictions = [f["predictions"][name] for f in frames]
@@ -168,13 +181,13 @@ def main(argv=None) -> int:
             )
         print(f"noise {level:.0%}: {len(scenes)} frames done", file=sys.stderr, flush=True)
 
-    write_csv(out / "clutter.csv", rows)
+    write_csv(out / "clutter.csv", list(rows[0]), [list(r.values()) for r in rows])
     write_json(
         out / "config.json",
         {
             "seed": args.seed,
-            "clutter": config,
-            "paired": paired.config,
+            "clutter": dataclasses.asdict(config),
+            "paired": dataclasses.asdict(paired.config),
             "min_face": CLUTTER_MIN_FACE,
             "sweep_threshold": sweep,
             "weights": args.weights or "shipped",
