@@ -112,3 +112,32 @@ def test_fit_box_map_known_answer():
     np.testing.assert_allclose(fitted, (1.25, 0.8, 0.0, -0.1), atol=1e-9)
     with pytest.raises(ValueError, match="no detection"):
         fit_box_map([(boxes + 1000, np.array([0.9, 0.9]))], [gt])
+
+
+def test_benchmark_script_writes_its_files(shared_data, tmp_path):
+    """benchmarks/bench_detector_clutter.py on one frame writes the CSV (every pipeline), the
+    plot, the config and the predictions."""
+    import csv
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_detector_clutter.py"
+    spec = importlib.util.spec_from_file_location("bench_detector_clutter", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "clutter"
+    assert (
+        bench.main(
+            ["--out", str(out), "--n-scenes", "1", "--levels", "0", "--data", str(shared_data)]
+        )
+        == 0
+    )
+    with open(out / "clutter.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["pipeline"] for r in rows] == list(bench.PIPELINES)
+    assert all(0.0 <= float(r["ap_iou_0.5"]) <= 1.0 for r in rows)
+    assert (out / "clutter_ap.png").stat().st_size > 0
+    assert {"clutter", "paired", "seed"} <= set(
+        __import__("json").loads((out / "config.json").read_text())
+    )
+    assert (out / "predictions.json").is_file()
