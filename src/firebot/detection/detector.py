@@ -61,6 +61,8 @@ SPARSE_MIN_WINDOWS = 600
 """Levels with fewer deep-map windows run the dense pass instead: there the sparse path's
 fixed cost (index bookkeeping, ~0.6 ms) exceeds what it saves (measured crossover ≈ 104×139
 level pixels, 551 windows)."""
+CROP_MAX_WINDOWS = 24
+"""Levels with at most this many proposals score their crops as one batch instead."""
 PROPOSAL_NAME = "proposal.safetensors"
 """The cascade's first stage, looked up beside a deep model's weights."""
 BOX_NAME = "box.safetensors"
@@ -407,7 +409,12 @@ class Detector:
         ii, jj = np.nonzero(first[:n_r, :n_c] >= threshold)
         if len(ii) == 0:
             return np.zeros((0, 4)), np.zeros(0)
-        if USE_SPARSE_SECOND_STAGE and n_r * n_c >= SPARSE_MIN_WINDOWS:
+        if USE_SPARSE_SECOND_STAGE and len(ii) <= CROP_MAX_WINDOWS:
+            # A handful of proposals: their crops as one batch (each crop 30×26) cost less
+            # than the fixed cost of the sparse path or a pass over the level; same scores.
+            view = np.lib.stride_tricks.sliding_window_view(level, (win_r, win_c))
+            second = conv_score_map(self.model, view[ii * step, jj * step])[:, 0, 0]
+        elif USE_SPARSE_SECOND_STAGE and n_r * n_c >= SPARSE_MIN_WINDOWS:
             # Only what the proposed windows read (see windows.deep_scores_at); same scores.
             second = deep_scores_at(self.model, level, ii, jj)
         elif USE_SPARSE_SECOND_STAGE or len(ii) > CROP_FRACTION_LIMIT * n_r * n_c:
