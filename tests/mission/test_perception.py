@@ -130,7 +130,7 @@ def test_face_at_room_temperature_is_a_poster():
     (face,) = face_observations([box], thermal, depth, intr, pose, 22.0)
     assert face.verdict == "person" and face.cue == "face"
     assert face.position[0] == pytest.approx(2.0, abs=0.01)  # 2 m along the camera's view (+x)
-    thermal[10:30, 20:40] = 38.0  # a dog's face: warmer than any human skin
+    thermal[10:30, 20:40] = 37.0  # a dog's face (38.5 °C, blurred): warmer than a human face reads
     (pet,) = face_observations([box], thermal, depth, intr, pose, 22.0)
     assert pet.verdict == "reject" and pet.kind == "animal_face" and "animal" in pet.reason
 

@@ -53,6 +53,12 @@ class PerceptionConfig:
     clothing reads ~4 °C cooler): the reported position is the largest such blob, the head."""
     face_skin_min_c: float = 30.5
     """A face box's warm quantile must reach this, °C (skin 34 °C; room air 22 °C)."""
+    face_max_c: float = 36.0
+    """...and stay below this, °C: a face's warm quantile reads at most its 34 °C skin; above,
+    it is an animal's (38.5 °C, blurred at its edges)."""
+    appliance_rim_m: float = 1.0
+    """A thermal-only person within this of a stove or radiator the robot has seen is that
+    appliance's warm body or rim (a stove body is 40 °C, ``DecoyConfig``), m."""
     room_margin_c: float = 4.0
     """A face whose warm quantile is below ambient + this is at room temperature (poster, photo)."""
     hot_min_c: float = 38.0
@@ -553,9 +559,9 @@ def face_observations(
         elif peak > cfg.hot_min_c + 2.0:
             verdict, kind = "reject", "hot_face"
             reason = f"face-like pattern on a hot surface ({peak:.0f} °C): not skin"
-        elif warm_t > hi:
+        elif warm_t > cfg.face_max_c:
             verdict, kind = "reject", "animal_face"
-            reason = (f"face-like pattern too warm for human skin ({warm_t:.1f} °C > {hi:.1f} °C, "
+            reason = (f"face-like pattern too warm for human skin ({warm_t:.1f} °C > {cfg.face_max_c:.1f} °C, "
                       f"CNN {d.score:.2f}): an animal (38–39 °C)")  # fmt: skip
         elif warm_t >= cfg.face_skin_min_c and centre[2] > 0.05:
             verdict, kind = "person", "face"
@@ -885,21 +891,26 @@ class SurvivorTracker:
 
     def heated_by_fire(self, track: Track) -> str | None:
         """Why a thermal-only person track is not a survivor: it lies where a fire the robot has
-        seen heats surfaces into the skin band. None when it is not near a fire, or a face at skin
-        temperature vouches for it."""
+        seen (or heat on its map) heats surfaces into the skin band, or on a stove's or radiator's
+        warm body. None when nothing hot is near, or a face at skin temperature vouches for it."""
         if track.verdict != "person" or track.has_skin_face:
             return None
-        xy = track.position[:2]
-        sources = [(float(np.linalg.norm(f.position[:2] - xy)), f"a fire ({f.peak_c:.0f} °C)")
-                   for f in self.fires()]  # fmt: skip
+        cfg, xy = self.config, track.position[:2]
+        near = []  # (gap m, limit m, what)
+        for f in self.fires():
+            near.append((float(np.linalg.norm(f.position[:2] - xy)), cfg.fire_heated_radius_m,
+                         f"a fire ({f.peak_c:.0f} °C)"))  # fmt: skip
         if len(self.heat_sources):
-            gap = float(np.hypot(*(self.heat_sources - xy).T).min())
-            sources.append((gap, f"heat above {self.config.fire_min_c:.0f} °C on the robot's map"))
-        if not sources:
+            near.append((float(np.hypot(*(self.heat_sources - xy).T).min()), cfg.fire_heated_radius_m,
+                         f"heat above {cfg.fire_min_c:.0f} °C on the robot's map"))  # fmt: skip
+        for t in self.rejects():
+            if t.kind in ("appliance", "radiator"):
+                near.append((float(np.linalg.norm(t.position[:2] - xy)), cfg.appliance_rim_m,
+                             f"a {t.kind} ({t.peak_c:.0f} °C)"))  # fmt: skip
+        near = [n for n in near if n[0] <= n[1]]
+        if not near:
             return None
-        gap, what = min(sources)
-        if gap > self.config.fire_heated_radius_m:
-            return None
+        gap, _, what = min(near, key=lambda n: n[0] / n[1])
         return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
                 "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
 
