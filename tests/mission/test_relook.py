@@ -56,8 +56,9 @@ def test_one_view_is_a_candidate_two_views_confirm():
 
 
 def test_candidate_heated_by_a_fire_is_rejected_with_reason():
-    """Two views of a skin-temperature region 1.6 m from a fire: not a survivor (surfaces there
-    are heated into the skin band), the reason says so; a face at skin temperature overrides."""
+    """Two views of a skin-temperature region 1.6 m from a fire (or 0.7 m from a stove): not a
+    survivor (surfaces there are heated into the skin band), the reason says so; a face at skin
+    temperature overrides."""
     tracker = SurvivorTracker()
     fire = _obs((3.6, 1.0), 0, cue="hot", verdict="fire", kind="fire")
     fire.peak_c = 600.0
@@ -67,6 +68,10 @@ def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     assert "from a fire" in why and "heated" in why
     tracker.add([_obs((2.0, 1.05), 1001, cue="face", kind="face")])
     assert len(tracker.survivors()) == 1 and tracker.vetoed() == []
+    stove = SurvivorTracker()  # a stove's 40 °C body and rim, 0.7 m from its hob
+    hob = _obs((6.0, 1.0), 0, cue="hot", verdict="reject", kind="appliance")
+    stove.add([hob, _obs((6.7, 1.0), 0), _obs((6.7, 1.1), 1000)])
+    assert stove.survivors() == [] and "appliance" in stove.vetoed()[0][1]
     mapped = SurvivorTracker()  # heat the robot mapped but never saw as a fire track counts too
     mapped.set_heat_sources([[3.5, 1.0]])
     mapped.add([_obs((2.0, 1.0), 0), _obs((2.0, 1.1), 1000)])
