@@ -95,7 +95,8 @@ def main(argv=None) -> int:
                     row[f"recall_{lo}_{hi}px"] = round(float(np.mean(hits[sel, 1] >= 0.5)), 3)
             rows.append(row)
             print(row, flush=True)
-    write_csv(out / "thermal_heldout.csv", rows)
+    header = list(dict.fromkeys(k for r in rows for k in r))
+    write_csv(out / "thermal_heldout.csv", header, [[r.get(k, "") for k in header] for r in rows])
     write_json(out / "config.json", {"every": args.every, "models": args.models})
     return 0
 
