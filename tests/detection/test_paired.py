@@ -240,3 +240,72 @@ def test_operating_points_known_answer():
         "f1": 0.8,
     }
     assert points["best_f1"]["threshold"] == 0.6  # P 0.75, R 1: F1 0.857 > 0.8
+
+
+@pytest.fixture(scope="module")
+def clutter_20(shared_data):
+    """The first benchmark-distribution draw of 20 frames (seed 0), clean and at 30 %."""
+    from firebot.detection.evaluation.clutter import ClutterConfig, load_clutter_sets
+
+    return load_clutter_sets(shared_data, ClutterConfig(n_scenes=20, noise_levels=(0.0, 0.3)))
+
+
+def _clutter_predictions(paired, scenes):
+    """Per pipeline, each frame's (boxes, scores) down to the sweep threshold."""
+    import dataclasses
+
+    from firebot.detection.boxes import THERMAL_BOX_CONTEXT
+    from firebot.detection.evaluation.clutter import CLUTTER_MIN_FACE
+
+    cfg = dataclasses.replace(paired.config, min_face=CLUTTER_MIN_FACE)
+    common = {"score_threshold": cfg.sweep_threshold, "min_face": CLUTTER_MIN_FACE}
+
+    def arrays(found):
+        return np.array([d.box for d in found]).reshape(-1, 4), np.array([d.score for d in found])
+
+    out = {k: [] for k in ("paired", "visible", "thermal", "visible_mapped", "thermal_mapped")}
+    for scene in scenes:
+        cameras = paired.camera_boxes(scene.visible, scene.thermal, cfg)
+        out["paired"].append(paired.fuse(*cameras, cfg))
+        out["visible_mapped"].append((map_boxes(cameras[0][0], cfg.visible_box_map), cameras[0][1]))
+        out["thermal_mapped"].append((map_boxes(cameras[1][0], cfg.thermal_box_map), cameras[1][1]))
+        out["visible"].append(arrays(paired.detector.detect(visible=scene.visible, **common)))
+        boxes, scores = arrays(paired.detector.detect_frame(scene.thermal, box_scale=1.0, **common))
+        out["thermal"].append(
+            (map_boxes(boxes, (1 / THERMAL_BOX_CONTEXT,) * 2 + (0.0, 0.0)), scores)
+        )
+    return out
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_paired_beats_the_better_camera_on_clutter(paired, clutter_20, noise):
+    """Acceptance (issue 11): on cluttered 640×480 pairs, paired AP@0.5 >= the best single
+    camera + 0.01, clean and at 30 % salt-and-pepper; the single cameras include each camera's
+    windows with the paired pipeline's own box map."""
+    from firebot.detection.evaluation.metrics import evaluate_detections
+
+    scenes = clutter_20[noise]
+    gts = [s.boxes for s in scenes]
+    predictions = _clutter_predictions(paired, scenes)
+    ap = {k: evaluate_detections(p, gts, 0.5).ap for k, p in predictions.items()}
+    best_single = max(v for k, v in ap.items() if k != "paired")
+    assert ap["paired"] >= best_single + 0.01, ap
+
+
+@pytest.mark.shared_data
+def test_default_operating_point_on_clutter(paired, clutter_20):
+    """Acceptance (issue 11): at the shipped default threshold the paired pipeline has
+    precision >= 0.9 at recall >= 0.85 on clean cluttered pairs (what `detect` reports)."""
+    from firebot.detection.evaluation.clutter import CLUTTER_MIN_FACE
+    from firebot.detection.evaluation.metrics import evaluate_detections
+
+    predictions = []
+    for scene in clutter_20[0.0]:
+        found = paired.detect(scene.visible, scene.thermal, min_face=CLUTTER_MIN_FACE)
+        assert all(d.score >= paired.config.score_threshold for d in found)
+        predictions.append(
+            (np.array([d.box for d in found]).reshape(-1, 4), np.array([d.score for d in found]))
+        )
+    metrics = evaluate_detections(predictions, [s.boxes for s in clutter_20[0.0]], 0.5)
+    assert metrics.precision >= 0.9 and metrics.recall >= 0.85, metrics.row()
