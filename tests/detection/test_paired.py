@@ -309,3 +309,25 @@ def test_default_operating_point_on_clutter(paired, clutter_20):
         )
     metrics = evaluate_detections(predictions, [s.boxes for s in clutter_20[0.0]], 0.5)
     assert metrics.precision >= 0.9 and metrics.recall >= 0.85, metrics.row()
+
+
+@pytest.mark.shared_data
+def test_one_blind_camera_still_finds_faces(paired, clutter_20):
+    """With the visible half blank (dense smoke) the pair still reports faces the thermal
+    camera sees, and with the thermal half blank those the visible camera sees: a second
+    camera never makes the robot blind."""
+    from firebot.detection.boxes import box_iou
+    from firebot.detection.evaluation.clutter import CLUTTER_MIN_FACE
+
+    scenes = clutter_20[0.0][:10]
+    n_faces = sum(len(s.boxes) for s in scenes)
+    for blind in ("visible", "thermal"):
+        found = 0
+        for scene in scenes:
+            images = {"visible": scene.visible, "thermal": scene.thermal}
+            images[blind] = np.full_like(scene.visible, 0.5)
+            dets = paired.detect(images["visible"], images["thermal"], min_face=CLUTTER_MIN_FACE)
+            boxes = np.array([d.box for d in dets]).reshape(-1, 4)
+            if len(boxes):
+                found += int((box_iou(scene.boxes, boxes).max(axis=1) >= 0.3).sum())
+        assert found >= 0.4 * n_faces, (blind, found, n_faces)
