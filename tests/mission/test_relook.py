@@ -188,13 +188,13 @@ def test_no_depth_known_answer():
 
 @pytest.mark.slow
 def test_mission_second_look_confirms_a_one_view_survivor(tmp_path, detector):
-    """Seed 0, light smoke, the first three viewpoints: the sitting survivor in north_1 is seen
-    once from the doorway; a second look from another stand-point confirms it within 0.5 m of
-    the truth. The second look is in results.json and events.jsonl."""
+    """Seed 0, light smoke, the whole mission: a candidate seen from one direction (the sitting
+    survivor in north_1, seen once from its doorway) is confirmed by a second look from another
+    stand-point; every report is within 0.5 m of a true survivor. The second looks are in
+    results.json and events.jsonl."""
     from firebot.mission.run import MissionConfig, run_mission
 
-    results = run_mission(MissionConfig(seed=0, max_viewpoints=3, progress=False), tmp_path / "m",
-                          detector=detector)  # fmt: skip
+    results = run_mission(MissionConfig(seed=0, progress=False), tmp_path / "m", detector=detector)
     looks = results["relooks"]
     assert looks and any(r["reached"] and r.get("confirmed") for r in looks), looks
     assert results["false_reports"] == []
