@@ -186,34 +186,50 @@ def _unsearched(nav, state) -> list[dict]:
 
 
 def floor_coverage(nav, unsearched: set[str] = frozenset()) -> dict | None:
-    """Fraction of each reachable room's floor cells that the depth camera saw as floor.
+    """Fraction of each room's floor the depth camera saw, split into reachable and unsearched.
 
-    A cell of the navigator's grid is floor when it lies in the room's rectangle on the plan,
-    more than ``robot_radius_m`` from a plan wall (nearer cells are wall bases seen edge-on);
-    it was seen when any depth point (walking scans and still looks) fell on the floor in it.
-    Furniture covers floor the camera cannot see, so 1.0 is not reachable. ``mean`` averages the
-    reachable rooms (those not in ``unsearched``); ``unsearched_rooms`` gives the others' figures.
-    None for a navigator without a map.
+    The navigator measures it (``Navigator.floor_coverage()``: a room's floor cells less those
+    under mapped furniture, seen when a depth point fell on the floor in them); without that, a
+    navigator with an occupancy map is measured here the same way (the room's rectangle, more than
+    ``robot_radius_m`` from a plan wall). ``mean`` averages the reachable rooms (those not in
+    ``unsearched``), ``unsearched_rooms`` gives the others' figures. None without a map.
     """
+    own = getattr(nav, "floor_coverage", None)
+    per_room = None
+    if callable(own):
+        try:
+            per_room = own()
+        except Exception:  # noqa: BLE001 -- a broken navigator must not stop the report
+            per_room = None
+    if per_room is None:
+        per_room = _rect_coverage(nav)
+    if not isinstance(per_room, dict):
+        return None if per_room is None else {"mean": round(float(per_room), 4), "rooms": {},
+                                              "unsearched_rooms": {}}  # fmt: skip
+    rooms, others = {}, {}
+    for name, value in per_room.items():
+        if name == "overall":
+            continue
+        (others if name in unsearched else rooms)[name] = round(float(value), 4)
+    mean = round(float(np.mean(list(rooms.values()))), 4) if rooms else None
+    return {"mean": mean, "rooms": rooms, "unsearched_rooms": others}
+
+
+def _rect_coverage(nav) -> dict | None:
     occupancy = getattr(nav, "occupancy", None)
     plan = getattr(nav, "floor_plan", None)
     if occupancy is None or plan is None:
-        own = getattr(nav, "floor_coverage", None)  # a navigator that measures it itself
-        return own() if callable(own) else None
+        return None
     xs, ys = occupancy.cell_centres()
     seen = occupancy.floor_hits > 0
     inner = occupancy.wall_distance > occupancy.config.robot_radius_m
-    rooms, others = {}, {}
+    out = {}
     for room in plan["rooms"]:
         x0, y0, x1, y1 = room["rect"]
-        cells = inner & ((xs[None, :] > x0) & (xs[None, :] < x1))
-        cells &= (ys[:, None] > y0) & (ys[:, None] < y1)
-        if not cells.any():
-            continue
-        value = round(float((seen & cells).sum() / cells.sum()), 4)
-        (others if room["name"] in unsearched else rooms)[room["name"]] = value
-    mean = round(float(np.mean(list(rooms.values()))), 4) if rooms else None
-    return {"mean": mean, "rooms": rooms, "unsearched_rooms": others}
+        cells = inner & ((xs[None, :] > x0) & (xs[None, :] < x1)) & ((ys[:, None] > y0) & (ys[:, None] < y1))
+        if cells.any():
+            out[room["name"]] = float((seen & cells).sum() / cells.sum())
+    return out
 
 
 def _coverage_text(coverage) -> str:
