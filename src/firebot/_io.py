@@ -94,9 +94,23 @@ def save_npz(path: str | os.PathLike, **arrays: np.ndarray) -> Path:
 
 
 def prepare_out_dir(out: str | os.PathLike) -> Path:
-    """Create the output folder; a clear error when the path exists as a file."""
+    """Create the output folder; a clear error when the path exists as a file, cannot be
+    created, or is not writable."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"output path {str(out)!r} is a file; give a folder to write into")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise PermissionError(
+            f"cannot create output folder {str(out)!r} ({error.strerror or error})"
+        ) from error
+    probe = out / f".firebot-write-test-{os.getpid()}"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as error:
+        raise PermissionError(
+            f"output folder {str(out)!r} is not writable ({error.strerror or error})"
+        ) from error
     return out

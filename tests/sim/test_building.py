@@ -261,6 +261,9 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     afile.write_text("x")
     code, err = _main(["building", "--seed", "0", "--out", str(afile)], capsys)
     assert code == 2 and "is a file" in err
+    # An output folder that cannot be written (even as root: /proc takes no new folders).
+    code, err = _main(["building", "--seed", "0", "--out", "/proc/firebot-test-out"], capsys)
+    assert code == 2 and "cannot create output folder '/proc/firebot-test-out'" in err
 
 
 @pytest.mark.slow

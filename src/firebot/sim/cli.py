@@ -34,9 +34,7 @@ def run_building(
 
     config = BuildingConfig(seed=seed, smoke=smoke)  # validates seed and smoke first
     faces = scan_face_folder(faces_dir) if faces_dir is not None else default_face_catalog()
-    out_dir = prepare_out_dir(out)
-    if not os.access(out_dir, os.W_OK):
-        raise PermissionError(f"output folder {str(out_dir)!r} is not writable")
+    out_dir = prepare_out_dir(out)  # a clear error when it cannot be created or written
     building = build_building(config, faces=faces)
     write_json(out_dir / "config.json", asdict(config))
     write_json(out_dir / "building.json", building.ground_truth())
