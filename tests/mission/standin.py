@@ -8,27 +8,11 @@ runs with the oracle pose (its estimator never saw the jump).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from firebot.mission.navigation import GoResult, Viewpoint
 from firebot.sim.cameras import viewpoint_poses
-
-
-@dataclass(frozen=True)
-class Viewpoint:
-    x: float
-    y: float
-    yaw: float
-    room: str
-    pans: tuple[float, ...]
-    tilt: float
-
-
-@dataclass(frozen=True)
-class GoResult:
-    reached: bool
-    reason: str | None = None
 
 
 class TeleportNavigator:
