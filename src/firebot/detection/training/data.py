@@ -194,16 +194,14 @@ def rgbt_face_windows(
     return out
 
 
-def thermal_box_face_windows(root=None, split: str = "train", min_size: float = 6.0):
-    """Thermal faces cut from thermal_faces_boxes (train: participants 1–4; val: 5–6)."""
+def _thermal_split_faces(root, split: str, min_size: float):
+    """(grey scene, YOLO face box in pixels) for every thermal_faces_boxes face of ``split``
+    (train: participants 1–4; val: 5–6) at least ``min_size`` px on its shorter side."""
     _check_split(split)
     base = _root(root) / "thermal_faces_boxes"
-    labels = load_thermal_boxes(root)
-    out = []
-    for stem, boxes in labels.items():
-        train_file = is_thermal_train_file(stem)
+    for stem, boxes in load_thermal_boxes(root).items():
         part = thermal_participant(stem)
-        if split == "train" and not train_file:
+        if split == "train" and not is_thermal_train_file(stem):
             continue
         if split == "val" and (not part.isdigit() or int(part) not in THERMAL_HELDOUT_PARTICIPANTS):
             continue
@@ -211,17 +209,20 @@ def thermal_box_face_windows(root=None, split: str = "train", min_size: float = 
         if not img_path.exists() or len(boxes) == 0:
             continue
         grey = _grey(img_path)
-        px = yolo_to_pixel_boxes(boxes, grey.shape[1], grey.shape[0])
-        for x0, y0, x1, y1 in px:
-            if min(x1 - x0, y1 - y0) < min_size:
-                continue
-            # The YOLO boxes hug the skin; the window convention is the whole head (as in the
-            # faces_rgbt crops), so widen each box by THERMAL_BOX_CONTEXT about its centre.
-            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-            hw, hh = (x1 - x0) / 2 * THERMAL_BOX_CONTEXT, (y1 - y0) / 2 * THERMAL_BOX_CONTEXT
-            out.append(
-                (crop_to_window(grey, (cx - hw, cy - hh, cx + hw, cy + hh)), "thermal_boxes")
-            )
+        for x0, y0, x1, y1 in yolo_to_pixel_boxes(boxes, grey.shape[1], grey.shape[0]):
+            if min(x1 - x0, y1 - y0) >= min_size:
+                yield grey, (x0, y0, x1, y1)
+
+
+def thermal_box_face_windows(root=None, split: str = "train", min_size: float = 6.0):
+    """Thermal faces cut from thermal_faces_boxes (train: participants 1–4; val: 5–6)."""
+    out = []
+    for grey, (x0, y0, x1, y1) in _thermal_split_faces(root, split, min_size):
+        # The YOLO boxes hug the skin; the window convention is the whole head (as in the
+        # faces_rgbt crops), so widen each box by THERMAL_BOX_CONTEXT about its centre.
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        hw, hh = (x1 - x0) / 2 * THERMAL_BOX_CONTEXT, (y1 - y0) / 2 * THERMAL_BOX_CONTEXT
+        out.append((crop_to_window(grey, (cx - hw, cy - hh, cx + hw, cy + hh)), "thermal_boxes"))
     return out
 
 
@@ -683,28 +684,14 @@ def thermal_jittered_face_windows(root=None, split: str = "train", copies: int =
     with its size × 0.85–1.15 and its centre up to 10 % of it off: real surroundings at the
     edges, where the trainer's own shifts repeat the border."""
     rng = np.random.default_rng(rng)
-    base = _root(root) / "thermal_faces_boxes"
     out = []
-    for stem, boxes in load_thermal_boxes(root).items():
-        part = thermal_participant(stem)
-        if split == "train" and not is_thermal_train_file(stem):
-            continue
-        if split == "val" and (not part.isdigit() or int(part) not in THERMAL_HELDOUT_PARTICIPANTS):
-            continue
-        img_path = base / "images" / f"{stem}.jpeg"
-        if not img_path.exists() or len(boxes) == 0:
-            continue
-        grey = _grey(img_path)
-        px = yolo_to_pixel_boxes(boxes, grey.shape[1], grey.shape[0])
-        for x0, y0, x1, y1 in px:
-            if min(x1 - x0, y1 - y0) < 6.0:
-                continue
-            centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
-            half = np.array([x1 - x0, y1 - y0]) / 2 * THERMAL_BOX_CONTEXT
-            for _ in range(copies):
-                c = centre + rng.uniform(-0.1, 0.1, 2) * 2 * half
-                h = half * rng.uniform(0.85, 1.15)
-                out.append((crop_to_window(grey, (*(c - h), *(c + h))), "thermal_boxes_jitter"))
+    for grey, (x0, y0, x1, y1) in _thermal_split_faces(root, split, 6.0):
+        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+        half = np.array([x1 - x0, y1 - y0]) / 2 * THERMAL_BOX_CONTEXT
+        for _ in range(copies):
+            c = centre + rng.uniform(-0.1, 0.1, 2) * 2 * half
+            h = half * rng.uniform(0.85, 1.15)
+            out.append((crop_to_window(grey, (*(c - h), *(c + h))), "thermal_boxes_jitter"))
     return out
 
 
