@@ -49,5 +49,16 @@ def from_dict(cls: type[T], data: dict[str, Any]) -> T:
     return cls(**kwargs)
 
 
+def with_overrides(config: T, overrides: dict[str, Any], what: str = "option") -> T:
+    """``config`` with some fields replaced; a TypeError naming unknown fields."""
+    if not overrides:
+        return config
+    known = {f.name for f in dataclasses.fields(config)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise TypeError(f"unknown {what}(s) {unknown}; known: {sorted(known)}")
+    return dataclasses.replace(config, **overrides)
+
+
 def to_dict(config: Any) -> dict[str, Any]:
     return dataclasses.asdict(config)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from firebot.config import with_overrides
 from firebot.detection.boxes import THERMAL_BOX_CONTEXT, nms
 from firebot.detection.cnn import (
     WINDOW_COLS,
@@ -447,7 +448,7 @@ class Detector:
 
     def detect_frame(self, frame: np.ndarray, **overrides) -> list[Detection]:
         """Detections on a grey float32 [0, 1] frame (rows × columns)."""
-        cfg = _override(self.config, overrides)
+        cfg = with_overrides(self.config, overrides, "detection option")
         frame = np.asarray(frame, dtype=np.float32)
         if frame.ndim != 2:
             raise ValueError(f"frame must be grey rows × columns, got shape {frame.shape}")
@@ -468,7 +469,7 @@ class Detector:
         overrides are ``DetectConfig`` fields and apply to both cameras; the thermal boxes
         are in the detector's (visible) box convention unless ``box_scale`` says otherwise.
         """
-        cfg = _override(self.config, overrides)
+        cfg = with_overrides(self.config, overrides, "detection option")
         frames = []
         for name, image in (("visible", visible_grey), ("thermal", thermal_grey)):
             image = np.asarray(image)
@@ -524,7 +525,7 @@ class Detector:
         A fully convolutional net without the cascade scores each pyramid level of up to
         ``batch`` frames in one call (about 1.7× faster than frame by frame, the same
         detections); the cascade and the paper's network run frame by frame."""
-        cfg = _override(self.config, overrides)
+        cfg = with_overrides(self.config, overrides, "detection option")
         frames = np.asarray(frames, dtype=np.float32)
         if frames.ndim != 3:
             raise ValueError(
@@ -616,7 +617,7 @@ class Detector:
         Keyword overrides are ``DetectConfig`` fields (e.g. ``min_face=24``,
         ``score_threshold=0.05`` for a precision–recall sweep).
         """
-        cfg = _override(self.config, overrides)
+        cfg = with_overrides(self.config, overrides, "detection option")
         if cfg.denoise and visible is not None and thermal is not None:
             # Impulses are removed from each camera before fusion: fused, they are no longer
             # at the extremes, and no median can find them.
@@ -656,16 +657,6 @@ def _torch_threads(n: int):
         torch.set_num_threads(before)
 
 
-def _override(config: DetectConfig, overrides: dict) -> DetectConfig:
-    if not overrides:
-        return config
-    import dataclasses
-
-    known = {f.name for f in dataclasses.fields(DetectConfig)}
-    unknown = sorted(set(overrides) - known)
-    if unknown:
-        raise TypeError(f"unknown detection option(s) {unknown}; known: {sorted(known)}")
-    return dataclasses.replace(config, **overrides)
 
 
 @functools.lru_cache(maxsize=1)

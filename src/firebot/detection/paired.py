@@ -29,12 +29,12 @@ benchmark draw.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from firebot.config import with_overrides
 from firebot.detection.boxes import as_boxes, box_iou, nms
 from firebot.detection.detector import WEIGHTS_DIR, Detection, Detector, prepare_frame
 
@@ -306,7 +306,7 @@ class PairedDetector:
 
         Keyword overrides are ``PairedConfig`` fields (``score_threshold=0.05`` for a
         precision–recall sweep)."""
-        cfg = _override(self.config, overrides)
+        cfg = with_overrides(self.config, overrides, "paired option")
         if visible is None or thermal is None:
             single = {} if cfg.min_face is None else {"min_face": cfg.min_face}
             if cfg.single_threshold is not None:
@@ -339,14 +339,6 @@ class PairedDetector:
         ]
 
 
-def _override(config: PairedConfig, overrides: dict) -> PairedConfig:
-    if not overrides:
-        return config
-    known = {f.name for f in dataclasses.fields(PairedConfig)}
-    unknown = sorted(set(overrides) - known)
-    if unknown:
-        raise TypeError(f"unknown paired option(s) {unknown}; known: {sorted(known)}")
-    return dataclasses.replace(config, **overrides)
 
 
 __all__ = [

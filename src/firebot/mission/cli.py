@@ -14,8 +14,8 @@ import sys
 from pathlib import Path
 
 from firebot.cli_options import add_out, add_seed
+from firebot.sim.smoke import check_smoke_level
 
-SMOKE_CHOICES = ("none", "light", "dense")
 SUMMARY_COLUMNS = ("seed", "smoke", "complete", "survivors_true", "survivors_found", "hits",
                    "false_reports", "max_position_error_m", "fires_found", "pose_error_mean_m",
                    "pose_error_max_m", "stranded_events", "sim_time_s", "wall_time_s")  # fmt: skip
@@ -40,12 +40,6 @@ def parse_seeds(text: str) -> list[int]:
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds {text!r} repeat a seed")
     return seeds
-
-
-def _check_smoke(smoke: str) -> str:
-    if smoke not in SMOKE_CHOICES:
-        raise ValueError(f"unknown smoke level {smoke!r}; choose one of {', '.join(SMOKE_CHOICES)}")
-    return smoke
 
 
 def _faces(path: str | None):
@@ -79,7 +73,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         return _cmd_sweep(args)
     if args.out is None:
         raise ValueError("firebot mission needs --out DIR")
-    _check_smoke(args.smoke)
+    check_smoke_level(args.smoke)
     _faces(args.faces)  # bad faces folder: fail before building anything
     out = Path(args.out)
     from firebot.mission.run import check_out_dir
@@ -131,7 +125,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from firebot.report import html_table, write_report
 
     seeds = parse_seeds(args.seeds)
-    _check_smoke(args.sweep_smoke)
+    check_smoke_level(args.sweep_smoke)
     _faces(args.sweep_faces)
     if args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")

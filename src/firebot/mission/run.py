@@ -51,14 +51,11 @@ class MissionConfig:
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
     def __post_init__(self) -> None:
-        from firebot.sim.building import SMOKE_LEVELS
+        from firebot.seeding import check_seed
+        from firebot.sim.smoke import check_smoke_level
 
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if self.smoke not in SMOKE_LEVELS:
-            raise ValueError(
-                f"unknown smoke level {self.smoke!r}; choose one of {', '.join(SMOKE_LEVELS)}"
-            )
+        check_seed(self.seed)
+        check_smoke_level(self.smoke)
         if self.n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {self.n_frames}")
         if self.max_viewpoints is not None and self.max_viewpoints < 0:

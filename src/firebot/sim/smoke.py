@@ -30,6 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 
 SMOKE_LEVELS = ("none", "light", "dense")
+
+
+def check_smoke_level(level: str) -> str:
+    """``level`` if it is one of :data:`SMOKE_LEVELS`; else a ValueError naming both."""
+    if level not in SMOKE_LEVELS:
+        raise ValueError(
+            f"unknown smoke level {level!r}; smoke level must be one of {', '.join(SMOKE_LEVELS)}"
+        )
+    return level
 KOSCHMIEDER_CONSTANT = 3.912
 """ln(1/0.02): visibility V = 3.912/σ for a 2 % contrast threshold (Koschmieder 1924)."""
 
@@ -54,8 +63,7 @@ class SmokeConfig:
     """Depth pixels whose transmittance is below this are missing (the projector is lost)."""
 
     def __post_init__(self) -> None:
-        if self.level not in SMOKE_LEVELS:
-            raise ValueError(f"smoke level must be one of {SMOKE_LEVELS}, got {self.level!r}")
+        check_smoke_level(self.level)
         if not (self.light_visibility_m > 0 and self.dense_visibility_m > 0):
             raise ValueError("smoke visibilities must be > 0 m")
         if not 0 <= self.thermal_extinction_ratio <= 1:

@@ -25,6 +25,7 @@ from firebot.locomotion.paper.qlearning import (
     save_checkpoint,
     train,
 )
+from firebot.seeding import check_seed
 from firebot.sim.envs.hexapod_joint import (
     START_INDEX,
     THETA_DEG,
@@ -171,9 +172,7 @@ def run_paper_experiment(
     ``resume`` it continues from that checkpoint (clear errors if it is corrupt or from another
     run's settings).
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    seed = int(seed)
+    seed = check_seed(seed)
     qlearning = qlearning if qlearning is not None else QLearningConfig()
     config = config if config is not None else PaperConfig()
     started = time.perf_counter()

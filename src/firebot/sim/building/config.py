@@ -7,7 +7,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-SMOKE_LEVELS = ("none", "light", "dense")
+from firebot.seeding import check_seed
+from firebot.sim.smoke import SMOKE_LEVELS, check_smoke_level  # noqa: F401 (re-exported)
+
 """Smoke levels the cameras engineer's attenuation model knows."""
 
 
@@ -136,9 +138,5 @@ class BuildingConfig:
     decoys: DecoyConfig = field(default_factory=DecoyConfig)
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if self.smoke not in SMOKE_LEVELS:
-            raise ValueError(
-                f"unknown smoke level {self.smoke!r}; choose one of {', '.join(SMOKE_LEVELS)}"
-            )
+        check_seed(self.seed)
+        check_smoke_level(self.smoke)
