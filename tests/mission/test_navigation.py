@@ -218,3 +218,27 @@ def test_a_forced_stall_is_reported_and_relearned():
     assert reported[1]["relearn"]["took_s"] <= 25.0
     assert result.reached or result.reason == "stranded"
     robot.close()
+
+
+def test_a_fire_beside_the_corridor_maps_heat_at_the_fire_not_on_the_door_jamb():
+    """Seed 6: an 856 °C fire 0.8 m inside south_0, seen through its doorway beside the start.
+    The thermal optics blur the flames onto the door jamb in front of them; the heat map reads
+    the thermal image eroded over that halo, so hot cells lie at the fire (all of them more than
+    0.5 m from the jamb at the corridor wall) and the start keeps out of the 1 m keep-out; with
+    the raw reading the jamb read > 100 °C and the corridor was closed (every room unsearched)."""
+    building = build_building(BuildingConfig(seed=6, smoke="light"))
+    (fire,) = building.layout.fires
+    robot = Robot(building, seed=6)
+    navigator = Navigator(robot, building.floor_plan())
+    for yaw in (-0.5, -0.9):
+        robot.turn_to(yaw)
+        robot.scan()
+    occupancy = navigator.occupancy
+    assert occupancy.hot.any()
+    rows, cols = np.nonzero(occupancy.hot)
+    xs, ys = occupancy.cell_centres()
+    hot_xy = np.c_[xs[cols], ys[rows]]
+    assert np.hypot(*(hot_xy - np.asarray(fire.center[:2])).T).max() < 1.0
+    start_row, start_col, _ = occupancy.cells_of(np.array([building.layout.start[:2]]))
+    assert not occupancy.grids()["heat"][start_row[0], start_col[0]]
+    robot.close()

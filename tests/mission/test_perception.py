@@ -140,3 +140,32 @@ def test_config_errors_are_clear():
         PerceptionConfig(skin_range_c=(35.0, 30.0))
     with pytest.raises(ValueError, match="person_min_extent_m"):
         PerceptionConfig(person_min_extent_m=3.0)
+
+
+def _person(xy, viewpoint, pan=0.0, cue="thermal"):
+    from firebot.mission.perception import Observation
+
+    position = np.array([xy[0], xy[1], 0.3])
+    points = position[None, :] + np.random.default_rng(viewpoint).normal(0, 0.05, (20, 3))
+    return Observation(cue, "person", "test", position, points, (0, 0, 10, 10), 33.0, 33.0,
+                       kind="person", viewpoint=viewpoint, pan=pan, extent_m=0.9)  # fmt: skip
+
+
+def test_one_body_seen_as_two_tracks_is_merged_into_one_survivor():
+    """Head and legs of one lying body, first seen as two tracks 0.9 m apart, converge as more
+    views arrive; once they lie within survivor_merge_radius_m they are one track (the older id),
+    with every observation, and the change is reported as a merge."""
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([_person((0.0, 0.0), 0)])
+    tracker.add([_person((0.9, 0.0), 1)])
+    assert len(tracker.unconfirmed()) == 2  # 0.9 m: beyond the merge radius (0.8 m)
+    changes = tracker.add([_person((0.7, 0.0), 2)])  # track 1 moves to 0.8 m from track 0
+    kinds = [kind for kind, _, _ in changes]
+    assert "merge" in kinds
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    assert track.id == 0 and track.merged_ids == [1] and len(track.observations) == 3
+    second = SurvivorTracker(PerceptionConfig())
+    second.add([_person((0.0, 0.0), 0)])
+    second.add([_person((1.2, 0.0), 1)])  # two people a body's width and more apart stay two
+    second.add([_person((1.1, 0.0), 2)])
+    assert len([t for t in second.tracks if t.verdict == "person"]) == 2

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from standin import TeleportNavigator, run_standin
 
-from firebot.mission.events import EVENT_KINDS, read_events
+from firebot.mission.events import EVENT_KINDS, read_events, survivor_ids
 from firebot.mission.report import match_survivors, results_without_wall_time
 
 REQUIRED = ("survivors_true", "survivors_found", "survivor_positions_true",
@@ -46,7 +46,7 @@ def test_results_files_and_events(mission_run):
     assert (out / "survivor_0.png").exists()
     events = list(read_events(out / "events.jsonl"))
     assert all(e["kind"] in EVENT_KINDS for e in events)
-    assert sum(e["kind"] == "confirm" for e in events) == on_disk["survivors_found"]
+    assert len(survivor_ids(events)) == on_disk["survivors_found"]
     assert any(e["kind"] == "capture" for e in events) and any(e["kind"] == "pose" for e in events)
     assert all("reason" in e for e in events if e["kind"] == "reject")
 

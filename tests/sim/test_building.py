@@ -296,3 +296,22 @@ def test_same_seed_same_files_bit_for_bit(tmp_path):
     assert (other / "view_0" / "visible.png").read_bytes() != (
         runs[0] / "view_0" / "visible.png"
     ).read_bytes()
+
+
+def test_survivors_lie_where_the_fires_radiant_heat_is_tenable():
+    """ISO 13571's 2.5 kW/m²: no survivor footprint within a fire's tenable distance, over 40
+    seeds; the distance grows with the fire's size and temperature."""
+    from firebot.sim.building.layout import Fire, _box_distance, tenable_distance_m
+
+    config = BuildingConfig()
+    small = Fire("f", "r", (0.0, 0.0, 0.35), 0.25, 400.0, (0.0, 0.0, 0.0))
+    large = Fire("f", "r", (0.0, 0.0, 0.35), 0.4, 900.0, (0.0, 0.0, 0.0))
+    assert 0.4 < tenable_distance_m(small, config) < 0.7
+    assert 2.4 < tenable_distance_m(large, config) < 3.0
+    for seed in range(40):
+        layout = generate_layout(BuildingConfig(seed=seed))
+        assert layout.survivors
+        for survivor in layout.survivors:
+            for fire in layout.fires:
+                gap = _box_distance(survivor.footprint, fire.center[:2])
+                assert gap >= tenable_distance_m(fire, config), (seed, survivor.name, fire.name)

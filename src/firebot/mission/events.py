@@ -30,6 +30,7 @@ EVENT_KINDS = (
     "recovered",
     "viewpoint",
     "relook",
+    "merge",
     "end",
 )
 """What an event can be; ``kind`` of every line is one of these."""
@@ -104,3 +105,21 @@ def read_events(path: str | os.PathLike) -> Iterator[dict]:
                 yield json.loads(line)
             except json.JSONDecodeError:
                 return
+
+
+def survivor_ids(events) -> set[int]:
+    """The reported survivors' track ids, rebuilt from the log alone: every ``confirm``, less
+    the tracks a ``merge`` folded into another (the kept one counts once it is confirmed), less
+    confirmed tracks rejected at the end (``reject`` with ``what`` ``heated_surface``)."""
+    survivors: set[int] = set()
+    for event in events:
+        kind = event["kind"]
+        if kind == "confirm":
+            survivors.add(event["survivor"])
+        elif kind == "merge":
+            survivors -= set(event["merged"])
+            if event["confirmed"]:
+                survivors.add(event["track"])
+        elif kind == "reject" and event.get("what") == "heated_surface":
+            survivors.discard(event["track"])
+    return survivors

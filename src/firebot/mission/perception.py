@@ -98,6 +98,11 @@ class PerceptionConfig:
     """Observations whose centroids are this close belong to one thing, m."""
     touch_distance_m: float = 0.25
     """...or whose world point sets come this close (a long lying body seen end-on and side-on)."""
+    survivor_merge_radius_m: float = 0.8
+    """Person tracks whose positions come this close are one person, m: a lying body's head and
+    its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
+    apart; two people's nearest parts lie a shoulder width (≥ 0.45 m) apart, their reported head
+    points more than this."""
     min_thermal_sightings: int = 2
     """A thermal-only survivor needs a person-sized region from this many (viewpoint, pan) pairs."""
     min_face_score: float = 0.0
@@ -747,6 +752,8 @@ class Track:
 
     relooks: int = 0
     """Second looks spent on this track."""
+    merged_ids: list[int] = field(default_factory=list)
+    """Ids of the tracks folded into this one (the same person seen as two things at first)."""
 
     @property
     def position(self) -> np.ndarray:
@@ -830,6 +837,7 @@ class SurvivorTracker:
         self.face_alone = face_alone
         """Variant flag: a CNN face seen twice confirms (no thermal check was possible)."""
         self.tracks: list[Track] = []
+        self._next_id = 0
         self.heat_sources = np.zeros((0, 2))
         """(N, 2) world m of places the robot mapped above ``fire_min_c`` (its navigator's heat
         map: fires it walked near without a fire track, e.g. behind a doorway)."""
@@ -866,11 +874,16 @@ class SurvivorTracker:
             track = self._match(ob)
             new = track is None
             if new:
-                track = Track(len(self.tracks), ob.verdict, ob.kind)
+                track = Track(self._next_id, ob.verdict, ob.kind)
+                self._next_id += 1
                 self.tracks.append(track)
             track.observations.append(ob)
             if ob.verdict == "person":
                 changes.append(("detection", track, ob))
+                merged = self._merge_close(track)
+                if merged is not None:
+                    track = merged
+                    changes.append(("merge", track, ob))
                 if not track.confirmed and self._evidence(track):
                     track.confirmed = True
                     changes.append(("confirm", track, ob))
@@ -880,6 +893,31 @@ class SurvivorTracker:
             elif new:
                 changes.append(("reject", track, ob))
         return changes
+
+    def _merge_close(self, track: Track) -> Track | None:
+        """Fold ``track`` and any other person track within ``survivor_merge_radius_m`` of it into
+        the oldest of them (its id stays); returns that track, or None when nothing was merged.
+        The absorbed ids are in the kept track's ``merged_ids``."""
+        limit = self.config.survivor_merge_radius_m
+        group = [t for t in self.tracks if t.verdict == "person" and t is not track
+                 and np.linalg.norm(t.position[:2] - track.position[:2]) <= limit]  # fmt: skip
+        if not group:
+            return None
+        group = sorted([*group, track], key=lambda t: t.id)
+        kept = group[0]
+        for other in group[1:]:
+            kept.observations.extend(other.observations)
+            kept.relooks += other.relooks
+            kept.confirmed = kept.confirmed or other.confirmed
+            kept.merged_ids.extend([other.id, *other.merged_ids])
+            self.tracks.remove(other)
+        return kept
+
+    def current(self, track: Track) -> Track:
+        """``track``, or the track it was merged into since."""
+        if any(t is track for t in self.tracks):
+            return track
+        return next((t for t in self.tracks if track.id in t.merged_ids), track)
 
     def _evidence(self, track: Track) -> bool:
         if self.face_alone:

@@ -160,7 +160,34 @@ class RobotConfig:
         return self.stride_m / self.swing_time_s
 
 
-@dataclass
+HEAT_BLUR_HALO_PX = 3
+"""Thermal pixels each side of a hot edge that the optics' blur can push past a heat threshold.
+
+The Lepton's blur (σ = 1 px, :class:`~firebot.sim.thermal.ThermalCameraConfig`) mixes radiance,
+and an 850 °C flame is ~25× as radiant in 8–14 µm as a 75 °C wall: 2 % of it lifts the wall's
+reading past 100 °C, which the blur's tail reaches at 2σ, plus 1 px of resampling."""
+
+
+def heat_reading(frame: FrameSet) -> np.ndarray:
+    """(H, W) °C thermal reading on the colour pixels for mapping heat, NaN off the thermal view.
+
+    The thermal image is eroded (minimum over ±``HEAT_BLUR_HALO_PX`` pixels) before registration,
+    so that only surfaces hot across the blur's reach count: a door jamb in front of a fire reads
+    its own temperature, not the flames' blur halo, while a fire's body (many pixels) stays hot.
+    """
+    import cv2
+
+    from firebot.sim.thermal_registration import register_thermal
+
+    size = 2 * HEAT_BLUR_HALO_PX + 1
+    eroded = cv2.erode(np.ascontiguousarray(frame.thermal_c, np.float32), np.ones((size, size), np.uint8),
+                       borderType=cv2.BORDER_REPLICATE)  # fmt: skip
+    registered, _ = register_thermal(eroded, frame.depth, frame.rgbd_intrinsics, frame.rgbd_pose,
+                                     frame.thermal_intrinsics, frame.thermal_pose)  # fmt: skip
+    return registered
+
+
+@dataclass(frozen=True)
 class Scan:
     """Depth (and the thermal reading on it) in the robot's level frame, with the pose used."""
 
@@ -460,11 +487,10 @@ class Robot:
 
     def _scan_from(self, frame: FrameSet, head: SensorHead, rays: np.ndarray, stride: int) -> Scan:
         started = time.perf_counter()
-        registered = head.register(frame, fill_holes=False)
         rotation, position = self._camera_in_level_frame(frame.rgbd_pose)
         depth = frame.depth[::stride, ::stride]
         points = level_points(frame.depth, rays, rotation, position, stride)
-        temperature = registered.thermal_c[::stride, ::stride][depth > 0].astype(np.float32)
+        temperature = heat_reading(frame)[::stride, ::stride][depth > 0].astype(np.float32)
         if not self.oracle_pose:
             vertical = (vertical_surface_mask(frame.depth, rays, rotation, stride)
                         if self.config.localisation.vertical_surfaces_only else None)  # fmt: skip

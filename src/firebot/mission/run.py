@@ -349,6 +349,7 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
         bearing = math.atan2(target[1] - pose.y, target[0] - pose.x)
         pan = float(np.clip(math.remainder(bearing - pose.yaw, 2 * math.pi), -1.3, 1.3))
         _look(state, perception, index, round(pan, 4), vp.tilt, gif_every)
+        track = tracker.current(track)
         row["confirmed"] = bool(track.confirmed)
         row["sightings"] = track.sightings
         state.events.emit("relook", robot.sim_time, track=track.id, index=index, reached=True,
@@ -379,6 +380,9 @@ def _record(state: MissionState, view, changes, sim_time: float) -> None:
             position = track.position
             log.emit("confirm", sim_time, survivor=track.id, cues=track.cues,
                      survivor_position=np.round(position, 3), **fields)  # fmt: skip
+        elif kind == "merge":
+            log.emit("merge", sim_time, merged=list(track.merged_ids), confirmed=track.confirmed,
+                     survivor_position=np.round(track.position, 3), **fields)  # fmt: skip
         elif kind == "fire":
             log.emit("fire", sim_time, peak_c=round(ob.peak_c, 1), **fields)
         elif kind == "reject":

@@ -103,6 +103,11 @@ class SurvivorConfig:
     """°C at grey 0 and 1 of a face's thermal texture (faces_rgbt background ≈ room air)."""
     hidden_probability: float = 0.5
     """Chance that a lying survivor is placed beside furniture (partly hidden)."""
+    max_radiant_flux_kw_m2: float = 2.5
+    """Survivors lie only where a fire's radiant heat flux is below this, kW/m²: the tenability
+    limit for radiant heat of ISO 13571 (above it skin burns within minutes; nobody is found alive
+    there). Flames are treated as a black sphere of the fire's radius at its hottest flicker, so a
+    0.4 m, 900 °C fire keeps survivors 2.7 m from its centre and a 0.25 m, 400 °C one 0.5 m."""
 
 
 @dataclass(frozen=True)

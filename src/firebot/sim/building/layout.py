@@ -303,7 +303,7 @@ def _draw(config: BuildingConfig, faces: FaceCatalog, rng: np.random.Generator) 
                 furniture.append(box)
 
     fires = _fires(config, rooms, placer, rng)
-    survivors, used_subjects = _survivors(config, rooms, furniture, placer, faces, rng)
+    survivors, used_subjects = _survivors(config, rooms, furniture, fires, placer, faces, rng)
     decoys = _decoys(config, rooms, placer, faces, used_subjects, rng)
 
     debris: list[Box] = []
@@ -454,7 +454,41 @@ def _figure_point(local: np.ndarray, origin, yaw) -> tuple[float, float, float]:
     return (float(x), float(y), float(local[2]))
 
 
-def _survivors(config, rooms, furniture, placer: _Placer, faces: FaceCatalog, rng):
+STEFAN_BOLTZMANN = 5.670374419e-8
+"""W m⁻² K⁻⁴."""
+
+
+def tenable_distance_m(fire: Fire, config: BuildingConfig) -> float:
+    """Distance from ``fire``'s centre beyond which its radiant flux on a person is tenable, m.
+
+    A black sphere of radius r at T radiates σ(T⁴ − T_amb⁴)·(r/d)² onto a surface facing it at
+    distance d; solved for the flux limit ``SurvivorConfig.max_radiant_flux_kw_m2``.
+    """
+    hottest = fire.base_temperature_c * (1.0 + config.fires.flicker_fraction) + 273.15
+    ambient = config.ambient_c + 273.15
+    emitted = STEFAN_BOLTZMANN * (hottest**4 - ambient**4)
+    return fire.radius * math.sqrt(emitted / (1000.0 * config.survivors.max_radiant_flux_kw_m2))
+
+
+def _box_distance(box: Box, point) -> float:
+    """Horizontal distance from ``point`` (x, y) to ``box``'s footprint (0 inside), m."""
+    c, s = math.cos(box.yaw), math.sin(box.yaw)
+    dx, dy = point[0] - box.center[0], point[1] - box.center[1]
+    local_x = abs(c * dx + s * dy) - box.half[0]
+    local_y = abs(-s * dx + c * dy) - box.half[1]
+    return math.hypot(max(local_x, 0.0), max(local_y, 0.0))
+
+
+def _tenable(box: Box, fires, config: BuildingConfig) -> bool:
+    return all(_box_distance(box, f.center[:2]) >= tenable_distance_m(f, config) for f in fires)
+
+
+SURVIVOR_TRIES = 4
+"""Placements tried per pose before the next pose, so that a room with a fire still gets its
+survivor on its tenable side."""
+
+
+def _survivors(config, rooms, furniture, fires, placer: _Placer, faces: FaceCatalog, rng):
     sc = config.survivors
     count = int(rng.integers(sc.count_range[0], sc.count_range[1] + 1))
     names = choose_faces(faces, min(count + 1, len(set(faces.subjects))), rng)
@@ -466,8 +500,13 @@ def _survivors(config, rooms, furniture, placer: _Placer, faces: FaceCatalog, rn
         in_room = [f for f in furniture if _inside(f, room.rect, 0.0)]
         placed = None
         for candidate_pose in (pose, "sitting_wall", "lying_back"):
-            placed = _place_figure(candidate_pose, f"survivor_{k}", "survivor", room, in_room,
-                                   placer, config, rng)  # fmt: skip
+            for _ in range(SURVIVOR_TRIES):
+                placed = _place_figure(candidate_pose, f"survivor_{k}", "survivor", room, in_room,
+                                       placer, config, rng)  # fmt: skip
+                if placed is not None and not _tenable(placed[0], fires, config):
+                    placed = None
+                if placed is not None:
+                    break
             if placed is not None:
                 pose = candidate_pose
                 break
