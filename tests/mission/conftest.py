@@ -20,7 +20,7 @@ def detector():
 
 @pytest.fixture(scope="session")
 def mission_run(tmp_path_factory, detector):
-    """One stand-in mission of seed 0 (two viewpoints), shared by the report tests."""
+    """One stand-in mission of seed 0 (three viewpoints), shared by the report tests."""
     out = tmp_path_factory.mktemp("mission") / "run"
     results = run_standin(out, detector=detector)
     return out, results

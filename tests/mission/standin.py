@@ -68,7 +68,7 @@ def oracle_robot(building, config, events):
     return Robot(building, seed=config.seed, oracle_pose=True, events=events)
 
 
-def run_standin(out, seed: int = 0, smoke: str = "light", n: int = 2, navigator_factory=None,
+def run_standin(out, seed: int = 0, smoke: str = "light", n: int = 3, navigator_factory=None,
                 detector=None):  # fmt: skip
     """A real mission (real building, renders, CNN, robot) at a stand-in navigator's viewpoints."""
     from firebot.mission.run import MissionConfig, run_mission

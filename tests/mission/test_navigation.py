@@ -79,15 +79,20 @@ def test_no_path_when_the_doorway_is_blocked_and_heat_is_kept_away_from():
     open_plan = _two_room_plan()
     open_plan["walls"] = open_plan["walls"][:4]  # one 6 × 4 m room
     occupancy = OccupancyMap(open_plan, config)
-    fire = np.array([[3.0, 2.0, 0.3], [3.02, 2.0, 0.4], [3.0, 2.02, 0.5]])
-    occupancy.add_scan(_scan_of(fire, np.full(3, 600.0, np.float32)))
+    fire = _column(3.0, 2.0, 0.15, z=(0.1, 0.5))  # a 0.3 m fire
+    occupancy.add_scan(_scan_of(fire, np.full(len(fire), 600.0, np.float32)))
     path = _plan_path(occupancy, (1.0, 2.0), (5.0, 2.0))
     assert path is not None
     assert np.hypot(path[:, 0] - 3.0, path[:, 1] - 2.0).min() >= 1.0
     occupancy_cold = OccupancyMap(open_plan, config)
-    occupancy_cold.add_scan(_scan_of(fire, np.full(3, 60.0, np.float32)))  # a radiator: fine
+    occupancy_cold.add_scan(_scan_of(fire, np.full(len(fire), 60.0, np.float32)))  # a radiator: fine
     cold = _plan_path(occupancy_cold, (1.0, 2.0), (5.0, 2.0))
     assert np.hypot(cold[:, 0] - 3.0, cold[:, 1] - 2.0).min() < 0.8  # only its own inflation
+    # a vertical edge read hot (a door jamb before a fire, by parallax) falls into one cell
+    jamb = np.array([[3.0, 2.0, z] for z in np.arange(0.05, 0.8, 0.05)])
+    occupancy_jamb = OccupancyMap(open_plan, NavigationConfig())
+    occupancy_jamb.add_scan(_scan_of(jamb, np.full(len(jamb), 300.0, np.float32)))
+    assert occupancy_jamb.hot_hits.max() >= 2 and not occupancy_jamb.hot.any()
 
 
 def test_blocked_corridor_forces_a_replan_round_it():

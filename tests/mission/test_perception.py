@@ -17,7 +17,7 @@ from firebot.mission.perception import (
     face_observations,
 )
 from firebot.sim.building import BuildingConfig, build_building
-from firebot.sim.cameras import SensorHead, viewpoint_poses
+from firebot.sim.cameras import SensorHead
 from firebot.sim.physics import HexapodPhysics
 from firebot.sim.thermal_registration import CameraIntrinsics, CameraPose
 
@@ -70,19 +70,51 @@ def test_estimated_camera_pose_moves_the_camera_with_the_pose_error():
     assert np.allclose(moved.rotation @ [1, 0, 0], [0, 1, 0])
 
 
+def _clear_views(building, target_xy, room_name, distances=(1.6, 2.0, 2.4)):
+    """Robot spots ``distances`` from the target inside its room, on free floor (walls, furniture,
+    tall debris, fires, decoys and the survivors inflated by 0.25 m) with no furniture or wall on
+    the sight line: (xy, yaw facing the target), nearest first."""
+    from firebot.sim.building import occupancy_grid
+
+    layout = building.layout
+    free = occupancy_grid(layout, 0.05, 0.25, include=("walls", "furniture", "debris_tall", "fires",
+                                                       "decoys", "survivors"))  # fmt: skip
+    solid = occupancy_grid(layout, 0.05, 0.0, include=("walls", "furniture", "debris_tall"))
+    room = next(r for r in (layout.corridor, *layout.rooms) if r.name == room_name)
+    x0, y0, x1, y1 = room.rect
+    for distance in distances:
+        for angle in np.linspace(0, 2 * math.pi, 24, endpoint=False):
+            xy, yaw = _facing(target_xy, distance, angle)
+            if not (x0 + 0.3 < xy[0] < x1 - 0.3 and y0 + 0.3 < xy[1] < y1 - 0.3):
+                continue
+            row, col = free.cell_of(xy[None])[0]
+            if free.occupied[row, col]:
+                continue
+            line = xy + np.linspace(0.0, 1.0, 40)[:, None] * (np.asarray(target_xy) - xy) * 0.7
+            cells = solid.cell_of(line)
+            if solid.occupied[cells[:, 0], cells[:, 1]].any():
+                continue
+            yield xy, yaw
+
+
 def test_survivors_found_and_localised_within_half_a_metre(scene, detector):
-    """Facing each survivor of seed 0 from 1.5-2.5 m: a person observation within 0.5 m of its
-    head or torso, and the tracker confirms it on that evidence."""
+    """Facing each survivor of seed 0 from a clear spot 1.6-2.4 m away (floor tilt, then level
+    for sitting ones, as the mission looks up): person evidence every time, each confirmed
+    survivor within 0.5 m of a true head or torso, and the tracker confirms each one."""
     building, physics, _ = scene
     perception = Perception(detector)
     tracker = SurvivorTracker()
-    poses = viewpoint_poses(building, physics.data, 1 + len(building.layout.survivors), seed=0)[1:]
-    for k, (position, yaw, tilt) in enumerate(poses):
-        view = _look(scene, perception, position[:2], yaw, tilt, seed=k, viewpoint=k)
-        people = [o for o in view.observations if o.verdict == "person"]
-        assert people, f"viewpoint {k}: no person evidence"
-        tracker.add(view.observations)
     truth = building.layout.survivors
+    for k, survivor in enumerate(truth):
+        views = list(_clear_views(building, survivor.torso[:2], survivor.room))
+        assert len(views) >= 2, f"{survivor.name}: no two clear spots in its room"
+        for j, (xy, yaw) in enumerate(views[:: max(1, len(views) // 2)][:2]):
+            people = []
+            for tilt in (0.35, -0.1):
+                view = _look(scene, perception, xy, yaw, tilt, seed=10 * k + j, viewpoint=2 * k + j)
+                people += [o for o in view.observations if o.verdict == "person"]
+                tracker.add(view.observations)
+            assert people, f"{survivor.name} from {np.round(xy, 2)}: no person evidence"
     found = tracker.survivors()
     assert len(found) == len(truth)
     for track in found:
@@ -92,13 +124,22 @@ def test_survivors_found_and_localised_within_half_a_metre(scene, detector):
 
 @pytest.mark.parametrize("kind", ["pet", "radiator"])
 def test_warm_decoys_rejected_with_reason(scene, detector, kind):
-    """The pet (38.5 °C, small) and the radiator (50-70 °C, on a wall) are rejected, never people."""
-    building = scene[0]
+    """The pet (38.5 °C, small) and the radiator (50-70 °C, on a wall) are rejected, never people
+    (on the first building from seed 0 on that has one)."""
+    from firebot.sim.building import generate_layout
+
+    seed = next(s for s in range(50)
+                if any(d.kind == kind for d in generate_layout(BuildingConfig(seed=s)).decoys))  # fmt: skip
+    building = build_building(BuildingConfig(seed=seed, smoke="light"))
+    physics = HexapodPhysics(building.model)
+    head = SensorHead(building.model, physics.data)
     decoy = next(d for d in building.layout.decoys if d.kind == kind)
     perception = Perception(detector)
     room = next(r for r in building.layout.rooms if r.name == decoy.room)
     xy, yaw = _inside_room(decoy.footprint.center, room, 1.8)
-    view = _look(scene, perception, xy, yaw, 0.25, seed=5)
+    view = _look((building, physics, head), perception, xy, yaw, 0.25, seed=5)
+    head.close()
+    physics.close()
     near = [o for o in view.observations
             if np.linalg.norm(o.position[:2] - np.asarray(decoy.footprint.center)) < 0.8]  # fmt: skip
     assert near, "the decoy was not seen at all"
@@ -110,7 +151,9 @@ def test_fire_reported_with_peak_temperature(scene, detector):
     """A fire reads above 100 °C and is reported as a fire near its true place."""
     building = scene[0]
     fire = building.layout.fires[0]
-    view = _look(scene, Perception(detector), *_facing(fire.center[:2], 2.0, 0.0), 0.2, seed=7)
+    spots = [spot for spot in _clear_views(building, fire.center[:2], fire.room, distances=(2.0, 2.5))]
+    assert spots, f"no clear spot 2-2.5 m from {fire.name}"
+    view = _look(scene, Perception(detector), *spots[0], 0.2, seed=7)
     fires = [o for o in view.observations if o.verdict == "fire"]
     assert fires and max(o.peak_c for o in fires) > 100
     assert min(np.linalg.norm(o.position[:2] - np.asarray(fire.center[:2])) for o in fires) < 1.0

@@ -133,15 +133,16 @@ def dense():
 
 def test_dense_smoke_places_skin_regions_by_floor_contact(dense, detector):
     """Dense smoke, each survivor of seed 0 faced from 1.5-2.5 m (beyond the depth camera's
-    ~1.1 m): person evidence placed by floor contact, within 0.9 m of the head or torso."""
+    ~1.1 m) with the mission's viewpoint tilt (0.35 rad down, the floor in view): person evidence
+    placed by floor contact, within 0.9 m of the head or torso."""
     building, physics, head = dense
     perception = Perception(detector)
     poses = viewpoint_poses(building, physics.data, 1 + len(building.layout.survivors), seed=0)[1:]
     placed = 0
-    for k, ((position, yaw, tilt), survivor) in enumerate(zip(poses, building.layout.survivors, strict=True)):
+    for k, ((position, yaw, _), survivor) in enumerate(zip(poses, building.layout.survivors, strict=True)):
         physics.set_torso_pose(np.array([position[0], position[1], 0.1]),
                                np.array([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]))  # fmt: skip
-        head.set_head(0.0, tilt)
+        head.set_head(0.0, NavigationConfig().viewpoint_tilt)
         rng = np.random.default_rng(k)
         frames = [head.capture(building, rng=rng) for _ in range(2)]
         pose = PlanarPose(float(position[0]), float(position[1]), float(yaw))

@@ -31,6 +31,7 @@ EVENT_KINDS = (
     "viewpoint",
     "relook",
     "merge",
+    "look_up",
     "end",
 )
 """What an event can be; ``kind`` of every line is one of these."""

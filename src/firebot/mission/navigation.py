@@ -66,6 +66,11 @@ class NavigationConfig:
     """The robot's centre keeps at least this far from any hot point, m (issue 13)."""
     heat_min_points: int = 2
     """Hot points per cell to count (one noisy thermal pixel is not a fire)."""
+    heat_min_cells: int = 4
+    """Hot cells count only in 8-connected groups of at least this many (0.01 m² at 5 cm): a fire
+    or a hob covers tens of cells, while a door jamb in front of a fire, where the thermal camera
+    3 cm beside the depth camera sees the flames past the jamb's edge (parallax up to 6 thermal
+    pixels at 0.6 m), is a vertical edge that falls into one or two cells."""
     blocked_check_m: float = 3.0
     """After each scan the next this-many metres of the path are checked against the map, m."""
     max_replans: int = 12
@@ -100,6 +105,9 @@ class NavigationConfig:
                 raise ValueError(f"NavigationConfig.{name} must be > 0, got {getattr(self, name)}")
         if not self.viewpoint_pans:
             raise ValueError("viewpoint_pans needs at least one pan")
+        if self.heat_min_points < 1 or self.heat_min_cells < 1:
+            raise ValueError(f"heat_min_points and heat_min_cells must be >= 1, got "
+                             f"{self.heat_min_points}, {self.heat_min_cells}")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -288,7 +296,15 @@ class OccupancyMap:
 
     @property
     def hot(self) -> np.ndarray:
-        return self.hot_hits >= self.config.heat_min_points
+        """(rows, cols) bool cells of heat above ``heat_threshold_c`` (see ``heat_min_cells``)."""
+        hot = self.hot_hits >= self.config.heat_min_points
+        if not hot.any():
+            return hot
+        labels, n = ndimage.label(hot, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        keep = sizes >= self.config.heat_min_cells
+        keep[0] = False
+        return keep[labels]
 
     def grids(self) -> dict:
         """``blocked_walls`` (plan only), ``blocked_map`` (+ obstacles), ``heat`` (keep-out),

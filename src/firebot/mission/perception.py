@@ -98,6 +98,9 @@ class PerceptionConfig:
     """Observations whose centroids are this close belong to one thing, m."""
     touch_distance_m: float = 0.25
     """...or whose world point sets come this close (a long lying body seen end-on and side-on)."""
+    touch_max_distance_m: float = 1.2
+    """...but only while their positions are this close, m: two people a few metres apart whose
+    limbs come near each other stay two."""
     survivor_merge_radius_m: float = 0.8
     """Person tracks whose positions come this close are one person, m: a lying body's head and
     its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
@@ -133,6 +136,10 @@ class PerceptionConfig:
     """Surfaces within this of a fire are heated into the skin band (``FireConfig``: a surface
     1.5–2.4 m from 600–900 °C flames reads 27–37 °C): a thermal-only person there is rejected,
     only a face at skin temperature confirms one, m."""
+    look_up_tilt_rad: float = -0.1
+    """When a person region touches the top of the view, the head looks again at the same pan
+    tilted this much (rad, negative = up): from 0.42 m with the D435's 42° vertical view it then
+    sees up to 1.2 m at 1.5 m, the head of someone sitting against a wall or slumped on a sofa."""
     relook_budget: int = 8
     """Second looks per mission at candidates seen from one direction only."""
     relook_per_track: int = 2
@@ -236,6 +243,9 @@ class Observation:
     outside, so its head blob is not trusted for the position while an uncut view exists."""
     camera_xy: tuple[float, float] = (float("nan"), float("nan"))
     """Where the (estimated) camera stood, m: a second look comes from another direction."""
+    cut_top: bool = False
+    """The region touches the top of the thermal view: a sitting or slumped body whose head is
+    above the view (the viewpoints' tilt looks down at the floor); the mission looks up."""
 
     @property
     def range_m(self) -> float:
@@ -373,6 +383,11 @@ def thermal_regions(
     # the thermal view's edge on the grid: a region touching it may be cut off
     valid_inner = ndimage.binary_erosion(valid_t, structure=structure, border_value=0)
     view_edge = valid_t & ~valid_inner
+    grid_row = np.arange(valid_t.shape[0])[:, None]
+    first_valid_row = np.where(valid_t.any(axis=0), np.argmax(valid_t, axis=0), valid_t.shape[0])
+    top_edge = valid_t & (grid_row <= first_valid_row[None, :] + 1)
+    last_valid_row = valid_t.shape[0] - 1 - np.argmax(valid_t[::-1], axis=0)
+    bottom_edge = valid_t & (grid_row >= last_valid_row[None, :] - 1)
     for k in range(1, n + 1):
         region = (labels == k) & skin
         cells = int(region.sum())
@@ -381,7 +396,11 @@ def thermal_regions(
         placement = "depth"
         pts = region_geometry(region)
         if len(pts) < cfg.contact_min_depth_fraction * cells:
-            # Dense smoke: no depth on most of the region. Range it where it meets the floor.
+            # Dense smoke: no depth on most of the region. Range it where it meets the floor,
+            # which must be in view: a region cut by the bottom of the view has its lowest
+            # pixels on the body, whose rays meet the floor far behind it.
+            if (region & bottom_edge).any():
+                continue
             if contact is None:
                 contact = _contact_grid(rows, cols, intrinsics, pose)
             placed = _floor_contact_points(region, contact, cfg)
@@ -441,7 +460,7 @@ def thermal_regions(
             cue="thermal", verdict=verdict, reason=reason, position=centre,
             points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
             extent_m=extent, top_m=top, kind=kind, placement=placement, contrast_c=float(contrast),
-            cut_off=bool((region & view_edge).any()),
+            cut_off=bool((region & view_edge).any()), cut_top=bool((region & top_edge).any()),
         ))  # fmt: skip
     del ambient_c  # the skin band is absolute; ambient is used by the face check
     return out
@@ -766,11 +785,19 @@ class Track:
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
         good = [o for o in person if o.placement == "depth" and o.kind in ("person", "face")]
+        # a region wider than a person holds something warm beside the body: its head blob
+        # may be that thing's, so it places the survivor only when nothing person-sized did
+        good = [o for o in good if o.extent_m <= self.placing_max_extent_m] or good
         chosen = ([o for o in good if not o.cut_off] or good
                   or [o for o in person if o.placement == "depth"] or person)  # fmt: skip
         ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
         if ranges:
             chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
+        if chosen:
+            # the head is a body's highest bare skin: a sitting person's hands on the floor
+            # (found as skin blobs, even as faces) do not pull the position off the head
+            top = max(float(o.position[2]) for o in chosen)
+            chosen = [o for o in chosen if o.position[2] >= top - self.head_band_m]
         return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
 
     @property
@@ -794,6 +821,11 @@ class Track:
 
     near_m = 0.5
     """Views farther than the nearest by more than this do not place a survivor, m."""
+    placing_max_extent_m = 1.9
+    """Person regions wider than this (a 1.7 m adult plus the blur) do not place the survivor
+    while a person-sized one does, m."""
+    head_band_m = 0.25
+    """Evidence more than this below the highest placed evidence is not the head, m."""
 
     @property
     def has_depth(self) -> bool:
@@ -856,6 +888,8 @@ class SurvivorTracker:
             coarse = ob.placement == "floor_contact" or not track.has_depth
             if coarse and d <= cfg.contact_cluster_radius_m and ob.verdict == "person":
                 d = min(d, cfg.cluster_radius_m)  # a coarse position: match it more loosely
+            if d > cfg.touch_max_distance_m:
+                continue
             if d > cfg.cluster_radius_m:
                 pts = _subsample(track.points, 1024)[:, :2]
                 gap = np.sqrt(((pts[:, None, :] - ob.points[None, :, :2]) ** 2).sum(-1)).min()

@@ -235,6 +235,12 @@ def _look(state: MissionState, perception: Perception, index: int, pan: float, t
     if state.views % gif_every == 0 and len(state.gif) < config.gif_frames:
         state.gif.append(_gif_frame(view))
     state.views += 1
+    look_up = config.perception.look_up_tilt_rad
+    if tilt > look_up + 0.05 and any(o.verdict == "person" and o.cut_top for o in view.observations):
+        state.events.emit("look_up", robot.sim_time, viewpoint=index, pan=round(pan, 4),
+                          tilt=round(look_up, 4),
+                          reason="a person region touches the top of the view")  # fmt: skip
+        _look(state, perception, index, pan, look_up, gif_every)
     return view
 
 

@@ -636,7 +636,13 @@ def viewpoint_poses(
     building: ThermalScene, data: mujoco.MjData, n: int = 4, seed: int = 0
 ) -> list[tuple[np.ndarray, float, float]]:
     """Up to ``n`` robot poses (torso position (3,), yaw rad, head tilt rad): the current
-    (start) pose, then poses 1.5–2.5 m from survivors' faces, facing them."""
+    (start) pose, then poses 1.5–2.5 m from survivors' faces, facing them.
+
+    On a building with a layout, each pose stands on free floor (walls, furniture, tall debris,
+    fires, decoys and survivors 0.25 m away) in the survivor's room with no wall or furniture on
+    the sight line; the direction towards the start is tried first, then every 15°. Scenes
+    without a layout (the sensor test scene) use the direction towards the start.
+    """
     from firebot.sim.model import STANDING_HEIGHT
 
     rng = np.random.default_rng(seed)
@@ -646,18 +652,63 @@ def viewpoint_poses(
     heading = data.xmat[torso].reshape(3, 3)[:, 0]
     poses = [(start, float(np.arctan2(heading[1], heading[0])), 0.25)]
     camera_height = 0.43  # the head's cameras above the floor when standing (HeadConfig default)
-    for geom_id in list(building.face_geoms)[: max(0, n - 1)]:
+    clear = _ClearSpots(building)
+    for geom_id, face_name in list(building.face_geoms.items())[: max(0, n - 1)]:
         face = data.geom_xpos[geom_id].copy()
         away = start[:2] - face[:2]
         if np.linalg.norm(away) < 1e-6:
             away = np.array([-1.0, 0.0])
-        away /= np.linalg.norm(away)
+        first = math.atan2(away[1], away[0])
         distance = rng.uniform(1.5, 2.5)
+        jitter = rng.uniform(-0.1, 0.1)
+        direction = clear.direction(face[:2], distance, first, face_name)
+        away = np.array([math.cos(direction), math.sin(direction)])
         position = np.array([*(face[:2] + distance * away), STANDING_HEIGHT])
-        yaw = float(np.arctan2(-away[1], -away[0]) + rng.uniform(-0.1, 0.1))
+        yaw = float(np.arctan2(-away[1], -away[0]) + jitter)
         tilt = float(np.clip(np.arctan2(camera_height - face[2], distance), -0.5, 1.2))
         poses.append((position, yaw, tilt))
     return poses[:n]
+
+
+class _ClearSpots:
+    """Free floor and clear sight lines on a building's layout (nothing to check without one)."""
+
+    def __init__(self, building):
+        self.layout = getattr(building, "layout", None)
+        if self.layout is None:
+            return
+        from firebot.sim.building.occupancy import occupancy_grid
+
+        self.free = occupancy_grid(self.layout, 0.05, 0.25, include=(
+            "walls", "furniture", "debris_tall", "fires", "decoys", "survivors"))  # fmt: skip
+        self.solid = occupancy_grid(self.layout, 0.05, 0.0, include=("walls", "furniture", "debris_tall"))
+
+    def direction(self, target, distance: float, first: float, face_name: str) -> float:
+        """The first direction (rad, from the target) from ``first`` on in 15° steps whose spot
+        is clear; ``first`` when none is."""
+        if self.layout is None:
+            return first
+        survivor = next((s for s in self.layout.survivors if s.face == face_name), None)
+        rooms = {r.name: r.rect for r in (self.layout.corridor, *self.layout.rooms)}
+        rect = rooms.get(survivor.room) if survivor is not None else None
+        for step in range(24):
+            angle = first + math.radians(15.0) * ((step + 1) // 2) * (1 if step % 2 else -1)
+            spot = np.asarray(target) + distance * np.array([math.cos(angle), math.sin(angle)])
+            if rect is not None and not (rect[0] + 0.3 < spot[0] < rect[2] - 0.3
+                                         and rect[1] + 0.3 < spot[1] < rect[3] - 0.3):
+                continue
+            row, col = self.free.cell_of(spot[None])[0]
+            if not (0 <= row < self.free.occupied.shape[0] and 0 <= col < self.free.occupied.shape[1]):
+                continue
+            if self.free.occupied[row, col]:
+                continue
+            # the sight line up to 0.4 m short of the face (the survivor's own furniture is there)
+            along = np.linspace(0.0, 1.0 - 0.4 / distance, 40)[:, None]
+            cells = self.solid.cell_of(spot + along * (np.asarray(target) - spot))
+            if self.solid.occupied[cells[:, 0], cells[:, 1]].any():
+                continue
+            return angle
+        return first
 
 
 def write_viewpoints(building: ThermalScene, out_dir, n: int = 4, seed: int = 0):
