@@ -212,3 +212,19 @@ def test_one_body_seen_as_two_tracks_is_merged_into_one_survivor():
     second.add([_person((1.2, 0.0), 1)])  # two people a body's width and more apart stay two
     second.add([_person((1.1, 0.0), 2)])
     assert len([t for t in second.tracks if t.verdict == "person"]) == 2
+
+
+def test_a_part_of_a_body_next_to_a_whole_one_is_the_same_person():
+    """Feet seen as a 0.65 m region 1.0 m from a whole-body track are that person's (merged);
+    the same two as whole bodies 1.0 m apart stay two people."""
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([_person((0.0, 0.0), 0)])  # extent 0.9: a whole body
+    feet = _person((1.0, 0.0), 1)
+    feet.extent_m = 0.65
+    changes = tracker.add([feet])
+    assert "merge" in [kind for kind, _, _ in changes]
+    assert len([t for t in tracker.tracks if t.verdict == "person"]) == 1
+    second = SurvivorTracker(PerceptionConfig())
+    second.add([_person((0.0, 0.0), 0)])
+    second.add([_person((1.0, 0.0), 1)])
+    assert len([t for t in second.tracks if t.verdict == "person"]) == 2

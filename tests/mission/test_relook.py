@@ -119,6 +119,13 @@ def test_relook_stand_point_free_other_direction_clear_line(floor):
             for a in np.linspace(0, 2 * math.pi, 72) for r in (0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)]  # fmt: skip
     vp, misses = relook_viewpoint(track, occupancy, config, room.name, tried=ring)
     assert vp is None and misses["tried"] > 0
+    # a spot the robot cannot plan a path to is not chosen (its tries are not spent on it)
+    asked = []
+    vp, misses = relook_viewpoint(track, occupancy, config, room.name,
+                                  reachable=lambda spot: asked.append(spot) or False)  # fmt: skip
+    assert vp is None and misses["unreachable"] == len(asked) > 0
+    vp, _ = relook_viewpoint(track, occupancy, config, room.name, reachable=lambda spot: True)
+    assert vp is not None
 
 
 @pytest.fixture(scope="module")

@@ -91,8 +91,10 @@ class NavigationConfig:
     """If a viewpoint's cell is blocked (furniture), the nearest free cell within this is used."""
     stuck_obstacle_radius_m: float = 0.15
     """Where the robot got stranded, a disc this size ahead of it is marked blocked, m."""
-    coverage_target: float = 0.6
-    """A room whose floor is seen less than this after its viewpoints gets a follow-up one."""
+    coverage_target: float = 0.8
+    """A room whose floor is seen less than this after its viewpoints gets a follow-up one (at
+    0.6, a survivor sitting against the wall beside the doorway, behind the first viewpoint's
+    pans, went unseen on seed 4)."""
     coverage_view_range_m: tuple[float, float] = (0.6, 3.0)
     """Floor cells this far from a candidate spot count as what it would see, m (the head at
     0.42 m tilted 0.35 rad sees the floor from 0.6 m; depth is mapped to 4 m)."""

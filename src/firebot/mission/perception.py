@@ -101,6 +101,10 @@ class PerceptionConfig:
     touch_max_distance_m: float = 1.2
     """...but only while their positions are this close, m: two people a few metres apart whose
     limbs come near each other stay two."""
+    part_merge_radius_m: float = 1.2
+    """A track seen only as part of a body (no face, no region ``Track.whole_body_m`` across)
+    within this of a track with a face or a whole body is that body's part (its feet or an
+    arm seen from another side), m."""
     survivor_merge_radius_m: float = 0.8
     """Person tracks whose positions come this close are one person, m: a lying body's head and
     its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
@@ -776,11 +780,12 @@ class Track:
 
     @property
     def position(self) -> np.ndarray:
-        """Survivors: the median over the nearest views (within ``near_m`` of the nearest range:
-        depth noise grows with range, and a near second look sees the whole body) of the faces at
-        skin temperature and of each person-sized thermal region's head blob (depth-placed ones;
-        floor-contact and partial ones only when nothing better was seen); fires and rejects:
-        the median of their observations' positions."""
+        """Survivors: the median of the best placed evidence, the head. Best first: faces at skin
+        temperature with the head blobs of whole-body views (person regions ``whole_body_m``
+        across or more, not cut by the view's edge), then those of whole bodies cut by the edge,
+        then any depth-placed person region (nearest views first: within ``near_m`` of the
+        nearest range), then floor-contact and partial ones; of these, the evidence within
+        ``head_band_m`` of the highest. Fires and rejects: the median of their observations."""
         if self.verdict != "person":
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
@@ -788,17 +793,35 @@ class Track:
         # a region wider than a person holds something warm beside the body: its head blob
         # may be that thing's, so it places the survivor only when nothing person-sized did
         good = [o for o in good if o.extent_m <= self.placing_max_extent_m] or good
-        chosen = ([o for o in good if not o.cut_off] or good
-                  or [o for o in person if o.placement == "depth"] or person)  # fmt: skip
-        ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
-        if ranges:
-            chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
+        faces = [o for o in good if o.kind == "face"]
+        # a view of under 0.9 m of a body is often its legs or an arm, whose largest skin blob is
+        # a hand (measured on seeds 0-29, 102 views: 59 % of head blobs within 0.5 m under
+        # 0.9 m across, 96-100 % at 0.9 m and more; the range, 1.4-3 m, made no difference)
+        whole = [o for o in good if o.kind == "person" and o.extent_m >= self.whole_body_m]
+        chosen = [*faces, *[o for o in whole if not o.cut_off]] or [*faces, *whole]
+        if not chosen:
+            chosen = ([o for o in good if not o.cut_off] or good
+                      or [o for o in person if o.placement == "depth"] or person)  # fmt: skip
+            ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
+            if ranges:
+                chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
         if chosen:
             # the head is a body's highest bare skin: a sitting person's hands on the floor
             # (found as skin blobs, even as faces) do not pull the position off the head
             top = max(float(o.position[2]) for o in chosen)
             chosen = [o for o in chosen if o.position[2] >= top - self.head_band_m]
         return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
+
+    @property
+    def shows_whole(self) -> bool:
+        """A face at skin temperature or a whole-body region is among its person evidence."""
+        return any(o.verdict == "person" and (o.kind == "face" or (o.kind == "person"
+                   and o.extent_m >= self.whole_body_m)) for o in self.observations)  # fmt: skip
+
+    @property
+    def part_only(self) -> bool:
+        """Person evidence, none of it a face or a whole body (a part of one)."""
+        return any(o.verdict == "person" for o in self.observations) and not self.shows_whole
 
     @property
     def only_cut_off(self) -> bool:
@@ -821,6 +844,8 @@ class Track:
 
     near_m = 0.5
     """Views farther than the nearest by more than this do not place a survivor, m."""
+    whole_body_m = 0.9
+    """A person region this wide or more shows most of a body (its largest skin blob is the head)."""
     placing_max_extent_m = 1.9
     """Person regions wider than this (a 1.7 m adult plus the blur) do not place the survivor
     while a person-sized one does, m."""
@@ -932,9 +957,17 @@ class SurvivorTracker:
         """Fold ``track`` and any other person track within ``survivor_merge_radius_m`` of it into
         the oldest of them (its id stays); returns that track, or None when nothing was merged.
         The absorbed ids are in the kept track's ``merged_ids``."""
-        limit = self.config.survivor_merge_radius_m
-        group = [t for t in self.tracks if t.verdict == "person" and t is not track
-                 and np.linalg.norm(t.position[:2] - track.position[:2]) <= limit]  # fmt: skip
+        cfg = self.config
+
+        def belongs(other: Track) -> bool:
+            gap = float(np.linalg.norm(other.position[:2] - track.position[:2]))
+            if gap <= cfg.survivor_merge_radius_m:
+                return True
+            part_of_whole = ((other.part_only and track.shows_whole)
+                             or (track.part_only and other.shows_whole))  # fmt: skip
+            return gap <= cfg.part_merge_radius_m and part_of_whole
+
+        group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
         if not group:
             return None
         group = sorted([*group, track], key=lambda t: t.id)

@@ -252,12 +252,13 @@ RELOOK_ANGLES_DEG = (60.0, -60.0, 100.0, -100.0, 35.0, -35.0, 150.0, -150.0, 20.
 
 
 def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
-                     tried=(), tilt_camera_height_m: float = 0.43):  # fmt: skip
+                     tried=(), tilt_camera_height_m: float = 0.43, reachable=None):  # fmt: skip
     """A stand-point for a second look at ``track``: ``relook_distance_m`` from it, in another
     direction than the first look's, on a free cell of the robot's own map, with no plan wall
     and no mapped obstacle on the sight line (except next to the candidate: it is an obstacle
     itself). Returns (a ``Viewpoint`` facing the candidate, head tilted at its expected height,
-    or None; how many spots failed each check). Uses only what the robot has mapped and the floor plan."""
+    or None; how many spots failed each check). Uses only what the robot has mapped and the floor plan.
+    ``reachable(spot)``: whether the robot can plan a path there on its map (None: not checked)."""
     from firebot.mission.navigation import Viewpoint
 
     target = np.asarray(track.position[:2], float)
@@ -270,7 +271,7 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
     grids = occupancy.grids()
     blocked, walls = grids["blocked"], occupancy.walls
     solid = occupancy.walls | occupancy.obstacles
-    misses = {"tried": 0, "outside": 0, "blocked": 0, "wall": 0, "obstacle": 0}
+    misses = {"tried": 0, "outside": 0, "blocked": 0, "wall": 0, "obstacle": 0, "unreachable": 0}
     tried = np.asarray(tried, float).reshape(-1, 2)
     for angle in RELOOK_ANGLES_DEG:
         for scale in (1.0, 1.3, 0.8):
@@ -300,12 +301,31 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
             if solid[lr[before], lc[before]].any():
                 misses["obstacle"] += 1
                 continue
+            if reachable is not None and not reachable(spot):
+                misses["unreachable"] += 1
+                continue
             yaw = math.atan2(target[1] - spot[1], target[0] - spot[0])
             # a body cut off at the view's edge: aim higher (a sitting head is at 0.8 m)
             height = config.relook_aim_height_m + (0.3 if getattr(track, "only_cut_off", False) else 0.0)
             tilt = float(np.clip(math.atan2(tilt_camera_height_m - height, scale * distance), 0.0, 0.6))
             return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), tilt), misses
     return None, misses
+
+
+def _reachable_from(nav, robot):
+    """``spot → bool``: a path on the robot's map from where it stands ends within 0.3 m of the
+    spot (None for a navigator that cannot plan)."""
+    plan = getattr(nav, "plan", None)
+    if not callable(plan):
+        return None
+    pose = robot.pose()
+    start = np.array([pose.x, pose.y])
+
+    def reachable(spot) -> bool:
+        path = plan(start, spot)
+        return path is not None and float(np.hypot(*(path[-1] - spot))) <= 0.3
+
+    return reachable
 
 
 def _heat_sources(occupancy) -> np.ndarray:
@@ -335,7 +355,8 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
         index = RELOOK_VIEWPOINT_BASE + len(state.relooks)
         row = {"track": track.id, "index": index, "target": np.round(track.position, 3).tolist()}
         state.relooks.append(row)
-        vp, misses = relook_viewpoint(track, occupancy, cfg, room, tried.get(track.id, []))
+        vp, misses = relook_viewpoint(track, occupancy, cfg, room, tried.get(track.id, []),
+                                      reachable=_reachable_from(nav, robot))  # fmt: skip
         if vp is None:
             why = ", ".join(f"{n} {k}" for k, n in misses.items() if n)
             row.update(reached=False, reason=f"no free stand-point with a clear sight line ({why})")
