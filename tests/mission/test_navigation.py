@@ -247,3 +247,27 @@ def test_a_fire_beside_the_corridor_maps_heat_at_the_fire_not_on_the_door_jamb()
     start_row, start_col, _ = occupancy.cells_of(np.array([building.layout.start[:2]]))
     assert not occupancy.grids()["heat"][start_row[0], start_col[0]]
     robot.close()
+
+
+def test_a_passage_narrower_than_the_full_clearance_is_squeezed_through():
+    """A column in the doorway leaves a 0.45 m gap: too narrow for the 0.24 m clearance each
+    side, wide enough at the squeeze radius (0.17 m), so the plan goes through it, keeping the
+    squeeze radius from the column; a 0.3 m gap stays closed."""
+    config = NavigationConfig(obstacle_min_hits=1)
+    occupancy = OccupancyMap(_two_room_plan(), config)
+    occupancy.add_scan(_scan_of(_column(3.0, 0.85, 0.15)))  # y 0.70-1.00; the door is 0.55-1.45
+    grids = occupancy.grids()
+    row, col, _ = occupancy.cells_of(np.array([(1.5, 3.0), (4.5, 3.0)]))
+    assert astar(grids["blocked"], grids["cost"], (row[0], col[0]), (row[1], col[1])) is None
+    navigator = Navigator.__new__(Navigator)  # the planner alone, no robot
+    navigator.occupancy, navigator.config, navigator.timing = occupancy, config, {"planning": 0.0}
+    path = navigator.plan(np.array([1.5, 3.0]), np.array([4.5, 3.0]))
+    assert path is not None
+    dense = np.vstack([np.linspace(a, b, 10) for a, b in zip(path[:-1], path[1:])])
+    gap = np.hypot(np.clip(np.abs(dense[:, 0] - 3.0) - 0.15, 0, None),
+                   np.clip(np.abs(dense[:, 1] - 0.85) - 0.15, 0, None))  # fmt: skip
+    assert gap.min() >= config.squeeze_radius_m - 0.05
+    narrow = OccupancyMap(_two_room_plan(), config)
+    narrow.add_scan(_scan_of(_column(3.0, 1.0, 0.3)))  # 0.15 m each side
+    navigator.occupancy = narrow
+    assert navigator.plan(np.array([1.5, 3.0]), np.array([4.5, 3.0])) is None

@@ -46,6 +46,10 @@ class NavigationConfig:
     """Half the diagonal of the footprint with legs out (BuildingConfig.robot_radius_m), m."""
     clearance_margin_m: float = 0.04
     """Added to the radius when inflating: pose error and sway, m (doorways leave ≥ 0.32 m)."""
+    squeeze_radius_m: float = 0.17
+    """Half the hexapod's width across its direction of travel, legs out, m: where no path keeps
+    ``robot_radius_m`` + ``clearance_margin_m`` from every wall and mapped obstacle (a passage
+    the building leaves 0.5 m wide, mapped a cell narrower), the path may squeeze to this."""
     proximity_cost: float = 3.0
     """Extra step cost next to an inflated obstacle, falling to 0 at ``proximity_range_m``."""
     proximity_range_m: float = 0.35
@@ -73,6 +77,10 @@ class NavigationConfig:
     pixels at 0.6 m), is a vertical edge that falls into one or two cells."""
     blocked_check_m: float = 3.0
     """After each scan the next this-many metres of the path are checked against the map, m."""
+    max_go_to_s: float = 300.0
+    """Simulated walking time one ``go_to`` may spend before the viewpoint is given up, s (the
+    floor is ≤ 13 × 9 m: 60 m of walking at the tripod's 0.12 m/s; seed 14 once walked 230 m
+    back and forth between two re-plans)."""
     max_replans: int = 12
     """Re-plans per go_to before the viewpoint is given up."""
     reach_tolerance_m: float = 0.2
@@ -102,7 +110,8 @@ class NavigationConfig:
     """Spacing of the candidate spots for a follow-up viewpoint, m."""
 
     def __post_init__(self) -> None:
-        for name in ("resolution_m", "robot_radius_m", "heat_keepout_m", "reach_tolerance_m"):
+        for name in ("resolution_m", "robot_radius_m", "squeeze_radius_m", "heat_keepout_m",
+                     "reach_tolerance_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"NavigationConfig.{name} must be > 0, got {getattr(self, name)}")
         if not self.viewpoint_pans:
@@ -324,9 +333,12 @@ class OccupancyMap:
         heat = (ndimage.distance_transform_edt(~hot) * res <= keepout) if hot.any() else np.zeros(self.shape, bool)
         blocked_walls = (wall_clear <= reach) | self.outside
         blocked_map = (clear <= reach) | self.outside
+        blocked_squeeze = (clear <= c.squeeze_radius_m) | self.outside
         cost = 1.0 + c.proximity_cost * np.clip(1.0 - (clear - reach) / c.proximity_range_m, 0.0, 1.0)
         self._cache = {"blocked_walls": blocked_walls, "blocked_map": blocked_map, "heat": heat,
-                       "blocked": blocked_map | heat, "cost": cost}  # fmt: skip
+                       "blocked": blocked_map | heat, "blocked_squeeze": blocked_squeeze,
+                       "squeeze": blocked_squeeze | heat,
+                       "cost": cost}  # fmt: skip
         return self._cache
 
 
@@ -476,6 +488,31 @@ class Navigator:
             return None
         return (int(rr[k] + r0), int(cc[k] + c0))
 
+    def _escape_heat(self, grids: dict, xy: np.ndarray):
+        """The nearest cell out of the heat keep-out that the robot can walk to without crossing
+        a wall or a mapped obstacle, within the keep-out + 0.8 m; None if there is none. A fire
+        that came into view late (behind furniture) can leave the robot deep in its keep-out,
+        where every plan would otherwise fail and every room be reported unsearched."""
+        row, col, inside = self.occupancy.cells_of(xy)
+        if not inside[0]:
+            return None
+        passable = ~grids["blocked_map"]
+        cell = (int(row[0]), int(col[0]))
+        if not passable[cell]:
+            cell = self._nearest_free(grids["blocked_map"], xy, 1.0)
+            if cell is None:
+                return None
+        labels, _ = ndimage.label(passable)
+        reach = labels == labels[cell]
+        out = reach & ~grids["blocked"]
+        r = int(math.ceil((self.config.heat_keepout_m + 0.8) / self.config.resolution_m))
+        r0, c0 = max(cell[0] - r, 0), max(cell[1] - r, 0)
+        rr, cc = np.nonzero(out[r0 : cell[0] + r + 1, c0 : cell[1] + r + 1])
+        if not len(rr):
+            return None
+        k = int(np.argmin(np.hypot(rr + r0 - cell[0], cc + c0 - cell[1])))
+        return (int(rr[k] + r0), int(cc[k] + c0))
+
     def plan(self, start_xy, goal_xy, layer: str = "blocked") -> np.ndarray | None:
         """(N, 2) world path from ``start_xy`` to (the free cell nearest) ``goal_xy`` on the
         grid ``layer`` (``blocked``, or ``blocked_map`` / ``blocked_walls`` to explain a failure)."""
@@ -486,10 +523,16 @@ class Navigator:
             # the robot may stand in an inflated margin (or heat, on entering the keep-out as the
             # fire comes into view): leave by the nearest free cell
             start = self._nearest_free(blocked, np.asarray(start_xy), 1.0)
+            if start is None and layer == "blocked":
+                start = self._escape_heat(grids, np.asarray(start_xy))
             goal = self._nearest_free(blocked, np.asarray(goal_xy), self.config.goal_search_m)
             if start is None or goal is None:
                 return None
             cells = astar(blocked, grids["cost"], start, goal)
+            if cells is None and layer == "blocked":
+                squeeze = grids["squeeze"]
+                if not squeeze[start] and not squeeze[goal]:
+                    cells = astar(squeeze, grids["cost"], start, goal)
             if cells is None:
                 return None
             points = np.array([self.occupancy.centre_of(cell) for cell in cells])
@@ -522,7 +565,8 @@ class Navigator:
         row, col, inside = self.occupancy.cells_of(window)
         if (grids["heat"][row[inside], col[inside]]).any():
             return "heat ahead"
-        if (grids["blocked_map"][row[inside], col[inside]]).any():
+        # a path may squeeze past obstacles (``squeeze_radius_m``): abort only when it cannot
+        if (grids["blocked_squeeze"][row[inside], col[inside]]).any():
             return "obstacle ahead"
         return None
 
@@ -544,7 +588,11 @@ class Navigator:
             self._emit("replan", room=viewpoint.room, reason="coverage follow-up", coverage=coverage,
                        spot=[round(float(goal[0]), 3), round(float(goal[1]), 3)], yaw=round(yaw, 4))  # fmt: skip
         reason = "too many re-plans"
+        started = robot.sim_time
         for attempt in range(c.max_replans + 1):
+            if robot.sim_time - started > c.max_go_to_s:
+                reason = f"not reached in {c.max_go_to_s:g} s of walking (re-planned {attempt}x)"
+                break
             here = robot.pose().xy
             path = self.plan(here, goal)
             if path is None:
@@ -570,6 +618,8 @@ class Navigator:
             self._emit("replan", room=viewpoint.room, reason=walk.reason, attempt=attempt + 1,
                        pose=robot.pose().as_dict())  # fmt: skip
         else:
+            return self._fail(viewpoint, reason)
+        if reason.startswith("not reached in"):
             return self._fail(viewpoint, reason)
         robot.turn_to(yaw)
         self.room_status[viewpoint.room] = "searched"

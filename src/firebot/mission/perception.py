@@ -990,8 +990,13 @@ class SurvivorTracker:
         if self.face_alone:
             faces = {(o.viewpoint, round(o.pan, 3)) for o in track.observations if o.cue == "face"}
             return len(faces) >= 2
+        # thermal-only evidence needs a sighting placed by depth: ranged by floor contact alone
+        # (dense smoke, beyond the depth camera's reach) a region's size and place are coarse,
+        # and smoke pulls a pet's or a stove body's reading into the skin band; the second look
+        # comes from 1.0 m, where depth works
         return track.has_skin_face or (
             track.has_full_region and track.sightings >= self.config.min_thermal_sightings
+            and track.has_depth
         )
 
     def heated_by_fire(self, track: Track) -> str | None:
