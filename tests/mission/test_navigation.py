@@ -263,7 +263,7 @@ def test_a_passage_narrower_than_the_full_clearance_is_squeezed_through():
     navigator.occupancy, navigator.config, navigator.timing = occupancy, config, {"planning": 0.0}
     path = navigator.plan(np.array([1.5, 3.0]), np.array([4.5, 3.0]))
     assert path is not None
-    dense = np.vstack([np.linspace(a, b, 10) for a, b in zip(path[:-1], path[1:])])
+    dense = np.vstack([np.linspace(a, b, 10) for a, b in zip(path[:-1], path[1:], strict=True)])
     gap = np.hypot(np.clip(np.abs(dense[:, 0] - 3.0) - 0.15, 0, None),
                    np.clip(np.abs(dense[:, 1] - 0.85) - 0.15, 0, None))  # fmt: skip
     assert gap.min() >= config.squeeze_radius_m - 0.05
