@@ -17,7 +17,7 @@ from firebot.mission.perception import (
     face_observations,
 )
 from firebot.sim.building import BuildingConfig, build_building
-from firebot.sim.cameras import SensorHead
+from firebot.sim.cameras import ClearSpots, SensorHead
 from firebot.sim.physics import HexapodPhysics
 from firebot.sim.thermal_registration import CameraIntrinsics, CameraPose
 
@@ -71,30 +71,11 @@ def test_estimated_camera_pose_moves_the_camera_with_the_pose_error():
 
 
 def _clear_views(building, target_xy, room_name, distances=(1.6, 2.0, 2.4)):
-    """Robot spots ``distances`` from the target inside its room, on free floor (walls, furniture,
-    tall debris, fires, decoys and the survivors inflated by 0.25 m) with no furniture or wall on
-    the sight line: (xy, yaw facing the target), nearest first."""
-    from firebot.sim.building import occupancy_grid
-
-    layout = building.layout
-    free = occupancy_grid(layout, 0.05, 0.25, include=("walls", "furniture", "debris_tall", "fires",
-                                                       "decoys", "survivors"))  # fmt: skip
-    solid = occupancy_grid(layout, 0.05, 0.0, include=("walls", "furniture", "debris_tall"))
-    room = next(r for r in (layout.corridor, *layout.rooms) if r.name == room_name)
-    x0, y0, x1, y1 = room.rect
+    """Robot spots ``distances`` from the target inside its room with a clear view of it
+    (``sim.cameras.ClearSpots``): (xy, yaw facing the target), nearest first."""
+    clear = ClearSpots(building)
     for distance in distances:
-        for angle in np.linspace(0, 2 * math.pi, 24, endpoint=False):
-            xy, yaw = _facing(target_xy, distance, angle)
-            if not (x0 + 0.3 < xy[0] < x1 - 0.3 and y0 + 0.3 < xy[1] < y1 - 0.3):
-                continue
-            row, col = free.cell_of(xy[None])[0]
-            if free.occupied[row, col]:
-                continue
-            line = xy + np.linspace(0.0, 1.0, 40)[:, None] * (np.asarray(target_xy) - xy) * 0.7
-            cells = solid.cell_of(line)
-            if solid.occupied[cells[:, 0], cells[:, 1]].any():
-                continue
-            yield xy, yaw
+        yield from clear.spots(target_xy, distance, 0.0, room_name)
 
 
 def test_survivors_found_and_localised_within_half_a_metre(scene, detector):

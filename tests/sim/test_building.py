@@ -301,7 +301,7 @@ def test_same_seed_same_files_bit_for_bit(tmp_path):
 def test_survivors_lie_where_the_fires_radiant_heat_is_tenable():
     """ISO 13571's 2.5 kW/m²: no survivor footprint within a fire's tenable distance, over 40
     seeds; the distance grows with the fire's size and temperature."""
-    from firebot.sim.building.layout import Fire, _box_distance, tenable_distance_m
+    from firebot.sim.building.layout import Fire, tenable_distance_m
 
     config = BuildingConfig()
     small = Fire("f", "r", (0.0, 0.0, 0.35), 0.25, 400.0, (0.0, 0.0, 0.0))
@@ -313,5 +313,5 @@ def test_survivors_lie_where_the_fires_radiant_heat_is_tenable():
         assert layout.survivors
         for survivor in layout.survivors:
             for fire in layout.fires:
-                gap = _box_distance(survivor.footprint, fire.center[:2])
+                gap = survivor.footprint.distance_to(fire.center[:2])
                 assert gap >= tenable_distance_m(fire, config), (seed, survivor.name, fire.name)

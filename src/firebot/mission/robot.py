@@ -485,7 +485,7 @@ class Robot:
             raise ValueError(f"no frame captured by this robot at sim time {frame.time}")
         return self._camera_estimates[frame.time]
 
-    def _scan_from(self, frame: FrameSet, head: SensorHead, rays: np.ndarray, stride: int) -> Scan:
+    def _scan_from(self, frame: FrameSet, rays: np.ndarray, stride: int) -> Scan:
         started = time.perf_counter()
         rotation, position = self._camera_in_level_frame(frame.rgbd_pose)
         depth = frame.depth[::stride, ::stride]
@@ -517,7 +517,7 @@ class Robot:
         frame = self.scan_head.capture(self.building, self.physics.data, rng=self.rng)
         self.timing["rendering"] += time.perf_counter() - started
         self._next_scan = self.sim_time + self.config.scan_every_s
-        return self._scan_from(frame, self.scan_head, self._rays_scan, 1)
+        return self._scan_from(frame, self._rays_scan, 1)
 
     def capture(self, pan: float, tilt: float, n_frames: int = 1) -> list[FrameSet]:
         """Hold still, point the head, settle, capture ``n_frames`` full frame sets
@@ -535,7 +535,7 @@ class Robot:
             started = time.perf_counter()
             frame = self.head.capture(self.building, self.physics.data, rng=self.rng)
             self.timing["rendering"] += time.perf_counter() - started
-            self._scan_from(frame, self.head, self._rays_full, self.config.capture_scan_stride)
+            self._scan_from(frame, self._rays_full, self.config.capture_scan_stride)
             frames.append(frame)
             self._emit("capture", pan=round(pan, 4), tilt=round(tilt, 4), frame=k,
                        pose=self.pose().as_dict())  # fmt: skip

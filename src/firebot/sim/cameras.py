@@ -652,7 +652,7 @@ def viewpoint_poses(
     heading = data.xmat[torso].reshape(3, 3)[:, 0]
     poses = [(start, float(np.arctan2(heading[1], heading[0])), 0.25)]
     camera_height = 0.43  # the head's cameras above the floor when standing (HeadConfig default)
-    clear = _ClearSpots(building)
+    clear = ClearSpots(building)
     for geom_id, face_name in list(building.face_geoms.items())[: max(0, n - 1)]:
         face = data.geom_xpos[geom_id].copy()
         away = start[:2] - face[:2]
@@ -670,8 +670,11 @@ def viewpoint_poses(
     return poses[:n]
 
 
-class _ClearSpots:
-    """Free floor and clear sight lines on a building's layout (nothing to check without one)."""
+class ClearSpots:
+    """Robot spots with a clear view of a target, on a building's layout (ground truth: for test
+    and figure viewpoints, never for the robot's decisions). Free floor = walls, furniture, tall
+    debris, fires, decoys and survivors 0.25 m away; the sight line (up to 0.4 m short of the
+    target, where its own furniture may be) crosses no wall, furniture or tall debris."""
 
     def __init__(self, building):
         self.layout = getattr(building, "layout", None)
@@ -682,32 +685,41 @@ class _ClearSpots:
         self.free = occupancy_grid(self.layout, 0.05, 0.25, include=(
             "walls", "furniture", "debris_tall", "fires", "decoys", "survivors"))  # fmt: skip
         self.solid = occupancy_grid(self.layout, 0.05, 0.0, include=("walls", "furniture", "debris_tall"))
+        self.rooms = {r.name: r.rect for r in (self.layout.corridor, *self.layout.rooms)}
 
-    def direction(self, target, distance: float, first: float, face_name: str) -> float:
-        """The first direction (rad, from the target) from ``first`` on in 15° steps whose spot
-        is clear; ``first`` when none is."""
+    def spots(self, target, distance: float, first: float = 0.0, room: str | None = None):
+        """Yield ``(xy (2,), yaw facing the target)`` for each clear direction, ``first`` (rad,
+        from the target) and then alternately either side of it in 15° steps; inside ``room``
+        (0.3 m off its walls) when given. Nothing without a layout."""
         if self.layout is None:
-            return first
-        survivor = next((s for s in self.layout.survivors if s.face == face_name), None)
-        rooms = {r.name: r.rect for r in (self.layout.corridor, *self.layout.rooms)}
-        rect = rooms.get(survivor.room) if survivor is not None else None
+            return
+        target = np.asarray(target, float)
+        rect = self.rooms.get(room) if room is not None else None
+        rows, cols = self.free.occupied.shape
         for step in range(24):
             angle = first + math.radians(15.0) * ((step + 1) // 2) * (1 if step % 2 else -1)
-            spot = np.asarray(target) + distance * np.array([math.cos(angle), math.sin(angle)])
+            spot = target + distance * np.array([math.cos(angle), math.sin(angle)])
             if rect is not None and not (rect[0] + 0.3 < spot[0] < rect[2] - 0.3
                                          and rect[1] + 0.3 < spot[1] < rect[3] - 0.3):
                 continue
             row, col = self.free.cell_of(spot[None])[0]
-            if not (0 <= row < self.free.occupied.shape[0] and 0 <= col < self.free.occupied.shape[1]):
+            if not (0 <= row < rows and 0 <= col < cols) or self.free.occupied[row, col]:
                 continue
-            if self.free.occupied[row, col]:
-                continue
-            # the sight line up to 0.4 m short of the face (the survivor's own furniture is there)
             along = np.linspace(0.0, 1.0 - 0.4 / distance, 40)[:, None]
-            cells = self.solid.cell_of(spot + along * (np.asarray(target) - spot))
+            cells = self.solid.cell_of(spot + along * (target - spot))
             if self.solid.occupied[cells[:, 0], cells[:, 1]].any():
                 continue
-            return angle
+            yield spot, math.atan2(target[1] - spot[1], target[0] - spot[0])
+
+    def direction(self, target, distance: float, first: float, face_name: str) -> float:
+        """The first clear direction (rad, from the target) for the survivor wearing
+        ``face_name``, in its room; ``first`` when none is."""
+        if self.layout is None:
+            return first
+        survivor = next((s for s in self.layout.survivors if s.face == face_name), None)
+        room = survivor.room if survivor is not None else None
+        for spot, _ in self.spots(target, distance, first, room):
+            return math.atan2(spot[1] - target[1], spot[0] - target[0])
         return first
 
 

@@ -470,17 +470,8 @@ def tenable_distance_m(fire: Fire, config: BuildingConfig) -> float:
     return fire.radius * math.sqrt(emitted / (1000.0 * config.survivors.max_radiant_flux_kw_m2))
 
 
-def _box_distance(box: Box, point) -> float:
-    """Horizontal distance from ``point`` (x, y) to ``box``'s footprint (0 inside), m."""
-    c, s = math.cos(box.yaw), math.sin(box.yaw)
-    dx, dy = point[0] - box.center[0], point[1] - box.center[1]
-    local_x = abs(c * dx + s * dy) - box.half[0]
-    local_y = abs(-s * dx + c * dy) - box.half[1]
-    return math.hypot(max(local_x, 0.0), max(local_y, 0.0))
-
-
 def _tenable(box: Box, fires, config: BuildingConfig) -> bool:
-    return all(_box_distance(box, f.center[:2]) >= tenable_distance_m(f, config) for f in fires)
+    return all(box.distance_to(f.center[:2]) >= tenable_distance_m(f, config) for f in fires)
 
 
 SURVIVOR_TRIES = 4

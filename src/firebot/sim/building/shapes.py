@@ -21,6 +21,14 @@ class Box:
     yaw: float = 0.0
     z0: float = 0.0
 
+    def distance_to(self, point) -> float:
+        """Horizontal distance from ``point`` (x, y) to the footprint (0 inside), m."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy = point[0] - self.center[0], point[1] - self.center[1]
+        along = abs(c * dx + s * dy) - self.half[0]
+        across = abs(-s * dx + c * dy) - self.half[1]
+        return math.hypot(max(along, 0.0), max(across, 0.0))
+
     def corners(self) -> np.ndarray:
         """(4, 2) footprint corners."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
