@@ -84,3 +84,52 @@ def test_localisation_beats_odometry_alone_on_a_real_walk(building):
     assert odometry[-1] > 0.3 and odometry.max() > 2 * own.max()
     again, trace_again = _walk(building, scan_matching=True)
     assert np.array_equal(own, again) and trace == trace_again  # same seed, same estimates
+
+
+def test_a_shelf_in_front_of_a_wall_does_not_drag_a_robot_standing_still():
+    """Only a shelf's face is in view, 0.25 m in front of the east wall (dense smoke hides the
+    rest; seed 9's shelf in dense smoke). Its 400 points are one surface (12 patches), so the
+    prior holds the pose. Counted as 50 measurements (the old weighting) the match slides onto
+    the wall, 12 prior σ away, and the gate refuses it. A true 5 cm correction from the walls
+    themselves still goes through."""
+    from firebot.mission.localisation import PoseEstimator
+
+    truth = np.array([4.5, 2.0, 0.0])
+    tight = np.diag([0.02**2, 0.02**2, 0.02**2])  # a robot that has stood still since its last fix
+    ys = np.linspace(-0.6, 0.6, 400)
+    shelf_points = np.stack([np.full_like(ys, 5.94 - 0.25 - truth[0]), ys], axis=1)  # level frame
+    walls = wall_map(_room_plan())
+    held = match_scan(shelf_points, truth, tight, walls)
+    assert np.hypot(*(held.pose[:2] - truth[:2])) < 0.03
+
+    per_point = replace(LocalisationConfig(), independent_patch_m=1e-3)  # N / 8 measurements
+    assert match_scan(shelf_points, truth, tight, walls, per_point).pose[0] - truth[0] > 0.2
+    estimator = PoseEstimator(_room_plan(), tuple(truth), per_point)
+    estimator.covariance = tight.copy()
+    assert estimator.correct(shelf_points) is None
+    assert estimator.refused_scans == 1 and np.allclose(estimator.pose, truth)
+
+    wall_points = _wall_points_seen_from(truth, np.random.default_rng(1))
+    estimator.pose = truth + np.array([-0.05, 0.0, 0.0])  # off the wall (into it costs nothing)
+    assert estimator.correct(wall_points) is not None
+    assert abs(estimator.pose[0] - truth[0]) < 0.03 and estimator.refused_scans == 1
+
+
+def test_points_are_matched_only_to_walls_the_depth_could_have_reached():
+    """After a walk the prior is wider (5 cm) and the shelf's face pulls the pose onto the wall
+    behind it; told that the depth reached only 1.2 m (dense smoke), the matcher knows the wall
+    at 1.44 m cannot have returned those points and keeps the prior. Walls in reach still count."""
+    truth = np.array([4.5, 2.0, 0.0])
+    prior_covariance = np.diag([0.05**2, 0.05**2, 0.02**2])
+    ys = np.linspace(-0.6, 0.6, 400)
+    shelf_points = np.stack([np.full_like(ys, 5.94 - 0.25 - truth[0]), ys], axis=1)
+    walls = wall_map(_room_plan())
+    assert match_scan(shelf_points, truth, prior_covariance, walls).pose[0] - truth[0] > 0.2
+    held = match_scan(shelf_points, truth, prior_covariance, walls, horizon_m=1.2)
+    assert held is None or np.hypot(*(held.pose[:2] - truth[:2])) < 0.03
+
+    near_wall = np.array([5.2, 2.0, 0.0])  # 0.74 m from the east wall's face
+    points = _wall_points_seen_from(near_wall, np.random.default_rng(2))
+    points = points[np.hypot(points[:, 0], points[:, 1]) < 1.2]
+    match = match_scan(points, near_wall + [-0.08, 0.0, 0.0], prior_covariance, walls, horizon_m=1.2)
+    assert abs(match.pose[0] - near_wall[0]) < 0.04  # from 0.08 off

@@ -209,3 +209,99 @@ def test_a_part_of_a_body_next_to_a_whole_one_is_the_same_person():
     second.add([_person((0.0, 0.0), 0)])
     second.add([_person((1.0, 0.0), 1)])
     assert len([t for t in second.tracks if t.verdict == "person"]) == 2
+
+
+def test_a_pets_face_seen_from_afar_is_still_an_animal():
+    """A pet's face 3 m away: blurred into the 22 °C room, most of its box reads 35.5 °C (the
+    warm quantile is below ``face_max_c``) but its core reads 38 °C: rejected as an animal. A
+    human face reads 34 °C with a 34.5 °C peak and stays a person."""
+    intr = CameraIntrinsics.from_fovy(64, 48, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((48, 64), 3.0, np.float32)
+    thermal = np.full((48, 64), 22.0, np.float32)
+    box = Detection((20.0, 10.0, 40.0, 30.0), 0.6)
+    thermal[10:30, 20:40] = 35.5
+    thermal[16:24, 26:34] = 38.0  # 16 % of the box
+    assert np.quantile(thermal[10:30, 20:40], 0.75) < PerceptionConfig().face_max_c
+    (pet,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert pet.verdict == "reject" and pet.kind == "animal_face"
+    thermal[10:30, 20:40] = 34.0
+    thermal[18:22, 28:32] = 34.5
+    (face,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert face.verdict == "person" and face.kind == "face"
+
+
+def _face(xy, viewpoint, verdict="person", kind="face"):
+    from firebot.mission.perception import Observation
+
+    position = np.array([xy[0], xy[1], 0.3])
+    return Observation("face", verdict, "test", position, position[None, :], (0, 0, 10, 10), 34.0,
+                       38.0 if kind == "animal_face" else 34.2, kind=kind, viewpoint=viewpoint,
+                       extent_m=0.15)  # fmt: skip
+
+
+def test_a_face_beside_a_face_too_warm_for_skin_is_the_animal_seen_from_farther():
+    """Confirmed on its face alone, a track 0.4 m from a face rejected as an animal's (or 0.3 m
+    from a pet's warm body) is vetoed with the reason; 1.5 m away, or with a person-sized skin
+    region of its own, it stands."""
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([_face((0.0, 0.0), 0)])
+    tracker.add([_face((0.4, 0.0), 1, "reject", "animal_face")])
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    assert track.confirmed and tracker.survivors() == []
+    ((vetoed, why),) = tracker.vetoed()
+    assert vetoed is track and "animal" in why
+    far = SurvivorTracker(PerceptionConfig())
+    far.add([_face((0.0, 0.0), 0)])
+    far.add([_face((1.5, 0.0), 1, "reject", "animal_face")])
+    assert len(far.survivors()) == 1
+    beside_pet = SurvivorTracker(PerceptionConfig())
+    beside_pet.add([_face((0.0, 0.0), 0)])
+    beside_pet.add([_face((0.3, 0.0), 0, "reject", "pet")])  # the pet's warm body itself
+    assert beside_pet.survivors() == [] and "no human form" in beside_pet.vetoed()[0][1]
+    bodied = SurvivorTracker(PerceptionConfig())
+    bodied.add([_face((0.0, 0.0), 0), _person((0.1, 0.0), 0)])
+    bodied.add([_face((0.4, 0.0), 1, "reject", "animal_face")])
+    assert len(bodied.survivors()) == 1
+
+
+def test_legs_cut_off_by_the_view_belong_to_the_face_a_body_length_away():
+    """A body seen only cut off by the view (legs, 1.0 m across, the head out of view) and a
+    face 1.5 m from it are one survivor; had the body been seen whole (not cut), they are two."""
+    tracker = SurvivorTracker(PerceptionConfig())
+    legs = _person((0.0, 0.0), 0)
+    legs.extent_m, legs.cut_off, legs.cut_top = 1.0, True, True
+    tracker.add([legs])
+    changes = tracker.add([_face((1.5, 0.0), 1)])
+    assert "merge" in [kind for kind, _, _ in changes]
+    assert len([t for t in tracker.tracks if t.verdict == "person"]) == 1
+    second = SurvivorTracker(PerceptionConfig())
+    whole = _person((0.0, 0.0), 0)
+    whole.extent_m = 1.0
+    second.add([whole])
+    second.add([_face((1.5, 0.0), 1)])
+    assert len([t for t in second.tracks if t.verdict == "person"]) == 2
+
+
+def test_a_regions_extent_and_rim_use_only_what_lies_at_its_range():
+    """A 0.55 m pet's blurred rim lands on the wall 1.5 m behind it: the region's points split
+    at the range gap and its largest group (the pet) measures it; a body lying end-on, whose
+    range runs continuously over 1.7 m, stays whole. Hot border cells count as the region's rim
+    only where their depth puts them beside it."""
+    from firebot.mission.perception import _extent, _main_depth_cluster, _within
+
+    rng = np.random.default_rng(0)
+    pet = np.c_[rng.uniform(2.0, 2.2, 60), rng.uniform(-0.27, 0.27, 60), rng.uniform(0.1, 0.4, 60)]
+    wall = np.c_[rng.uniform(3.6, 3.7, 15), rng.uniform(-0.3, 0.3, 15), rng.uniform(0.1, 0.5, 15)]
+    region = np.vstack([pet, wall])
+    assert _extent(region) > 1.3
+    main = _main_depth_cluster(region, region[:, 0], 0.3)
+    assert len(main) == 60 and _extent(main) < 0.6
+    lying = np.c_[np.linspace(1.5, 3.2, 80), rng.uniform(-0.2, 0.2, 80), rng.uniform(0.05, 0.3, 80)]
+    assert len(_main_depth_cluster(lying, lying[:, 0], 0.3)) == 80
+
+    world = np.full((2, 3, 3), np.nan)
+    world[0, 0] = (2.1, 0.3, 0.2)  # beside the pet
+    world[0, 1] = (4.5, 0.3, 0.0)  # heated floor far behind it
+    hot = np.array([[True, True, True], [False, False, False]])  # [0, 2] has no depth
+    assert _within(world, hot, pet, 0.3).tolist() == [[True, False, False], [False, False, False]]

@@ -54,6 +54,10 @@ class LocalisationConfig:
     points_per_independent: float = 8.0
     """Neighbouring depth points' errors are correlated (same surface, same pose); the
     log-likelihood is divided by this so the posterior is not over-confident."""
+    independent_patch_m: float = 0.1
+    """…and a scan counts at most one independent measurement per patch of this size that its
+    points occupy. 400 points off one shelf face (all dense smoke leaves in view, 1.1–1.2 m
+    away) are one surface, not 50 measurements: so weighted they outvoted a 12 σ prior (seed 9)."""
     search_xy_m: float = 0.3
     """Half-width of the coarse position grid around the prediction, m (grown to 3σ up to 0.6)."""
     search_yaw_rad: float = 0.12
@@ -72,6 +76,22 @@ class LocalisationConfig:
     """Std of the integrated gyro's yaw error per radian turned (scale error), fraction."""
     gyro_drift_rad_per_s: float = 0.002
     """Gyro bias-drift std growth, rad per √s (MEMS IMUs: ~0.1°/√s)."""
+    max_correction_sigma: float = 5.0
+    """While the robot stands still (its odometry moved it less than ``still_advance_m`` since
+    the last scan), a scan whose posterior lies more than this many prior standard deviations
+    (Mahalanobis, over x, y, yaw) from the prediction is refused: it has matched something not
+    on the plan to a wall. Furniture against a wall is the case: a shelf's face 0.25 m in front
+    of the wall it stands against, seen alone (dense smoke hides everything past 1.2 m), pulled
+    a robot panning its head on the spot 0.25 m (12 σ) onto the wall. Never while walking: feet
+    that slip make the odometry run on while the body stalls, and the walls must then win."""
+    still_advance_m: float = 0.01
+    """Odometry advance since the last scan below which the robot stands still, m."""
+    horizon_slack_m: float = 0.1
+    """Where the depth reaches less far than ``scan_max_range_m`` (dense smoke loses it beyond
+    about 1.2 m), points are matched only against walls within the farthest depth point's range
+    plus this slack (and 2 σ of the prior): a wall beyond the depth's reach cannot have returned
+    them. What dense smoke leaves in view is mostly furniture standing in front of walls, which
+    otherwise pulls the pose onto the wall behind it."""
     initial_std_xy_m: float = 0.03
     """How well the start pose is known, m (the firefighters put the robot down there)."""
     initial_std_yaw_rad: float = 0.02
@@ -104,11 +124,13 @@ class LocalisationConfig:
 
     def __post_init__(self) -> None:
         for name in ("wall_map_resolution_m", "hit_sigma_m", "max_distance_m", "search_xy_m",
-                     "search_yaw_rad", "points_per_independent"):  # fmt: skip
+                     "search_yaw_rad", "points_per_independent", "independent_patch_m"):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ValueError(f"LocalisationConfig.{name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.random_fraction < 1.0:
             raise ValueError(f"random_fraction must be in [0, 1), got {self.random_fraction}")
+        if not self.max_correction_sigma > 0:
+            raise ValueError(f"max_correction_sigma must be > 0, got {self.max_correction_sigma}")
         if self.coarse_steps < 3 or self.fine_steps < 3:
             raise ValueError("coarse_steps and fine_steps must be >= 3")
         if not 0 <= self.scan_min_height_m < self.scan_max_height_m:
@@ -139,6 +161,25 @@ class WallMap:
         out = np.full(xy.shape[:-1], float(self.distance.max()), np.float32)
         out[inside] = self.distance[row[inside], col[inside]]
         return out
+
+    def near(self, centre: np.ndarray, radius: float, reach: float) -> WallMap | None:
+        """The field of only the walls within ``radius`` m of ``centre`` (x, y), over a window
+        ``reach`` m beyond them; None when no wall is that close."""
+        res = self.resolution
+        half = radius + reach
+        c0, r0 = np.floor((np.asarray(centre[:2]) - half - self.origin) / res).astype(int)
+        n = int(np.ceil(2 * half / res)) + 1
+        rows, cols = self.distance.shape
+        c0, r0 = max(c0, 0), max(r0, 0)
+        window = self.distance[r0:min(r0 + n, rows), c0:min(c0 + n, cols)]
+        origin = (self.origin[0] + c0 * res, self.origin[1] + r0 * res)
+        xs = origin[0] + (np.arange(window.shape[1]) + 0.5) * res - centre[0]
+        ys = origin[1] + (np.arange(window.shape[0]) + 0.5) * res - centre[1]
+        walls = (window == 0) & (np.hypot(xs[None, :], ys[:, None]) <= radius)
+        if not walls.any():
+            return None
+        distance = ndimage.distance_transform_edt(~walls) * res
+        return WallMap(distance.astype(np.float32), origin, res)
 
 
 def rasterise_boxes(boxes, origin, resolution: float, shape: tuple[int, int], grow: float = 0.0):
@@ -251,8 +292,19 @@ def scan_points(points: np.ndarray, config: LocalisationConfig, vertical: np.nda
 
 
 # ---------------------------------------------------------------------- scan matching
-def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, config) -> np.ndarray:
-    """(K,) scan log-likelihood of each pose (K, 3) for level points (N, 2)."""
+def independent_measurements(points: np.ndarray, config: LocalisationConfig) -> float:
+    """How many independent measurements level points (N, 2) make: N / ``points_per_independent``,
+    at most the number of ``independent_patch_m`` patches they occupy."""
+    if len(points) == 0:
+        return 0.0
+    patches = len(np.unique(np.floor(points / config.independent_patch_m).astype(np.int64), axis=0))
+    return float(min(len(points) / config.points_per_independent, patches))
+
+
+def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, config,
+                     independent: float | None = None) -> np.ndarray:  # fmt: skip
+    """(K,) scan log-likelihood of each pose (K, 3) for level points (N, 2), counted as
+    ``independent`` measurements (None: N / ``points_per_independent``)."""
     cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])  # (K,)
     wx = cos[:, None] * points[None, :, 0] - sin[:, None] * points[None, :, 1] + poses[:, 0:1]
     wy = sin[:, None] * points[None, :, 0] + cos[:, None] * points[None, :, 1] + poses[:, 1:2]
@@ -260,7 +312,9 @@ def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, conf
     hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / config.hit_sigma_m))
     # the uniform term's density over the capped distance range
     per_point = np.log(hit + config.random_fraction * config.hit_sigma_m / config.max_distance_m)
-    return per_point.sum(axis=1) / config.points_per_independent
+    if independent is None:
+        return per_point.sum(axis=1) / config.points_per_independent
+    return per_point.mean(axis=1) * independent
 
 
 def _grid(centre: np.ndarray, half: np.ndarray, steps: int) -> np.ndarray:
@@ -288,8 +342,13 @@ def match_scan(
     prior_covariance: np.ndarray,
     walls: WallMap,
     config: LocalisationConfig | None = None,
+    horizon_m: float | None = None,
 ) -> ScanMatch | None:
     """Histogram-filter update of a Gaussian prior pose with one scan (level points (N, 2)).
+
+    ``horizon_m``: how far the depth reached on this scan (m; None: ``scan_max_range_m``); a
+    shorter reach restricts the walls matched (``horizon_slack_m``), and None is returned when
+    no wall is within it.
 
     Coarse grid around the prior, then a fine grid around the coarse maximum; posterior weights
     = prior density × scan likelihood on the fine grid; their mean and covariance are returned.
@@ -302,7 +361,13 @@ def match_scan(
     prior_pose = np.asarray(prior_pose, float)
     prior_covariance = np.asarray(prior_covariance, float)
     information = np.linalg.inv(prior_covariance + np.diag([1e-6, 1e-6, 1e-8]))
+    independent = independent_measurements(points, config)
     std = np.sqrt(np.diag(prior_covariance))
+    if horizon_m is not None and horizon_m < config.scan_max_range_m:
+        radius = horizon_m + config.horizon_slack_m + 2 * float(max(std[0], std[1]))
+        walls = walls.near(prior_pose[:2], radius, config.max_distance_m + 0.1)
+        if walls is None:
+            return None
     half = np.array([
         min(max(config.search_xy_m, 3 * std[0]), 0.6),
         min(max(config.search_xy_m, 3 * std[1]), 0.6),
@@ -313,7 +378,7 @@ def match_scan(
         delta = poses - prior_pose
         delta[:, 2] = wrap_angle(delta[:, 2])
         log_prior = -0.5 * np.einsum("ki,ij,kj->k", delta, information, delta)
-        return log_prior + _log_likelihoods(points, poses, walls, config)
+        return log_prior + _log_likelihoods(points, poses, walls, config, independent)
 
     coarse = _grid(prior_pose, half, config.coarse_steps)
     best = coarse[int(np.argmax(log_posterior(coarse)))]
@@ -412,6 +477,8 @@ class PoseEstimator:
         self._previous_pose = self.pose.copy()
         self.slip_corrections = 0
         """Scans at which the depth scene overruled the odometry's advance."""
+        self.refused_scans = 0
+        """Scans refused for a posterior too far from the prediction (``max_correction_sigma``)."""
 
     def predict(self, forward_m: float, sideways_m: float, yaw_change_rad: float, dt: float) -> None:
         """Move by a body-frame displacement (at the mid-step heading) and a yaw change."""
@@ -435,18 +502,33 @@ class PoseEstimator:
         Q[2, 2] = (c.gyro_yaw_fraction * yaw_change_rad) ** 2 + c.gyro_drift_rad_per_s**2 * dt
         self.covariance = F @ self.covariance @ F.T + Q
 
-    def correct(self, points_xy: np.ndarray) -> ScanMatch | None:
-        """Scan-match level points (N, 2); the estimate becomes the posterior. None: too few."""
+    def correct(self, points_xy: np.ndarray, horizon_m: float | None = None) -> ScanMatch | None:
+        """Scan-match level points (N, 2), the depth having reached ``horizon_m`` (see
+        :func:`match_scan`); the estimate becomes the posterior. None: too few points or no wall
+        in reach, or the match was refused (:attr:`refused_scans`, ``max_correction_sigma``)."""
         if not self.config.correct_with_scans:
             return None
         near = self._check_slip(points_xy)
-        match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config)
+        match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config, horizon_m)
+        standing_still = float(np.hypot(*self.advance_since_scan)) < self.config.still_advance_m
+        if (match is not None and standing_still
+                and self.correction_sigma(match) > self.config.max_correction_sigma):  # fmt: skip
+            self.refused_scans += 1
+            match = None
         if match is not None:
             self.pose = match.pose.copy()
             self.covariance = match.covariance.copy()
             self.last_match = match
         self._remember(near)
         return match
+
+    def correction_sigma(self, match: ScanMatch) -> float:
+        """How far ``match``'s posterior lies from the current prediction, in prior standard
+        deviations (the Mahalanobis distance over x, y, yaw)."""
+        delta = match.pose - self.pose
+        delta[2] = float(wrap_angle(delta[2]))
+        information = np.linalg.inv(self.covariance + np.diag([1e-6, 1e-6, 1e-8]))
+        return float(np.sqrt(delta @ information @ delta))
 
     def _check_slip(self, points_xy: np.ndarray) -> np.ndarray:
         """Scale the odometry's advance since the previous scan by what the depth scene shows;

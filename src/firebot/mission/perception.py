@@ -54,8 +54,17 @@ class PerceptionConfig:
     face_skin_min_c: float = 30.5
     """A face box's warm quantile must reach this, °C (skin 34 °C; room air 22 °C)."""
     face_max_c: float = 36.0
-    """...and stay below this, °C: a face's warm quantile reads at most its 34 °C skin; above,
-    it is an animal's (38.5 °C, blurred at its edges)."""
+    """...and its ``face_animal_quantile`` stay below this, °C: a human face reads at most its
+    34 °C skin; above, it is an animal's (38.5 °C, blurred at its edges)."""
+    face_animal_quantile: float = 0.95
+    """The quantile of a face box's thermal reading tested against ``face_max_c``. Not the warm
+    (0.75) quantile: a pet's face seen from 3 m, blurred into the room behind it, read 35.6 °C
+    there (peak 37.9 °C) and passed as skin (seed 12); over 131 human face readings in seeds
+    0–19 the 0.75 quantile stayed ≤ 34.0 °C and the peak ≤ 34.5 °C."""
+    animal_veto_m: float = 0.6
+    """A survivor seen only as a face, within this of a face rejected as an animal's or of a
+    pet-sized warm shape, is that animal (its face reads cooler from farther, and its blurred
+    edge at 31 °C passed as skin beside its 38 °C body on seed 0), m."""
     appliance_rim_m: float = 1.0
     """A thermal-only person within this of a stove or radiator the robot has seen is that
     appliance's warm body or rim (a stove body is 40 °C, ``DecoyConfig``), m."""
@@ -92,6 +101,15 @@ class PerceptionConfig:
     halo_min_cells: int = 4
     """...as is one with at least this many hot border cells (a pet's 38.5 °C body inside its
     blurred rim; a person's border is room-temperature floor and wall)."""
+    region_depth_gap_m: float = 0.3
+    """A skin region's points are split where their ranges jump by more than this, and only the
+    largest group measures it: a pet's blurred rim lands on the wall behind it, which made a
+    0.55 m pet a "1.5 m" region (seed 12), m."""
+    halo_depth_gap_m: float = 0.3
+    """For a region placed by depth, a hot border cell is its rim only with depth within this of
+    the region's points: a hot thing's rim lies at the hot thing. A fire's heated floor beside a
+    body in the image, at another range or beyond the depth's reach, is not its rim (seed 15's
+    sitting survivor was rejected so), m."""
     max_depth_m: float = 6.0
     """Ignore points farther than this (noise grows with z²; the next viewpoint is nearer)."""
     cluster_radius_m: float = 0.6
@@ -105,6 +123,10 @@ class PerceptionConfig:
     """A track seen only as part of a body (no face, no region ``Track.whole_body_m`` across)
     within this of a track with a face or a whole body is that body's part (its feet or an
     arm seen from another side), m."""
+    cut_merge_radius_m: float = 1.8
+    """A part-only track every region of which is cut by the view's edge (legs and feet seen
+    with the head out of view) within this of a face is that face's body: a body's part lies
+    within its 1.8 m length of its head (seed 14: legs 1.49 m from the face, reported twice), m."""
     survivor_merge_radius_m: float = 0.8
     """Person tracks whose positions come this close are one person, m: a lying body's head and
     its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
@@ -290,6 +312,31 @@ def _grid_points(depth: np.ndarray, intrinsics, pose: CameraPose, stride: int):
     return world, rows, cols, z
 
 
+def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) -> np.ndarray:
+    """The points (N, 3) of the largest group of ``ranges`` (N,) with no gap over ``gap_m``
+    between neighbours: what the region shows, without the blurred rim pixels that landed on
+    the room behind it. A body seen end-on has a continuous range and stays whole."""
+    if len(points) < 2:
+        return points
+    order = np.argsort(ranges)
+    breaks = np.flatnonzero(np.diff(ranges[order]) > gap_m) + 1
+    groups = np.split(order, breaks)
+    return points[max(groups, key=len)]
+
+
+def _within(world: np.ndarray, cells: np.ndarray, points: np.ndarray, gap_m: float) -> np.ndarray:
+    """(rows, cols) bool: the ``cells`` whose world point (``world`` (rows, cols, 3), NaN without
+    depth) lies within ``gap_m`` of any of ``points`` (N, 3)."""
+    from scipy.spatial import cKDTree
+
+    out = np.zeros(cells.shape, bool)
+    rr, cc = np.nonzero(cells & np.isfinite(world[..., 2]))
+    if len(rr) and len(points):
+        d, _ = cKDTree(points).query(world[rr, cc], distance_upper_bound=gap_m)
+        out[rr[np.isfinite(d)], cc[np.isfinite(d)]] = True
+    return out
+
+
 def _dilate(mask: np.ndarray) -> np.ndarray:
     from scipy import ndimage
 
@@ -399,6 +446,8 @@ def thermal_regions(
             continue
         placement = "depth"
         pts = region_geometry(region)
+        if len(pts) >= cfg.contact_min_depth_fraction * cells:
+            pts = _main_depth_cluster(pts, z[region & near], cfg.region_depth_gap_m)
         if len(pts) < cfg.contact_min_depth_fraction * cells:
             # Dense smoke: no depth on most of the region. Range it where it meets the floor,
             # which must be in view: a region cut by the bottom of the view has its lowest
@@ -417,7 +466,10 @@ def thermal_regions(
         box = (float(cols[cc.min()] - s / 2), float(rows[rr.min()] - s / 2),
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
         border = _dilate(region) & ~region
-        hot_border = float((border & hot).sum()) / max(1, int((border & valid_t).sum()))
+        hot_rim = border & hot
+        if placement == "depth" and hot_rim.any():
+            hot_rim &= _within(world, hot_rim, pts, cfg.halo_depth_gap_m)
+        hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
         encloses_hot = bool((ndimage.binary_fill_holes(closed & (labels == k)) & hot).sum() >= 2)
         median_t = float(np.median(temp0[region]))
         cool_border = border & valid_t & ~hot
@@ -427,7 +479,7 @@ def thermal_regions(
         extent = _extent(pts)
         top = float(np.quantile(pts[:, 2], 0.95))
         flat = float(np.mean(pts[:, 2] < 0.04)) if placement == "depth" else 0.0
-        hot_cells = int((border & hot).sum())
+        hot_cells = int(hot_rim.sum())
         if hot_border > cfg.halo_fraction or encloses_hot or hot_cells >= cfg.halo_min_cells:
             verdict, kind = "reject", "halo"
             reason = (f"rim of a hot object: {hot_border:.0%} of its border is above "
@@ -557,13 +609,14 @@ def face_observations(
         if c1 <= c0 or r1 <= r0:
             continue
         dep = depth[r0:r1, c0:c1]
-        warm_t, peak = float("nan"), float("nan")
+        warm_t, animal_t, peak = float("nan"), float("nan"), float("nan")
         use = dep > 0
         if thermal_c is not None:
             tc = thermal_c[r0:r1, c0:c1]
             finite = np.isfinite(tc)
             if finite.any():
                 warm_t = float(np.quantile(tc[finite], 0.75))
+                animal_t = float(np.quantile(tc[finite], cfg.face_animal_quantile))
                 peak = float(tc[finite].max())
                 skin_px = finite & (tc >= lo) & (tc <= hi) & (dep > 0)
                 if skin_px.sum() >= 4:
@@ -587,9 +640,9 @@ def face_observations(
         elif peak > cfg.hot_min_c + 2.0:
             verdict, kind = "reject", "hot_face"
             reason = f"face-like pattern on a hot surface ({peak:.0f} °C): not skin"
-        elif warm_t > cfg.face_max_c:
+        elif animal_t > cfg.face_max_c:
             verdict, kind = "reject", "animal_face"
-            reason = (f"face-like pattern too warm for human skin ({warm_t:.1f} °C > {cfg.face_max_c:.1f} °C, "
+            reason = (f"face-like pattern too warm for human skin ({animal_t:.1f} °C > {cfg.face_max_c:.1f} °C, "
                       f"CNN {d.score:.2f}): an animal (38–39 °C)")  # fmt: skip
         elif warm_t >= cfg.face_skin_min_c and centre[2] > 0.05:
             verdict, kind = "person", "face"
@@ -814,9 +867,11 @@ class Track:
 
     @property
     def shows_whole(self) -> bool:
-        """A face at skin temperature or a whole-body region is among its person evidence."""
+        """A face at skin temperature or a whole-body region (not cut by the view's edge: a body
+        cut off at the top may be its legs alone) is among its person evidence."""
         return any(o.verdict == "person" and (o.kind == "face" or (o.kind == "person"
-                   and o.extent_m >= self.whole_body_m)) for o in self.observations)  # fmt: skip
+                   and o.extent_m >= self.whole_body_m and not o.cut_off))
+                   for o in self.observations)  # fmt: skip
 
     @property
     def part_only(self) -> bool:
@@ -965,7 +1020,13 @@ class SurvivorTracker:
                 return True
             part_of_whole = ((other.part_only and track.shows_whole)
                              or (track.part_only and other.shows_whole))  # fmt: skip
-            return gap <= cfg.part_merge_radius_m and part_of_whole
+            if gap <= cfg.part_merge_radius_m and part_of_whole:
+                return True
+            # a body only ever seen cut off by the view (its legs, the head out of view) and
+            # a face a body's length away: the face is that body's head
+            cut_body_and_face = ((other.part_only and other.only_cut_off and track.has_skin_face)
+                                 or (track.part_only and track.only_cut_off and other.has_skin_face))  # fmt: skip
+            return gap <= cfg.cut_merge_radius_m and cut_body_and_face
 
         group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
         if not group:
@@ -1024,16 +1085,37 @@ class SurvivorTracker:
         return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
                 "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
 
+    def an_animal(self, track: Track) -> str | None:
+        """Why a person track seen only as faces is an animal: a face rejected as too warm for
+        skin, or a pet-sized warm shape, lies within ``animal_veto_m`` of it. None otherwise."""
+        if track.verdict != "person" or track.cues != ["face"]:
+            return None
+        xy = track.position[:2]
+        for t in self.rejects():
+            if t.kind in ("animal_face", "pet"):
+                gap = float(np.linalg.norm(t.position[:2] - xy))
+                if gap <= self.config.animal_veto_m:
+                    what = ("a face too warm for human skin" if t.kind == "animal_face"
+                            else "a warm shape with no human form")  # fmt: skip
+                    return (f"face {gap:.1f} m from {what} ({t.peak_c:.1f} °C peak): "
+                            "an animal's face, and no person-sized skin region vouches for it")  # fmt: skip
+        return None
+
+    def veto(self, track: Track) -> str | None:
+        """Why a confirmed person track is not a survivor after all (:meth:`heated_by_fire`,
+        :meth:`an_animal`); None when nothing speaks against it."""
+        return self.heated_by_fire(track) or self.an_animal(track)
+
     def survivors(self) -> list[Track]:
         return [t for t in self.tracks
-                if t.verdict == "person" and t.confirmed and self.heated_by_fire(t) is None]  # fmt: skip
+                if t.verdict == "person" and t.confirmed and self.veto(t) is None]  # fmt: skip
 
     def vetoed(self) -> list[tuple[Track, str]]:
-        """Confirmed-on-thermal tracks rejected after all, with the reason (near a fire)."""
+        """Confirmed tracks rejected after all, with the reason (near a fire, an animal)."""
         out = []
         for t in self.tracks:
             if t.verdict == "person" and t.confirmed:
-                why = self.heated_by_fire(t)
+                why = self.veto(t)
                 if why is not None:
                     out.append((t, why))
         return out

@@ -88,7 +88,8 @@ class WalkResult:
 
     reached: bool
     reason: str | None = None
-    """None when reached; else ``stranded`` | ``timeout`` | ``aborted: <the abort's reason>``."""
+    """None when reached; else ``stranded`` | ``timeout`` | ``no progress`` (``goal_stall_s``) |
+    ``aborted: <the abort's reason>``."""
     sim_time_s: float = 0.0
     """Simulated time the walk took, s."""
     stuck_at: tuple[float, float] | None = None
@@ -118,6 +119,16 @@ class RobotConfig:
     slow_radius_m: float = 0.4
     """Within this of the goal, speed falls linearly (to ``min_speed_fraction``), m."""
     min_speed_fraction: float = 0.3
+    goal_stall_s: float = 10.0
+    """A walk whose goal has come no closer (by ``goal_stall_min_m``) for this long has stalled,
+    s of sim time. Needed beside the stuck monitor, which sleeps while the robot slows for the
+    goal: seed 14's robot stood 0.3 m short of a viewpoint, feet against low debris, for 270 s."""
+    goal_stall_min_m: float = 0.05
+    goal_watch_m: float = 1.0
+    """The stall watch runs within this of the goal, where the path runs straight to it, m."""
+    close_enough_m: float = 0.35
+    """A walk that stalls this close to its goal has arrived (a viewpoint 0.3 m off sees the
+    same room), m; farther, it ends with ``no progress`` and the navigator re-plans."""
     odometry: str = "legs"
     """``legs``: the body's motion from the stance feet's measured displacement in the body
     frame (joint encoders through the forward kinematics, foot-contact switches), so the
@@ -166,6 +177,14 @@ HEAT_BLUR_HALO_PX = 3
 The Lepton's blur (σ = 1 px, :class:`~firebot.sim.thermal.ThermalCameraConfig`) mixes radiance,
 and an 850 °C flame is ~25× as radiant in 8–14 µm as a 75 °C wall: 2 % of it lifts the wall's
 reading past 100 °C, which the blur's tail reaches at 2σ, plus 1 px of resampling."""
+
+
+def depth_horizon_m(points: np.ndarray) -> float | None:
+    """How far the depth reached on a scan: its level points' (N, 3) largest horizontal range,
+    m (None without points)."""
+    if len(points) == 0:
+        return None
+    return float(np.hypot(points[:, 0], points[:, 1]).max())
 
 
 def heat_reading(frame: FrameSet) -> np.ndarray:
@@ -491,10 +510,15 @@ class Robot:
         depth = frame.depth[::stride, ::stride]
         points = level_points(frame.depth, rays, rotation, position, stride)
         temperature = heat_reading(frame)[::stride, ::stride][depth > 0].astype(np.float32)
+        correction = "oracle"
         if not self.oracle_pose:
             vertical = (vertical_surface_mask(frame.depth, rays, rotation, stride)
                         if self.config.localisation.vertical_surfaces_only else None)  # fmt: skip
-            self.estimator.correct(scan_points(points, self.config.localisation, vertical))
+            refused = self.estimator.refused_scans
+            match = self.estimator.correct(scan_points(points, self.config.localisation, vertical),
+                                           depth_horizon_m(points))  # fmt: skip
+            correction = ("matched" if match is not None else
+                          "refused" if self.estimator.refused_scans > refused else "unmatched")  # fmt: skip
         thermal_rotation, thermal_position = self._camera_in_level_frame(frame.thermal_pose)
         self._camera_estimates[frame.time] = (
             self._estimated_world_camera(rotation, position),
@@ -506,7 +530,8 @@ class Robot:
         error = float(np.hypot(scan.pose.x - truth.x, scan.pose.y - truth.y))
         self.pose_errors.append(error)
         self._emit("pose", estimate=scan.pose.as_dict(), truth=truth.as_dict(), error_m=round(error, 4),
-                   yaw_error_rad=round(float(wrap_angle(scan.pose.yaw - truth.yaw)), 4))  # fmt: skip
+                   yaw_error_rad=round(float(wrap_angle(scan.pose.yaw - truth.yaw)), 4),
+                   correction=correction)  # fmt: skip
         for listener in self.scan_listeners:
             listener(scan)
         return scan
@@ -563,6 +588,7 @@ class Robot:
         last = self.pose()
         nearest = 0
         walking_on = False
+        closest, closest_at = np.inf, self.sim_time
         self._next_scan = min(self._next_scan, self.sim_time + config.scan_every_s)
         while True:
             pose = self.pose()
@@ -570,6 +596,15 @@ class Robot:
             if goal_distance <= stop_within_m:
                 self.stop()
                 return WalkResult(True, None, self.sim_time - t0)
+            if goal_distance > config.goal_watch_m:  # the path may wind away from it there
+                closest, closest_at = np.inf, self.sim_time
+            elif goal_distance < closest - config.goal_stall_min_m:
+                closest, closest_at = goal_distance, self.sim_time
+            elif self.sim_time - closest_at > config.goal_stall_s:
+                self.stop()
+                if goal_distance <= config.close_enough_m:
+                    return WalkResult(True, None, self.sim_time - t0)
+                return WalkResult(False, "no progress", self.sim_time - t0)
             if self.sim_time - t0 > max_time_s:
                 self.stop()
                 return WalkResult(False, "timeout", self.sim_time - t0)
