@@ -3,6 +3,7 @@ waypoint in a real MuJoCo building, viewpoints from the plan only."""
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -271,3 +272,19 @@ def test_a_passage_narrower_than_the_full_clearance_is_squeezed_through():
     narrow.add_scan(_scan_of(_column(3.0, 1.0, 0.3)))  # 0.15 m each side
     navigator.occupancy = narrow
     assert navigator.plan(np.array([1.5, 3.0]), np.array([4.5, 3.0])) is None
+
+
+def test_a_walk_that_stalls_just_short_of_its_goal_ends_there():
+    """A 4.5 cm bar just before the goal stops the body about 0.3 m short, where the robot has
+    slowed for the goal and the stuck monitor sleeps: the goal watch ends the walk as arrived
+    within ``goal_stall_s`` + a scan, not at the walk's time limit (seed 14 stood 270 s so)."""
+    from firebot.sim.building.shapes import Box
+
+    bar = Box("debris_test_bar", "debris_low", (0.95, 0.0), (0.03, 0.6), 0.045)
+    building = _with(0, debris=(bar,))
+    robot = Robot(building, seed=0)
+    result = robot.walk_to((1.05, 0.0), max_time_s=60.0)
+    truth = robot.true_pose()
+    robot.close()
+    assert result.reached and result.sim_time_s < 40.0
+    assert 0.15 < math.hypot(truth.x - 1.05, truth.y) <= robot.config.close_enough_m + 0.05
