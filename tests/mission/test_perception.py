@@ -305,3 +305,20 @@ def test_a_regions_extent_and_rim_use_only_what_lies_at_its_range():
     world[0, 1] = (4.5, 0.3, 0.0)  # heated floor far behind it
     hot = np.array([[True, True, True], [False, False, False]])  # [0, 2] has no depth
     assert _within(world, hot, pet, 0.3).tolist() == [[True, False, False], [False, False, False]]
+
+
+def test_a_face_beyond_the_depths_reach_is_ranged_by_its_size_not_by_nearer_depth():
+    """Dense smoke: the face 2.5 m away has no depth, and the only depth in its box is the floor
+    0.9 m in front. It is placed by its size (a 0.16 m face 30 px wide at f = 461 px) near
+    2.5 m, marked so, not at 0.9 m."""
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.zeros((480, 640), np.float32)
+    depth[126:130, 300:330] = 0.9  # near floor pixels at the box's bottom
+    thermal = np.full((480, 640), 22.0, np.float32)
+    thermal[100:126, 300:330] = 34.0
+    z_true = intr.fx * 0.16 / 30.0
+    box = Detection((300.0, 100.0, 330.0, 130.0), 0.8)
+    (face,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert face.verdict == "person" and face.placement == "face_size" and "size" in face.reason
+    assert face.position[0] == pytest.approx(z_true, rel=0.01) and z_true > 2.0

@@ -65,6 +65,12 @@ class PerceptionConfig:
     """A survivor seen only as a face, within this of a face rejected as an animal's or of a
     pet-sized warm shape, is that animal (its face reads cooler from farther, and its blurred
     edge at 31 °C passed as skin beside its 38 °C body on seed 0), m."""
+    face_width_m: float = 0.16
+    """What a face box spans, m (an adult's face is 0.14 m across the cheekbones, and the box has
+    a margin): ranges a face whose skin has no depth by its size in the image."""
+    face_skin_fraction: float = 0.3
+    """A face box this much of whose thermal reading is in the skin band, none of it with depth,
+    is a face beyond the depth's reach."""
     appliance_rim_m: float = 1.0
     """A thermal-only person within this of a stove or radiator the robot has seen is that
     appliance's warm body or rim (a stove body is 40 °C, ``DecoyConfig``), m."""
@@ -618,17 +624,30 @@ def face_observations(
                 warm_t = float(np.quantile(tc[finite], 0.75))
                 animal_t = float(np.quantile(tc[finite], cfg.face_animal_quantile))
                 peak = float(tc[finite].max())
-                skin_px = finite & (tc >= lo) & (tc <= hi) & (dep > 0)
+                skin_any = finite & (tc >= lo) & (tc <= hi)
+                skin_px = skin_any & (dep > 0)
                 if skin_px.sum() >= 4:
                     use = skin_px  # the face's own pixels, not the wall behind it
-        if use.sum() < 4:
+                elif skin_any.sum() >= max(4, cfg.face_skin_fraction * finite.sum()):
+                    # the face's skin has no depth (dense smoke hides it past 1.2 m): what depth
+                    # the box holds is something nearer, not the face
+                    use = np.zeros_like(use)
+        placement = "depth"
+        if use.sum() >= 4:
+            rr, cc = np.nonzero(use)
+            rr, cc = rr + r0, cc + c0
+            zz = dep[use].astype(np.float64)
+        elif thermal_c is not None and x1 - x0 >= 1:
+            # ranged by its size, coarsely (a face's width varies ±15 %): a second look from
+            # near, where depth works, places it
+            rr, cc = np.array([0.5 * (y0 + y1) - 0.5]), np.array([0.5 * (x0 + x1) - 0.5])
+            zz = np.array([intrinsics.fx * cfg.face_width_m / (x1 - x0)])
+            placement = "face_size"
+        else:
             continue
-        z = float(np.median(dep[use]))
+        z = float(np.median(zz))
         if not 0 < z <= cfg.max_depth_m:
             continue
-        rr, cc = np.nonzero(use)
-        rr, cc = rr + r0, cc + c0
-        zz = dep[use].astype(np.float64)
         camera = np.stack([(cc + 0.5 - intrinsics.cx) / intrinsics.fx * zz,
                            (rr + 0.5 - intrinsics.cy) / intrinsics.fy * zz, zz], axis=1)  # fmt: skip
         pts = camera @ np.asarray(pose.rotation).T + np.asarray(pose.position)
@@ -646,7 +665,8 @@ def face_observations(
                       f"CNN {d.score:.2f}): an animal (38–39 °C)")  # fmt: skip
         elif warm_t >= cfg.face_skin_min_c and centre[2] > 0.05:
             verdict, kind = "person", "face"
-            reason = f"face (CNN {d.score:.2f}) at skin temperature {warm_t:.1f} °C"
+            reason = f"face (CNN {d.score:.2f}) at skin temperature {warm_t:.1f} °C" + (
+                "" if placement == "depth" else f" (no depth: ranged by its size, {z:.1f} m)")
         elif warm_t < ambient_c + cfg.room_margin_c:
             verdict, kind = "reject", "poster"
             reason = (f"face at room temperature ({warm_t:.1f} °C, CNN {d.score:.2f}): "
@@ -658,7 +678,7 @@ def face_observations(
             cue="face", verdict=verdict, reason=reason, position=centre,
             points=_subsample(pts, cfg.kept_points // 4), box=(x0, y0, x1, y1),
             temperature_c=warm_t, peak_c=peak, score=float(d.score), kind=kind,
-            extent_m=_extent(pts), top_m=float(centre[2]),
+            extent_m=_extent(pts), top_m=float(centre[2]), placement=placement,
         ))  # fmt: skip
     return out
 
@@ -965,7 +985,7 @@ class SurvivorTracker:
             if track.verdict != ob.verdict:
                 continue
             d = float(np.linalg.norm(track.position[:2] - ob.position[:2]))
-            coarse = ob.placement == "floor_contact" or not track.has_depth
+            coarse = ob.placement != "depth" or not track.has_depth
             if coarse and d <= cfg.contact_cluster_radius_m and ob.verdict == "person":
                 d = min(d, cfg.cluster_radius_m)  # a coarse position: match it more loosely
             if d > cfg.touch_max_distance_m:
@@ -1123,8 +1143,8 @@ class SurvivorTracker:
     def relook_candidates(self) -> list[Track]:
         """Person tracks worth a second look, oldest first: not yet confirmed (not in a fire's
         heated surroundings), or confirmed only from one direction with sightings that disagree
-        on the position by more than ``cluster_radius_m`` / 2 (a body cut off at the image edge);
-        each with tries left."""
+        on the position by more than ``cluster_radius_m`` / 2 (a body cut off at the image edge),
+        or placed without depth (a face ranged by its size); each with tries left."""
         cfg = self.config
         out = []
         for t in self.tracks:
@@ -1133,7 +1153,7 @@ class SurvivorTracker:
             if not t.confirmed and self.heated_by_fire(t) is None:
                 out.append(t)
             elif t.confirmed and t.relooks == 0 and (t.spread_m > cfg.cluster_radius_m / 2
-                                                     or t.only_cut_off):
+                                                     or t.only_cut_off or not t.has_depth):
                 out.append(t)
         return out
 
