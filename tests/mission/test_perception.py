@@ -322,3 +322,43 @@ def test_a_face_beyond_the_depths_reach_is_ranged_by_its_size_not_by_nearer_dept
     (face,) = face_observations([box], thermal, depth, intr, pose, 22.0)
     assert face.verdict == "person" and face.placement == "face_size" and "size" in face.reason
     assert face.position[0] == pytest.approx(z_true, rel=0.01) and z_true > 2.0
+
+
+def _wall_view(body_c: float, around_c: float):
+    """A 640×480 view of a flat scene 2 m ahead: a 0.9 × 0.5 m patch at ``body_c`` in the middle,
+    ``around_c`` round it, nothing hotter."""
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 2.0, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    half_w, half_h = int(0.45 * intr.fx / 2.0), int(0.25 * intr.fy / 2.0)
+    cy, cx = 240 + 2 * half_h, 320  # the patch's bottom row 0.5 m below the camera: on the floor
+    thermal[cy - 2 * half_h - 40:cy + 40, cx - half_w - 40:cx + half_w + 40] = around_c
+    thermal[cy - 2 * half_h:cy, cx - half_w:cx + half_w] = body_c
+    return thermal, depth, intr, pose
+
+
+def test_a_skin_region_no_warmer_than_its_surroundings_is_not_a_body():
+    """A 33 °C patch over a 22 °C room is a person region; the same patch inside a 37.6 °C surface
+    (above the skin band, below the 38 °C of hot things: a stove's body seen through dense smoke,
+    seed 1) reads −4.6 °C against its border and is rejected with the reason."""
+    from firebot.mission.perception import thermal_regions
+
+    body = [o for o in thermal_regions(*_wall_view(33.0, 22.0), 22.0) if o.cue == "thermal"]
+    assert body and body[0].verdict == "person", [o.reason for o in body]
+    rim = [o for o in thermal_regions(*_wall_view(33.0, 37.6), 22.0) if o.cue == "thermal"]
+    assert rim and all(o.verdict == "reject" for o in rim)
+    assert any(o.kind == "warm_surface" and "no warmer" in o.reason for o in rim), [o.reason for o in rim]
+
+
+def test_a_fire_beyond_the_depths_reach_is_placed_where_it_meets_the_floor():
+    """Dense smoke: no depth at all, a 500 °C fire 2 m ahead standing on the floor. It is still
+    a fire, placed by its floor contact within 0.3 m of its base (its heated surroundings are
+    only vetoed when the fire is known)."""
+    from firebot.mission.perception import thermal_regions
+
+    thermal, depth, intr, pose = _wall_view(500.0, 22.0)
+    depth[:] = 0.0
+    fires = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.verdict == "fire"]
+    assert len(fires) == 1 and fires[0].placement == "floor_contact" and "floor contact" in fires[0].reason
+    assert abs(fires[0].position[0] - 2.0) < 0.3 and abs(fires[0].position[1]) < 0.1
