@@ -2,7 +2,7 @@
 
 * the tracker's evidence rules: one view of a person-sized skin region is a candidate, two views
   confirm, a partial region never confirms alone, a candidate in a fire's heated surroundings is
-  rejected with the reason;
+  rejected with the reason (after one second look for its face);
 * ``relook_viewpoint`` picks a free stand-point on the robot's own map, in another direction,
   with a clear sight line;
 * in dense smoke (no depth beyond ~1.1 m) skin regions are placed by floor contact;
@@ -57,13 +57,16 @@ def test_one_view_is_a_candidate_two_views_confirm():
 
 def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     """Two views of a skin-temperature region 1.6 m from a fire (or 0.7 m from a stove): not a
-    survivor (surfaces there are heated into the skin band), the reason says so; a face at skin
-    temperature overrides."""
+    survivor (surfaces there are heated into the skin band), the reason says so; it gets one
+    second look, and a face at skin temperature seen then overrides."""
     tracker = SurvivorTracker()
     fire = _obs((3.6, 1.0), 0, cue="hot", verdict="fire", kind="fire")
     fire.peak_c = 600.0
     tracker.add([fire, _obs((2.0, 1.0), 0), _obs((2.0, 1.1), 1000)])
-    assert tracker.survivors() == [] and tracker.relook_candidates() == []
+    assert tracker.survivors() == []
+    (candidate,) = tracker.relook_candidates()  # one look from near, where a face may show
+    candidate.relooks = 1
+    assert tracker.relook_candidates() == []
     ((_, why),) = tracker.vetoed()
     assert "from a fire" in why and "heated" in why
     tracker.add([_obs((2.0, 1.05), 1001, cue="face", kind="face")])

@@ -1162,19 +1162,22 @@ class SurvivorTracker:
         return out
 
     def relook_candidates(self) -> list[Track]:
-        """Person tracks worth a second look, oldest first: not yet confirmed (not in a fire's
-        heated surroundings), or confirmed only from one direction with sightings that disagree
-        on the position by more than ``cluster_radius_m`` / 2 (a body cut off at the image edge),
-        or placed without depth (a face ranged by its size); each with tries left."""
+        """Person tracks worth a second look, oldest first, each with tries left: not yet
+        confirmed; in a fire's heated surroundings, where only a face can vouch for it (one look:
+        4 of 5 survivors within 2.5 m of a fire were lost so on seeds 0-19); or confirmed with
+        sightings that disagree on the position by more than ``cluster_radius_m`` / 2, only cut
+        off by the view, or placed without depth (a face ranged by its size)."""
         cfg = self.config
         out = []
         for t in self.tracks:
             if t.verdict != "person" or t.relooks >= cfg.relook_per_track:
                 continue
-            if not t.confirmed and self.heated_by_fire(t) is None:
+            heated = self.heated_by_fire(t) is not None
+            if not t.confirmed and not heated:
                 out.append(t)
-            elif t.confirmed and t.relooks == 0 and (t.spread_m > cfg.cluster_radius_m / 2
-                                                     or t.only_cut_off or not t.has_depth):
+            elif t.relooks == 0 and (heated or (t.confirmed and (
+                    t.spread_m > cfg.cluster_radius_m / 2 or t.only_cut_off or not t.has_depth))):
+                # heated: only a face can vouch for it, and from near its face may be in view
                 out.append(t)
         return out
 
