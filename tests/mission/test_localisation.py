@@ -88,30 +88,32 @@ def test_localisation_beats_odometry_alone_on_a_real_walk(building):
 
 def test_a_shelf_in_front_of_a_wall_does_not_drag_a_robot_standing_still():
     """Only a shelf's face is in view, 0.25 m in front of the east wall (dense smoke hides the
-    rest; seed 9's shelf in dense smoke). Its 400 points are one surface (12 patches), so the
-    prior holds the pose. Counted as 50 measurements (the old weighting) the match slides onto
-    the wall, 12 prior σ away, and the gate refuses it. A true 5 cm correction from the walls
-    themselves still goes through."""
+    rest; seed 9's shelf in dense smoke), and the robot has not moved since its last fix. Told
+    the depth reached 1.5 m (the wall within reach), its 400 points count as one surface (12
+    patches) and the prior holds the pose; counted as 50 measurements (scans that see the room)
+    the match slides onto the wall, 12 prior σ away, and the estimator refuses it. A true 5 cm
+    correction from the walls themselves still goes through."""
     from firebot.mission.localisation import PoseEstimator
 
     truth = np.array([4.5, 2.0, 0.0])
-    tight = np.diag([0.02**2, 0.02**2, 0.02**2])  # a robot that has stood still since its last fix
+    tight = np.diag([0.02**2, 0.02**2, 0.02**2])
     ys = np.linspace(-0.6, 0.6, 400)
     shelf_points = np.stack([np.full_like(ys, 5.94 - 0.25 - truth[0]), ys], axis=1)  # level frame
     walls = wall_map(_room_plan())
-    held = match_scan(shelf_points, truth, tight, walls)
+    assert match_scan(shelf_points, truth, tight, walls).pose[0] - truth[0] > 0.2  # the trap
+    held = match_scan(shelf_points, truth, tight, walls, horizon_m=1.5)
     assert np.hypot(*(held.pose[:2] - truth[:2])) < 0.03
 
     per_point = replace(LocalisationConfig(), independent_patch_m=1e-3)  # N / 8 measurements
-    assert match_scan(shelf_points, truth, tight, walls, per_point).pose[0] - truth[0] > 0.2
+    assert match_scan(shelf_points, truth, tight, walls, per_point, horizon_m=1.5).pose[0] - truth[0] > 0.2
     estimator = PoseEstimator(_room_plan(), tuple(truth), per_point)
     estimator.covariance = tight.copy()
-    assert estimator.correct(shelf_points) is None
+    assert estimator.correct(shelf_points, horizon_m=1.5) is None
     assert estimator.refused_scans == 1 and np.allclose(estimator.pose, truth)
 
     wall_points = _wall_points_seen_from(truth, np.random.default_rng(1))
     estimator.pose = truth + np.array([-0.05, 0.0, 0.0])  # off the wall (into it costs nothing)
-    assert estimator.correct(wall_points) is not None
+    assert estimator.correct(wall_points, horizon_m=3.0) is not None
     assert abs(estimator.pose[0] - truth[0]) < 0.03 and estimator.refused_scans == 1
 
 

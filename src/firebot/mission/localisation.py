@@ -55,9 +55,10 @@ class LocalisationConfig:
     """Neighbouring depth points' errors are correlated (same surface, same pose); the
     log-likelihood is divided by this so the posterior is not over-confident."""
     independent_patch_m: float = 0.1
-    """…and a scan counts at most one independent measurement per patch of this size that its
-    points occupy. 400 points off one shelf face (all dense smoke leaves in view, 1.1–1.2 m
-    away) are one surface, not 50 measurements: so weighted they outvoted a 12 σ prior (seed 9)."""
+    """…and a near-only scan (``near_horizon_m``) counts at most one independent measurement
+    per patch of this size that its points occupy. 400 points off one shelf face (all dense
+    smoke leaves in view, 1.1–1.2 m away) are one surface, not 50 measurements: so weighted
+    they outvoted a 12 σ prior (seed 9)."""
     search_xy_m: float = 0.3
     """Half-width of the coarse position grid around the prediction, m (grown to 3σ up to 0.6)."""
     search_yaw_rad: float = 0.12
@@ -78,14 +79,22 @@ class LocalisationConfig:
     """Gyro bias-drift std growth, rad per √s (MEMS IMUs: ~0.1°/√s)."""
     max_correction_sigma: float = 5.0
     """While the robot stands still (its odometry moved it less than ``still_advance_m`` since
-    the last scan), a scan whose posterior lies more than this many prior standard deviations
-    (Mahalanobis, over x, y, yaw) from the prediction is refused: it has matched something not
-    on the plan to a wall. Furniture against a wall is the case: a shelf's face 0.25 m in front
-    of the wall it stands against, seen alone (dense smoke hides everything past 1.2 m), pulled
-    a robot panning its head on the spot 0.25 m (12 σ) onto the wall. Never while walking: feet
-    that slip make the odometry run on while the body stalls, and the walls must then win."""
+    the last scan), a near-only scan whose posterior lies more than this many prior standard
+    deviations (Mahalanobis, over x, y, yaw) from the prediction is refused: it has matched
+    something not on the plan to a wall. Furniture against a wall is the case: a shelf's face
+    0.25 m in front of the wall it stands against, seen alone (dense smoke hides everything past
+    1.2 m), pulled a robot panning its head on the spot 0.25 m (12 σ) onto the wall. Never
+    while walking: feet that slip make the odometry run on while the body stalls, and the walls
+    must then win."""
     still_advance_m: float = 0.01
     """Odometry advance since the last scan below which the robot stands still, m."""
+    near_horizon_m: float = 2.5
+    """A scan whose depth reaches less than this far is *near-only* (dense smoke loses the depth
+    beyond about 1.2 m; a robot may face a wall closely): only then are its points matched to the
+    walls within reach (``horizon_slack_m``), counted per patch (``independent_patch_m``), and a
+    jump while standing still refused (``max_correction_sigma``). Scans that see the room are
+    matched as before: on light-smoke seeds 0–9 those three rules applied to every scan raised
+    the pose error's max from 0.20 to 0.31 m, m."""
     horizon_slack_m: float = 0.1
     """Where the depth reaches less far than ``scan_max_range_m`` (dense smoke loses it beyond
     about 1.2 m), points are matched only against walls within the farthest depth point's range
@@ -346,9 +355,9 @@ def match_scan(
 ) -> ScanMatch | None:
     """Histogram-filter update of a Gaussian prior pose with one scan (level points (N, 2)).
 
-    ``horizon_m``: how far the depth reached on this scan (m; None: ``scan_max_range_m``); a
-    shorter reach restricts the walls matched (``horizon_slack_m``), and None is returned when
-    no wall is within it.
+    ``horizon_m``: how far the depth reached on this scan (m; None: unknown, the room's reach).
+    A near-only scan (``near_horizon_m``) is matched only to the walls within its reach
+    (``horizon_slack_m``; None is returned when there are none) and counted per patch.
 
     Coarse grid around the prior, then a fine grid around the coarse maximum; posterior weights
     = prior density × scan likelihood on the fine grid; their mean and covariance are returned.
@@ -361,9 +370,10 @@ def match_scan(
     prior_pose = np.asarray(prior_pose, float)
     prior_covariance = np.asarray(prior_covariance, float)
     information = np.linalg.inv(prior_covariance + np.diag([1e-6, 1e-6, 1e-8]))
-    independent = independent_measurements(points, config)
+    near_only = horizon_m is not None and horizon_m < config.near_horizon_m
+    independent = independent_measurements(points, config) if near_only else None
     std = np.sqrt(np.diag(prior_covariance))
-    if horizon_m is not None and horizon_m < config.scan_max_range_m:
+    if near_only:
         radius = horizon_m + config.horizon_slack_m + 2 * float(max(std[0], std[1]))
         walls = walls.near(prior_pose[:2], radius, config.max_distance_m + 0.1)
         if walls is None:
@@ -511,7 +521,8 @@ class PoseEstimator:
         near = self._check_slip(points_xy)
         match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config, horizon_m)
         standing_still = float(np.hypot(*self.advance_since_scan)) < self.config.still_advance_m
-        if (match is not None and standing_still
+        near_only = horizon_m is not None and horizon_m < self.config.near_horizon_m
+        if (match is not None and standing_still and near_only
                 and self.correction_sigma(match) > self.config.max_correction_sigma):  # fmt: skip
             self.refused_scans += 1
             match = None
