@@ -89,7 +89,7 @@ def test_localisation_beats_odometry_alone_on_a_real_walk(building):
 def test_a_shelf_in_front_of_a_wall_does_not_drag_a_robot_standing_still():
     """Only a shelf's face is in view, 0.25 m in front of the east wall (dense smoke hides the
     rest; seed 9's shelf in dense smoke), and the robot has not moved since its last fix. Told
-    the depth reached 1.5 m (the wall within reach), its 400 points count as one surface (12
+    the depth reached 1.45 m (the wall within reach), its 400 points count as one surface (12
     patches) and the prior holds the pose; counted as 50 measurements (scans that see the room)
     the match slides onto the wall, 12 prior σ away, and the estimator refuses it. A true 5 cm
     correction from the walls themselves still goes through."""
@@ -101,14 +101,14 @@ def test_a_shelf_in_front_of_a_wall_does_not_drag_a_robot_standing_still():
     shelf_points = np.stack([np.full_like(ys, 5.94 - 0.25 - truth[0]), ys], axis=1)  # level frame
     walls = wall_map(_room_plan())
     assert match_scan(shelf_points, truth, tight, walls).pose[0] - truth[0] > 0.2  # the trap
-    held = match_scan(shelf_points, truth, tight, walls, horizon_m=1.5)
+    held = match_scan(shelf_points, truth, tight, walls, horizon_m=1.45)
     assert np.hypot(*(held.pose[:2] - truth[:2])) < 0.03
 
     per_point = replace(LocalisationConfig(), independent_patch_m=1e-3)  # N / 8 measurements
-    assert match_scan(shelf_points, truth, tight, walls, per_point, horizon_m=1.5).pose[0] - truth[0] > 0.2
+    assert match_scan(shelf_points, truth, tight, walls, per_point, horizon_m=1.45).pose[0] - truth[0] > 0.2
     estimator = PoseEstimator(_room_plan(), tuple(truth), per_point)
     estimator.covariance = tight.copy()
-    assert estimator.correct(shelf_points, horizon_m=1.5) is None
+    assert estimator.correct(shelf_points, horizon_m=1.45) is None
     assert estimator.refused_scans == 1 and np.allclose(estimator.pose, truth)
 
     wall_points = _wall_points_seen_from(truth, np.random.default_rng(1))

@@ -362,3 +362,50 @@ def test_a_fire_beyond_the_depths_reach_is_placed_where_it_meets_the_floor():
     fires = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.verdict == "fire"]
     assert len(fires) == 1 and fires[0].placement == "floor_contact" and "floor contact" in fires[0].reason
     assert abs(fires[0].position[0] - 2.0) < 0.3 and abs(fires[0].position[1]) < 0.1
+
+
+def test_two_people_on_either_side_of_a_wall_stay_two():
+    """Two survivors in neighbouring rooms, 0.6 m apart through the wall between them (seed 4),
+    are two tracks with the plan's walls known; through a doorway the same two merge."""
+    plan = {
+        "extent": (0.0, 0.0, 4.0, 4.0),
+        "rooms": [{"name": "west", "rect": (0.0, 0.0, 2.0, 4.0)},
+                  {"name": "east", "rect": (2.0, 0.0, 4.0, 4.0)}],
+        "walls": [{"center": (2.0, 3.0), "half": (0.06, 1.0), "yaw": 0.0}],  # a door below y = 2
+        "doorways": [],
+    }  # fmt: skip
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.set_walls(plan)
+    tracker.add([_person((1.7, 3.0), 0)])
+    tracker.add([_person((2.3, 3.0), 1)])
+    assert len([t for t in tracker.tracks if t.verdict == "person"]) == 2
+    assert tracker.across_wall((1.7, 3.0), (2.3, 3.0)) and not tracker.across_wall((1.7, 1.0), (2.3, 1.0))
+    assert not tracker.across_wall((2.0, 3.0), (1.5, 3.0))  # an end inside the wall (pose error)
+    through_door = SurvivorTracker(PerceptionConfig())
+    through_door.set_walls(plan)
+    through_door.add([_person((1.7, 1.0), 0)])
+    through_door.add([_person((2.3, 1.0), 1)])
+    assert len([t for t in through_door.tracks if t.verdict == "person"]) == 1
+
+
+def test_a_face_box_as_small_as_a_hand_is_a_hand():
+    """At skin temperature, a 0.16 m face box 1.4 m away is a face; a 0.08 m one (a hand, which
+    the CNN takes for a face next to sitting and lying people) is a hand: person evidence that
+    does not place the survivor while a face does."""
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 1.4, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    thermal[200:260, 300:360] = 34.0
+    for width_m, kind in ((0.16, "face"), (0.08, "hand")):
+        px = width_m * intr.fx / 1.4
+        box = Detection((300.0, 200.0, 300.0 + px, 200.0 + px), 0.8)
+        (ob,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+        assert ob.kind == kind and ob.verdict == "person", ob.reason
+    assert "hand" in ob.reason
+    face, hand = _face((0.0, 0.0), 0), _face((0.5, 0.0), 1)
+    hand.kind, hand.position = "hand", np.array([0.5, 0.0, 0.6])  # held higher than the head
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([face, hand])
+    (track,) = tracker.survivors()
+    assert np.allclose(track.position[:2], (0.0, 0.0))

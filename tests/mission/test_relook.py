@@ -75,6 +75,10 @@ def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     hob = _obs((6.0, 1.0), 0, cue="hot", verdict="reject", kind="appliance")
     stove.add([hob, _obs((6.7, 1.0), 0), _obs((6.7, 1.1), 1000)])
     assert stove.survivors() == [] and "appliance" in stove.vetoed()[0][1]
+    small = SurvivorTracker()  # a stove's cooler body beside its 38 °C hottest part (seed 1)
+    hottest = _obs((8.75, -3.42), 0, cue="hot", verdict="reject", kind="pet")
+    small.add([hottest, _obs((8.72, -3.7), 0), _obs((8.72, -3.72), 1000)])
+    assert small.survivors() == [] and "small warm shape" in small.vetoed()[0][1]
     mapped = SurvivorTracker()  # heat the robot mapped but never saw as a fire track counts too
     mapped.set_heat_sources([[3.5, 1.0]])
     mapped.add([_obs((2.0, 1.0), 0), _obs((2.0, 1.1), 1000)])

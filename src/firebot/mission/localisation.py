@@ -88,13 +88,15 @@ class LocalisationConfig:
     must then win."""
     still_advance_m: float = 0.01
     """Odometry advance since the last scan below which the robot stands still, m."""
-    near_horizon_m: float = 2.5
+    near_horizon_m: float = 1.5
     """A scan whose depth reaches less than this far is *near-only* (dense smoke loses the depth
-    beyond about 1.2 m; a robot may face a wall closely): only then are its points matched to the
-    walls within reach (``horizon_slack_m``), counted per patch (``independent_patch_m``), and a
-    jump while standing still refused (``max_correction_sigma``). Scans that see the room are
-    matched as before: on light-smoke seeds 0–9 those three rules applied to every scan raised
-    the pose error's max from 0.20 to 0.31 m, m."""
+    beyond about 1.2 m; in light smoke 4 % of seed 0's scans, facing furniture or a wall closely):
+    only then are its points matched to the walls within reach (``horizon_slack_m``), counted per
+    patch (``independent_patch_m``), and a jump while standing still refused
+    (``max_correction_sigma``). Scans that see the room are matched as before: on light-smoke
+    seeds 0–9 those three rules applied to every scan raised the pose error's max from 0.20 to
+    0.31 m, and at 2.5 m (12 % of the scans) they still moved seed 0's side-lying survivor's
+    report 0.4 m (to 0.54 m from it), m."""
     horizon_slack_m: float = 0.1
     """Where the depth reaches less far than ``scan_max_range_m`` (dense smoke loses it beyond
     about 1.2 m), points are matched only against walls within the farthest depth point's range

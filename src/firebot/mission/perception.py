@@ -64,7 +64,16 @@ class PerceptionConfig:
     animal_veto_m: float = 0.6
     """A survivor seen only as a face, within this of a face rejected as an animal's or of a
     pet-sized warm shape, is that animal (its face reads cooler from farther, and its blurred
-    edge at 31 °C passed as skin beside its 38 °C body on seed 0), m."""
+    edge at 31 °C passed as skin beside its 38 °C body on seed 0); a survivor seen only as
+    thermal regions within this of a pet-sized warm shape is that shape's cooler part (a
+    stove's body beside its 38 °C hottest part, seed 1), m."""
+    face_min_width_m: float = 0.11
+    """A face box narrower than this in the world (its width × depth / focal length) is a hand,
+    m: over the light-smoke sweeps of seeds 0–19, 158 CNN "faces" at skin temperature lay
+    0.53–0.65 m from the head, 0.07–0.094 m wide (95 %; the widest, 0.101 m, the upper hand of
+    seed 0's side-lying survivor, placed it 0.54 m off): the hands of sitting and lying people.
+    4 of the 78 faces on heads were narrower than 0.11 m. A hand is a person's skin (it still
+    confirms), but it does not place the head (``Track.position`` uses faces)."""
     face_width_m: float = 0.16
     """What a face box spans, m (an adult's face is 0.14 m across the cheekbones, and the box has
     a margin): ranges a face whose skin has no depth by its size in the image."""
@@ -685,9 +694,16 @@ def face_observations(
             reason = (f"face-like pattern too warm for human skin ({animal_t:.1f} °C > {cfg.face_max_c:.1f} °C, "
                       f"CNN {d.score:.2f}): an animal (38–39 °C)")  # fmt: skip
         elif warm_t >= cfg.face_skin_min_c and centre[2] > 0.05:
-            verdict, kind = "person", "face"
-            reason = f"face (CNN {d.score:.2f}) at skin temperature {warm_t:.1f} °C" + (
-                "" if placement == "depth" else f" (no depth: ranged by its size, {z:.1f} m)")
+            width_m = (x1 - x0) * z / intrinsics.fx
+            if placement == "depth" and width_m < cfg.face_min_width_m:
+                # a person's bare skin all the same: it confirms, but does not place the head
+                verdict, kind = "person", "hand"
+                reason = (f"a hand, not a face: {width_m:.2f} m across at {z:.1f} m (CNN "
+                          f"{d.score:.2f}), at skin temperature {warm_t:.1f} °C")  # fmt: skip
+            else:
+                verdict, kind = "person", "face"
+                reason = f"face (CNN {d.score:.2f}) at skin temperature {warm_t:.1f} °C" + (
+                    "" if placement == "depth" else f" (no depth: ranged by its size, {z:.1f} m)")
         elif warm_t < ambient_c + cfg.room_margin_c:
             verdict, kind = "reject", "poster"
             reason = (f"face at room temperature ({warm_t:.1f} °C, CNN {d.score:.2f}): "
@@ -991,9 +1007,28 @@ class SurvivorTracker:
         """Variant flag: a CNN face seen twice confirms (no thermal check was possible)."""
         self.tracks: list[Track] = []
         self._next_id = 0
+        self.walls = None  # WallMap of the plan (set_walls), None: not known
         self.heat_sources = np.zeros((0, 2))
         """(N, 2) world m of places the robot mapped above ``fire_min_c`` (its navigator's heat
         map: fires it walked near without a fire track, e.g. behind a doorway)."""
+
+    def set_walls(self, floor_plan: dict | None) -> None:
+        """The plan's walls: observations on the two sides of a wall are never one person (two
+        survivors in neighbouring rooms 0.6 m apart through the wall were merged, seed 4)."""
+        from firebot.mission.localisation import wall_map
+
+        self.walls = None if floor_plan is None else wall_map(floor_plan, 0.02)
+
+    def across_wall(self, a, b) -> bool:
+        """Whether the straight line between world points ``a`` and ``b`` passes through a wall of
+        the plan (ends that lie in a wall, placed there by the pose error, do not count)."""
+        if self.walls is None:
+            return False
+        a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
+        n = max(2, int(np.ceil(np.hypot(*(b - a)) / self.walls.resolution)) + 1)
+        inside = self.walls.lookup(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)) == 0
+        free = np.flatnonzero(~inside)
+        return bool(len(free) and inside[free[0]:free[-1] + 1].any())
 
     def set_heat_sources(self, xy) -> None:
         """Where the robot's own map holds heat above ``fire_min_c`` (for :meth:`heated_by_fire`)."""
@@ -1003,7 +1038,7 @@ class SurvivorTracker:
         cfg = self.config
         best, best_d = None, np.inf
         for track in self.tracks:
-            if track.verdict != ob.verdict:
+            if track.verdict != ob.verdict or self.across_wall(track.position, ob.position):
                 continue
             d = float(np.linalg.norm(track.position[:2] - ob.position[:2]))
             coarse = ob.placement != "depth" or not track.has_depth
@@ -1056,6 +1091,8 @@ class SurvivorTracker:
         cfg = self.config
 
         def belongs(other: Track) -> bool:
+            if self.across_wall(other.position, track.position):
+                return False
             gap = float(np.linalg.norm(other.position[:2] - track.position[:2]))
             if gap <= cfg.survivor_merge_radius_m:
                 return True
@@ -1119,6 +1156,9 @@ class SurvivorTracker:
             if t.kind in ("appliance", "radiator"):
                 near.append((float(np.linalg.norm(t.position[:2] - xy)), cfg.appliance_rim_m,
                              f"a {t.kind} ({t.peak_c:.0f} °C)"))  # fmt: skip
+            elif t.kind == "pet":  # a small warm shape: a pet, or a stove's hottest part
+                near.append((float(np.linalg.norm(t.position[:2] - xy)), cfg.animal_veto_m,
+                             f"a small warm shape ({t.peak_c:.0f} °C)"))  # fmt: skip
         near = [n for n in near if n[0] <= n[1]]
         if not near:
             return None

@@ -181,6 +181,7 @@ def _loop(state: MissionState, detector) -> None:
     config, robot, nav = state.config, state.robot, state.navigator
     perception = Perception(detector, config.perception, variants=config.variants)
     state.tracker = SurvivorTracker(config.perception)
+    state.tracker.set_walls(getattr(nav, "floor_plan", None))
     viewpoints = list(nav.viewpoints())
     if config.max_viewpoints is not None:
         viewpoints = viewpoints[: config.max_viewpoints]
