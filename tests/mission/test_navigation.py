@@ -288,3 +288,21 @@ def test_a_walk_that_stalls_just_short_of_its_goal_ends_there():
     robot.close()
     assert result.reached and result.sim_time_s < 40.0
     assert 0.15 < math.hypot(truth.x - 1.05, truth.y) <= robot.config.close_enough_m + 0.05
+
+
+def test_a_walk_that_stops_moving_ends_even_when_the_stuck_monitor_stays_silent(monkeypatch):
+    """Pushing against a bar while the heading swings about the turn-on-the-spot limit resets the
+    stuck monitor at every turn (seed 2 stood 1200 s so). Here the monitor is silenced outright:
+    the position watch still ends the walk with ``no progress`` and where it stuck, within
+    ``stall_s`` and a little, not at the time limit."""
+    from firebot.mission import robot as robot_module
+    from firebot.sim.building.shapes import Box
+
+    monkeypatch.setattr(robot_module.StuckMonitor, "update", lambda self, t, x, fell=False: None)
+    bar = Box("debris_test_bar", "debris_low", (0.7, 0.0), (0.03, 0.6), 0.045)
+    building = _with(0, debris=(bar,))
+    robot = Robot(building, seed=0)
+    result = robot.walk_to((3.0, 0.0), max_time_s=90.0)
+    robot.close()
+    assert result.reason == "no progress" and result.stuck_at is not None
+    assert result.sim_time_s < robot.config.stall_s + 15.0

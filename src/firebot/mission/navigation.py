@@ -609,7 +609,8 @@ class Navigator:
                 break
             if walk.reason == "stranded":
                 reason = f"stranded ({robot.stranded_count}x) on the way"
-            if walk.reason == "stranded" and walk.stuck_at is not None and walk.recovered_by != "re-learned":
+            stuck = walk.reason == "no progress" or (walk.reason == "stranded" and walk.recovered_by != "re-learned")
+            if stuck and walk.stuck_at is not None:
                 # an obstacle the depth camera missed (low, dark or thin): block it and go round
                 yaw = robot.pose().yaw
                 ahead = np.asarray(walk.stuck_at) + 0.3 * np.array([math.cos(yaw), math.sin(yaw)])

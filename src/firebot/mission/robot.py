@@ -124,6 +124,11 @@ class RobotConfig:
     s of sim time. Needed beside the stuck monitor, which sleeps while the robot slows for the
     goal: seed 14's robot stood 0.3 m short of a viewpoint, feet against low debris, for 270 s."""
     goal_stall_min_m: float = 0.05
+    stall_s: float = 20.0
+    stall_move_m: float = 0.1
+    """A walk whose position estimate stays within ``stall_move_m`` for ``stall_s`` s of sim
+    time ends with ``no progress`` wherever it is (the navigator blocks the way ahead and
+    re-plans): the stuck monitor only watches while the robot walks straight on."""
     goal_watch_m: float = 1.0
     """The stall watch runs within this of the goal, where the path runs straight to it, m."""
     close_enough_m: float = 0.35
@@ -589,6 +594,7 @@ class Robot:
         nearest = 0
         walking_on = False
         closest, closest_at = np.inf, self.sim_time
+        anchor, anchor_at = self.pose().xy, self.sim_time
         self._next_scan = min(self._next_scan, self.sim_time + config.scan_every_s)
         while True:
             pose = self.pose()
@@ -596,6 +602,13 @@ class Robot:
             if goal_distance <= stop_within_m:
                 self.stop()
                 return WalkResult(True, None, self.sim_time - t0)
+            if float(np.hypot(*(pose.xy - anchor))) > config.stall_move_m:
+                anchor, anchor_at = pose.xy, self.sim_time
+            elif self.sim_time - anchor_at > config.stall_s:
+                # pushing against something while the heading swings about the turn-on-the-spot
+                # limit: each turn resets the stuck monitor, and it never fires (seed 2, 1200 s)
+                self.stop()
+                return WalkResult(False, "no progress", self.sim_time - t0, stuck_at=tuple(pose.xy))
             if goal_distance > config.goal_watch_m:  # the path may wind away from it there
                 closest, closest_at = np.inf, self.sim_time
             elif goal_distance < closest - config.goal_stall_min_m:
@@ -604,7 +617,7 @@ class Robot:
                 self.stop()
                 if goal_distance <= config.close_enough_m:
                     return WalkResult(True, None, self.sim_time - t0)
-                return WalkResult(False, "no progress", self.sim_time - t0)
+                return WalkResult(False, "no progress", self.sim_time - t0, stuck_at=tuple(pose.xy))
             if self.sim_time - t0 > max_time_s:
                 self.stop()
                 return WalkResult(False, "timeout", self.sim_time - t0)
