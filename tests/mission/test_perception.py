@@ -409,3 +409,15 @@ def test_a_face_box_as_small_as_a_hand_is_a_hand():
     tracker.add([face, hand])
     (track,) = tracker.survivors()
     assert np.allclose(track.position[:2], (0.0, 0.0))
+
+
+def test_a_face_ranged_only_by_its_size_is_a_candidate_not_a_survivor():
+    """A face with no depth of its own (placement face_size) does not confirm a survivor alone:
+    it is a candidate for a second look from near; with depth the same face confirms."""
+    coarse = _face((2.0, 0.0), 0)
+    coarse.placement = "face_size"
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([coarse])
+    assert tracker.survivors() == [] and len(tracker.relook_candidates()) == 1
+    tracker.add([_face((2.1, 0.0), 1000)])
+    assert len(tracker.survivors()) == 1

@@ -987,7 +987,12 @@ class Track:
 
     @property
     def has_skin_face(self) -> bool:
-        return any(o.cue == "face" and o.verdict == "person" for o in self.observations)
+        """A face (or hand) at skin temperature placed by depth is among the evidence. One ranged
+        by its size alone does not count: in dense smoke the CNN reads faces into thermal texture
+        beyond the depth's reach, and such faces confirmed "survivors" where nothing was (seed 0,
+        three); they get a second look from near instead."""
+        return any(o.cue == "face" and o.verdict == "person" and o.placement == "depth"
+                   for o in self.observations)  # fmt: skip
 
     @property
     def peak_c(self) -> float:
