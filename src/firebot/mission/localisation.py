@@ -133,6 +133,10 @@ class LocalisationConfig:
     slip_max_range_m: float = 4.0
     """Scan-to-scan matching uses points this close (noise grows as z²), m."""
 
+    def near_only(self, horizon_m: float | None) -> bool:
+        """Whether a scan whose depth reached ``horizon_m`` (None: unknown) is near-only."""
+        return horizon_m is not None and horizon_m < self.near_horizon_m
+
     def __post_init__(self) -> None:
         for name in ("wall_map_resolution_m", "hit_sigma_m", "max_distance_m", "search_xy_m",
                      "search_yaw_rad", "points_per_independent", "independent_patch_m"):  # fmt: skip
@@ -372,7 +376,7 @@ def match_scan(
     prior_pose = np.asarray(prior_pose, float)
     prior_covariance = np.asarray(prior_covariance, float)
     information = np.linalg.inv(prior_covariance + np.diag([1e-6, 1e-6, 1e-8]))
-    near_only = horizon_m is not None and horizon_m < config.near_horizon_m
+    near_only = config.near_only(horizon_m)
     independent = independent_measurements(points, config) if near_only else None
     std = np.sqrt(np.diag(prior_covariance))
     if near_only:
@@ -523,8 +527,7 @@ class PoseEstimator:
         near = self._check_slip(points_xy)
         match = match_scan(points_xy, self.pose, self.covariance, self.walls, self.config, horizon_m)
         standing_still = float(np.hypot(*self.advance_since_scan)) < self.config.still_advance_m
-        near_only = horizon_m is not None and horizon_m < self.config.near_horizon_m
-        if (match is not None and standing_still and near_only
+        if (match is not None and standing_still and self.config.near_only(horizon_m)
                 and self.correction_sigma(match) > self.config.max_correction_sigma):  # fmt: skip
             self.refused_scans += 1
             match = None
