@@ -13,6 +13,10 @@ thermal registered), clean and at 10/20/30/40 % salt-and-pepper, and runs on eve
   ``camera_boxes`` pass, each mapped onto the face box, then weighted box fusion);
 - ``visible_mapped`` / ``thermal_mapped``: each camera's windows of that pass alone, mapped
   as the paired pipeline maps them (its box calibration without the fusion);
+- ``thermal_centre``: the single-shot thermal model (``singleshot.THERMAL_CENTRE_WEIGHTS``) on
+  the thermal image, when it ships;
+- ``centre_pair``: the single-shot pair model (``singleshot.PAIR_CENTRE_WEIGHTS``: one pass
+  over the stacked visible and thermal images per octave), when it ships;
 - ``haar``: OpenCV's Haar cascade on the visible image (24 px minimum, OpenCV's defaults).
 
 Every CNN pipeline searches faces from 24 px (the set's smallest). AP ranks every box down to
@@ -46,7 +50,14 @@ PIPELINES = (
     "paired",
     "haar",
 )
-SINGLE_CAMERA = ("visible", "thermal", "thermal_box1", "visible_mapped", "thermal_mapped")
+SINGLE_CAMERA = (
+    "visible",
+    "thermal",
+    "thermal_box1",
+    "visible_mapped",
+    "thermal_mapped",
+    "thermal_centre",
+)
 
 
 def _arrays(detections) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +71,7 @@ def _scale(boxes: np.ndarray, factor: float) -> np.ndarray:
     return np.concatenate([centre - half, centre + half], axis=1)
 
 
-def run_frame(paired, haar, scene, min_face: float, sweep: float) -> dict:
+def run_frame(paired, haar, scene, min_face: float, sweep: float, single_shot=None) -> dict:
     """Each pipeline's (boxes, scores) and seconds on one scene."""
     from firebot.detection.boxes import THERMAL_BOX_CONTEXT
     from firebot.detection.paired import map_boxes
@@ -94,6 +105,17 @@ def run_frame(paired, haar, scene, min_face: float, sweep: float) -> dict:
     ):
         out[name] = (map_boxes(boxes, box_map), scores)
         seconds[name] = seconds["paired"]
+    for name, model in (single_shot or {}).items():
+        start = time.perf_counter()
+        pair = name == "centre_pair"
+        found = model.detect(
+            visible=scene.visible if pair else None,
+            thermal=scene.thermal,
+            score_threshold=sweep,
+            min_face=min_face,
+        )
+        out[name] = _arrays(found)
+        seconds[name] = time.perf_counter() - start
     start = time.perf_counter()
     out["haar"] = haar(scene.visible)
     seconds["haar"] = time.perf_counter() - start
@@ -124,6 +146,11 @@ def main(argv=None) -> int:
     )
     from firebot.detection.evaluation.metrics import evaluate_detections
     from firebot.detection.paired import PairedDetector
+    from firebot.detection.singleshot import (
+        PAIR_CENTRE_WEIGHTS,
+        THERMAL_CENTRE_WEIGHTS,
+        SingleShotDetector,
+    )
 
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
@@ -140,12 +167,23 @@ def main(argv=None) -> int:
     thresholds = {name: paired.detector.threshold for name in PIPELINES}
     thresholds["paired"] = paired.config.score_threshold
     thresholds["haar"] = -np.inf
+    single_shot = {}
+    for name, path in (
+        ("thermal_centre", THERMAL_CENTRE_WEIGHTS),
+        ("centre_pair", PAIR_CENTRE_WEIGHTS),
+    ):
+        if path.exists():
+            single_shot[name] = SingleShotDetector.load(path)
+            thresholds[name] = single_shot[name].threshold
+    pipelines = (*PIPELINES[:-1], *single_shot, PIPELINES[-1])
     out = prepare_out_dir(args.out)
 
     rows, saved = [], {}
     for level in levels:
         scenes = sets[level]
-        frames = [run_frame(paired, haar, s, CLUTTER_MIN_FACE, sweep) for s in scenes]
+        frames = [
+            run_frame(paired, haar, s, CLUTTER_MIN_FACE, sweep, single_shot) for s in scenes
+        ]
         saved[f"{level:g}"] = [
             {
                 "scene": scene.name,
@@ -159,7 +197,7 @@ def main(argv=None) -> int:
         ]
         write_json(out / "predictions.json", saved)  # after every level: a crash keeps them
         gts = [s.boxes for s in scenes]
-        for name in PIPELINES:
+        for name in pipelines:
             predictions = [f["predictions"][name] for f in frames]
             strict = evaluate_detections(predictions, gts, 0.5, thresholds[name])
             loose = evaluate_detections(predictions, gts, 0.3, thresholds[name])
@@ -208,7 +246,7 @@ def plot_ap(rows: list[dict], levels) -> object:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, key in zip(axes, ("ap_iou_0.5", "ap_iou_0.3"), strict=True):
-        for name in PIPELINES:
+        for name in dict.fromkeys(r["pipeline"] for r in rows):
             ys = [
                 r[key]
                 for level in levels
@@ -241,13 +279,14 @@ def markdown(rows: list[dict], levels) -> str:
             )
     for level in levels:
         at = {r["pipeline"]: r for r in rows if r["noise"] == level}
-        best = max(SINGLE_CAMERA, key=lambda n: at[n]["ap_iou_0.5"])
-        margin = at["paired"]["ap_iou_0.5"] - at[best]["ap_iou_0.5"]
-        lines.append(
-            f"\nnoise {level:.0%}: paired AP@0.5 {at['paired']['ap_iou_0.5']:.3f}, best single "
-            f"camera {best} {at[best]['ap_iou_0.5']:.3f} (margin {margin:+.3f}: "
-            f"{'met' if margin >= 0.01 else 'NOT met'} at +0.01)"
-        )
+        best = max((n for n in SINGLE_CAMERA if n in at), key=lambda n: at[n]["ap_iou_0.5"])
+        for pair in (p for p in ("paired", "centre_pair") if p in at):
+            margin = at[pair]["ap_iou_0.5"] - at[best]["ap_iou_0.5"]
+            lines.append(
+                f"\nnoise {level:.0%}: {pair} AP@0.5 {at[pair]['ap_iou_0.5']:.3f}, best single "
+                f"camera {best} {at[best]['ap_iou_0.5']:.3f} (margin {margin:+.3f}: "
+                f"{'met' if margin >= 0.01 else 'NOT met'} at +0.01)"
+            )
     return "\n".join(lines)
 
 

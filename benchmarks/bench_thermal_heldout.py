@@ -1,11 +1,12 @@
 """Thermal detection on the held-out participants (issue 11, item 5): AP@0.5 per model.
 
-Runs ``Detector.detect(thermal=...)`` (boxes at the default thermal convention, the YOLO box:
-× 0.8 of the detector's box) on ``thermal_faces_boxes`` participants 5, 6 and the group shots
-(never trained on), upscaled ×4 as in ``firebot detector evaluate``, for the shipped default
-model and the thermal model (``weights/thermal.safetensors``, ``firebot detector train --recipe
-thermal``), and prints AP@0.5, AP@0.3, precision and recall at each model's threshold, per
-participant and pooled, plus the recall by face size (what limits it).
+Runs each model on ``thermal_faces_boxes`` participants 5, 6 and the group shots (never trained
+on), upscaled ×4 as in ``firebot detector evaluate``, at the default thermal box convention
+(the YOLO box): the shared window model (``Detector.detect(thermal=...)``, × 0.8 of its box),
+the single-shot thermal model (``weights/thermal_centre.safetensors``, ``firebot detector train
+--arch centre``, what ``firebot detect --thermal`` runs) and, with ``--models thermal``, the
+thermal window model. Prints AP@0.5, AP@0.3, precision and recall at each model's threshold,
+per participant and pooled, plus the recall by face size (what limits it).
 
     python benchmarks/bench_thermal_heldout.py --out runs/thermal_heldout [--every 1]
 
@@ -27,7 +28,11 @@ def main(argv=None) -> int:
     parser.add_argument("--every", type=int, default=1, help="every k-th held-out frame")
     parser.add_argument("--data", default=None)
     parser.add_argument(
-        "--models", default="default,thermal", help="comma-separated: default, thermal or a path"
+        "--models",
+        default="default,centre",
+        help="comma-separated: default (the shared window model), thermal (the thermal window "
+        "model), centre (the single-shot thermal model, what detect uses for thermal alone) or "
+        "a path",
     )
     parser.add_argument("--min-face", type=float, default=None, help="default: the detector's")
     args = parser.parse_args(argv)
@@ -40,14 +45,17 @@ def main(argv=None) -> int:
     from firebot.detection.evaluation.datasets import load_thermal_scenes
     from firebot.detection.evaluation.metrics import evaluate_detections
     from firebot.detection.paired import THERMAL_WEIGHTS
+    from firebot.detection.singleshot import SingleShotDetector
 
     torch.set_num_threads(1)
     scenes = load_thermal_scenes(args.data, every=args.every)
     out = prepare_out_dir(args.out)
     rows = []
     for name in args.models.split(","):
-        path = {"default": None, "thermal": THERMAL_WEIGHTS}.get(name, name)
-        detector = Detector.load(path)
+        if name == "centre":
+            detector = SingleShotDetector.load()
+        else:
+            detector = Detector.load({"default": None, "thermal": THERMAL_WEIGHTS}.get(name, name))
         overrides = {"score_threshold": 0.05}
         if args.min_face is not None:
             overrides["min_face"] = args.min_face

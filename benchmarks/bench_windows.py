@@ -7,7 +7,8 @@
 1. Cluttered frames (issue 11): registered visible/thermal 640×480 composites (validation
    faces_rgbt pairs pasted at 30–120 px into every held-out VIFB / TNO background, as
    ``evaluation.composites`` makes them), clean and with 30 % salt-and-pepper on each camera:
-   visible only, thermal only, ``Detector.detect_pair`` (both cameras) and OpenCV's Haar
+   visible only, thermal only, ``Detector.detect_pair`` (both cameras), the single-shot pair
+   model (``singleshot.PAIR_CENTRE_WEIGHTS``, "1-shot", when it ships) and OpenCV's Haar
    cascade on the visible frame (``evaluation.cascades`` settings: scaleFactor 1.1,
    minNeighbors 3, minSize 24). Without the shared data: the astronaut as both cameras.
 2. A full pyramid detection (faces 40 px to the whole frame) with the default detector vs
@@ -206,9 +207,11 @@ def _subnormal_report(detector, frame: np.ndarray, repeats: int) -> None:
     )
 
 
-def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
+def _clutter_report(detector, haar, repeats: int, threads: int, single_shot=None) -> None:
     """Section 1: ms per 640×480 frame on cluttered pairs, clean and at 30 % noise. For each
-    frame the clean and the noisy pair and all methods are timed in turn in every repeat."""
+    frame the clean and the noisy pair and all methods are timed in turn in every repeat.
+    ``single_shot``: the single-shot pair model (``singleshot.SingleShotDetector``), timed as
+    ``1-shot`` when it ships."""
     from firebot.detection.training.data import salt_and_pepper
     from firebot.imageio import to_uint8
 
@@ -220,7 +223,7 @@ def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
     )
     rng = np.random.default_rng(7)
     noisy = [(salt_and_pepper(v, 0.3, rng), salt_and_pepper(t, 0.3, rng)) for _, v, t in pairs]
-    methods = ("visible", "thermal", "pair", "haar")
+    methods = ("visible", "thermal", "pair", "haar") + (("1-shot",) if single_shot else ())
     for min_face in (None, 24.0):
         label = "default min_face (40 px)" if min_face is None else f"min_face={min_face:g}"
         opts = {"torch_threads": threads, "min_face": min_face}
@@ -236,15 +239,22 @@ def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
                 fns[density, "haar"] = lambda g=g: haar.detectMultiScale(
                     g, scaleFactor=1.1, minNeighbors=3, minSize=(24, 24)
                 )
+                if single_shot is not None:
+                    fns[density, "1-shot"] = lambda v=v, th=th, o=opts: single_shot.detect(
+                        visible=v, thermal=th, min_face=o["min_face"],
+                        torch_threads=o["torch_threads"],
+                    )  # fmt: skip
             cpu: dict = {}
             t = _time_interleaved(fns, repeats, cpu)
             for key in wall:
                 wall[key].append(t[key])
                 cpu_all[key].append(cpu[key])
         print(f"  CNN {label}; Haar minSize 24")
+        extra = f" {'1-shot pair':>13s}" if single_shot else ""
+        extra_ratio = "  Haar/1-shot  noisy/clean 1-shot" if single_shot else ""
         print(
             f"    {'frames':14s} {'visible':>13s} {'thermal':>13s} {'pair':>13s} "
-            f"{'Haar visible':>13s}  Haar/pair  noisy/clean pair"
+            f"{'Haar visible':>13s}{extra}  Haar/pair  noisy/clean pair{extra_ratio}"
         )
         for name, rows in [("all", range(len(pairs)))] + [
             (f, [i for i, (n, _, _) in enumerate(pairs) if n.startswith(f)]) for f in families
@@ -258,9 +268,16 @@ def _clutter_report(detector, haar, repeats: int, threads: int) -> None:
                 total = {k: sum(wall[density, k][i] for i in rows) for k in methods}
                 clean_pair = sum(wall["clean", "pair"][i] for i in rows)
                 title = f"{name} ({len(rows)}) " + ("clean" if density == "clean" else "30 %")
+                shot = ""
+                if single_shot:
+                    clean_shot = sum(wall["clean", "1-shot"][i] for i in rows)
+                    shot = (
+                        f"     {total['haar'] / total['1-shot']:6.2f}×"
+                        f"          {total['1-shot'] / clean_shot:6.2f}×"
+                    )
                 print(
                     f"    {title:14s} {' '.join(cells)}  {total['haar'] / total['pair']:6.2f}×"
-                    f"   {total['pair'] / clean_pair:6.2f}×"
+                    f"   {total['pair'] / clean_pair:6.2f}×{shot}"
                 )
 
 
@@ -308,7 +325,12 @@ def main() -> None:
     )
 
     _subnormal_report(detector, frame, args.repeats)
-    _clutter_report(detector, haar, args.repeats, args.threads)
+    from firebot.detection.singleshot import PAIR_CENTRE_WEIGHTS, SingleShotDetector
+
+    single_shot = (
+        SingleShotDetector.load(PAIR_CENTRE_WEIGHTS) if PAIR_CENTRE_WEIGHTS.exists() else None
+    )
+    _clutter_report(detector, haar, args.repeats, args.threads, single_shot)
 
     def plain(img):
         # The plain module calls with a full-level / crop second stage (the code before the

@@ -131,3 +131,12 @@ def test_mining_rounds_and_cosine_step_size():
     assert all(a > b for a, b in zip(steps, steps[1:], strict=False))
     with pytest.raises(ValueError, match="lr_schedule"):
         _step_size(TrainConfig(lr_schedule="linear"), 0.5)
+
+
+def test_every_shipped_network_together_stays_under_5_mb():
+    """Issue 11: the shipped networks, weights and cards, < 5 MB in all."""
+    from firebot.detection.detector import WEIGHTS_DIR
+
+    files = [*WEIGHTS_DIR.glob("*.safetensors"), *WEIGHTS_DIR.glob("*.json")]
+    assert len(files) >= 8
+    assert sum(f.stat().st_size for f in files) < 5_000_000

@@ -62,19 +62,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_out(tr, "output folder (checkpoints, cache, weights)")
     tr.add_argument(
         "--arch",
-        choices=["deep", "paper", "proposal", "box"],
+        choices=["deep", "paper", "proposal", "box", "centre"],
         default="deep",
         help="network: deep (default detector), paper (the paper's exactly), proposal (the "
-        "cascade's first stage) or box (the box refiner; writes box.safetensors)",
+        "cascade's first stage), box (the box refiner; writes box.safetensors) or centre (the "
+        "single-shot thermal detector; writes thermal_centre.safetensors)",
     )
     tr.add_argument(
         "--recipe",
-        choices=["default", "thermal"],
+        choices=["default", "thermal", "pair"],
         default=None,
-        help="training windows: default (every camera) or thermal (the thermal camera's model, "
-        "weights/thermal.safetensors)",
+        help="training data: default (every camera) or thermal (the thermal camera's model, "
+        "weights/thermal.safetensors); with --arch centre: thermal (default, "
+        "thermal_centre.safetensors) or pair (a registered pair, pair_centre.safetensors)",
     )
     tr.add_argument("--epochs", type=int, default=None, help="epochs (default 10)")
+    tr.add_argument(
+        "--steps", type=int, default=None, help="training steps (centre only; default 3000)"
+    )
     tr.add_argument(
         "--threads", type=int, default=None, help="torch CPU threads (default 2; not for box)"
     )
@@ -159,11 +164,54 @@ def run_train_box(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_train_centre(args: argparse.Namespace) -> int:
+    from firebot.detection.training.singleshot import CentreTrainConfig, train_centre
+
+    ignored = [
+        flag
+        for flag, value in vars(args).items()
+        if value is not None
+        and flag
+        in (
+            "epochs", "n_negatives", "lfw_limit", "web_limit", "hard_negatives",
+            "mine_after_epoch", "mine_every", "context_per_photo", "windows_per_epoch",
+            "mine_min_face",
+        )
+    ]  # fmt: skip
+    if ignored:
+        flags = ", ".join("--" + f.replace("_", "-") for f in ignored)
+        raise ValueError(f"{flags} do not apply to --arch centre")
+    if args.recipe == "default":
+        raise ValueError("--arch centre takes --recipe thermal or pair")
+    overrides = {"steps": args.steps, "threads": args.threads, "recipe": args.recipe}
+    config = CentreTrainConfig(**{k: v for k, v in overrides.items() if v is not None})
+    out = Path(args.out)
+    if not args.resume:
+        for name in ("checkpoint.json", "checkpoint.safetensors"):
+            (out / name).unlink(missing_ok=True)
+    path = train_centre(config, out, seed=args.seed, data_root=args.data)
+    from firebot.detection.cnn import load_model
+
+    validation = load_model(path)[1].metrics["validation"]
+    rows = validation.items() if config.recipe == "pair" else [("participants 5-6", validation)]
+    for what, val in rows:
+        print(
+            f"wrote {path}: {what} AP@0.5 {val['ap_iou_0.5']:.3f} (AP@0.3 "
+            f"{val['ap_iou_0.3']:.3f}), precision {val['precision']:.3f} recall "
+            f"{val['recall']:.3f} at {val['threshold']}"
+        )
+    return 0
+
+
 def run_train(args: argparse.Namespace) -> int:
     from firebot.detection.training.train import TrainConfig, train_detector
 
     if args.arch == "box":
         return run_train_box(args)
+    if args.arch == "centre":
+        return run_train_centre(args)
+    if args.steps is not None:
+        raise ValueError("--steps applies to --arch centre only")
 
     overrides = {
         "arch": args.arch,
@@ -249,7 +297,7 @@ def _run_pipeline(pipeline: str, detector, paired, vis, th):
 def run_detect(args: argparse.Namespace) -> int:
     from firebot._io import prepare_out_dir
     from firebot.detection.detector import DetectConfig, Detector, draw_detections
-    from firebot.detection.paired import THERMAL_WEIGHTS, PairedConfig, PairedDetector
+    from firebot.detection.paired import PairedConfig, PairedDetector, thermal_alone_detector
     from firebot.imageio import load_image, save_png
 
     single = args.visible is not None or args.thermal is not None
@@ -267,9 +315,7 @@ def run_detect(args: argparse.Namespace) -> int:
     if args.threshold is not None:
         paired_overrides["score_threshold"] = args.threshold
         paired_overrides["single_threshold"] = args.threshold
-    thermal = None
-    if args.weights is None and THERMAL_WEIGHTS.exists():
-        thermal = Detector.load(THERMAL_WEIGHTS, config)
+    thermal = thermal_alone_detector(config) if args.weights is None else None
     paired = PairedDetector(detector, PairedConfig(**paired_overrides), thermal)
     if single:
         pipeline = resolve_pipeline(

@@ -252,11 +252,82 @@ class BoxCNN(nn.Module):
         return self.head(x).flatten(1)  # (B, 4)
 
 
+@dataclass
+class CentreNetConfig:
+    """A single-shot detector of face centres (CenterNet: Zhou, Wang & Krähenbühl, "Objects as
+    Points", 2019), sized for the 160×120 thermal camera: faces 5–60 px wide."""
+
+    in_channels: int = 1
+    """1: one camera (grey). 2: a registered pair stacked as (visible, thermal)."""
+    channels: tuple[int, int, int, int, int] = (16, 24, 32, 48, 64)
+    """Widths of the stages at strides 2, 2, 4, 8 and 16."""
+    output_stride: int = 4
+    """The heat map's cell, in input pixels."""
+    threshold: float = 0.3
+    """Default score (peak heat) for a reported face; the card's figure was chosen on the
+    validation participants."""
+
+    @property
+    def size_multiple(self) -> int:
+        """Input rows and columns are padded to a multiple of this (the deepest stride)."""
+        return 16
+
+
+def _conv_bn(c_in: int, c_out: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, 3, stride, padding=dilation, dilation=dilation, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
+    )
+
+
+class CentreNet(nn.Module):
+    """Fully convolutional: (B, C, H, W) grey frames in [0, 1] (C = ``in_channels``: one
+    camera, or a registered visible/thermal pair), H and W multiples of 16 →
+    (B, 5, H/4, W/4): face-centre logit, sub-cell centre offset (x, y) and log face size
+    (width, height) in cells. One pass scores every location at every face size in reach;
+    ``detection/singleshot.py`` decodes it. Each frame is standardised first (its mean and
+    spread, per camera), so that the camera's palette and gain do not matter."""
+
+    arch = "centre"
+
+    def __init__(self, config: CentreNetConfig | None = None):
+        super().__init__()
+        self.config = config = config or CentreNetConfig()
+        c2, c2b, c4, c8, c16 = config.channels
+        self.stem = _conv_bn(config.in_channels, c2, stride=2)
+        self.stage2 = _conv_bn(c2, c2b)
+        self.down4 = _conv_bn(c2b, c4, stride=2)
+        self.stage4 = _conv_bn(c4, c4)
+        self.down8 = _conv_bn(c4, c8, stride=2)
+        self.stage8 = _conv_bn(c8, c8)
+        self.down16 = _conv_bn(c8, c16, stride=2)
+        self.context16 = _conv_bn(c16, c16, dilation=2)
+        self.reduce16 = nn.Conv2d(c16, c8, 1)
+        self.merge8 = _conv_bn(c8, c8)
+        self.reduce8 = nn.Conv2d(c8, c4, 1)
+        self.merge4 = _conv_bn(c4, c4)
+        self.head = nn.Sequential(_conv_bn(c4, c4), nn.Conv2d(c4, 5, 1))
+        nn.init.constant_(self.head[1].bias[:1], -2.19)  # CenterNet's prior: heat 0.1
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        mean = x.mean(dim=(2, 3), keepdim=True)
+        spread = x.std(dim=(2, 3), keepdim=True) + 0.05
+        x = (x - mean) / spread
+        f4 = self.stage4(self.down4(self.stage2(self.stem(x))))
+        f8 = self.stage8(self.down8(f4))
+        f16 = self.context16(self.down16(f8))
+        p8 = self.merge8(f8 + F.interpolate(self.reduce16(f16), scale_factor=2.0))
+        p4 = self.merge4(f4 + F.interpolate(self.reduce8(p8), scale_factor=2.0))
+        return self.head(p4)
+
+
 ARCHITECTURES: dict[str, tuple[type, type]] = {
     "paper": (PaperCNN, PaperCNNConfig),
     "deep": (DeepCNN, DeepCNNConfig),
     "proposal": (ProposalCNN, ProposalCNNConfig),
     "box": (BoxCNN, BoxCNNConfig),
+    "centre": (CentreNet, CentreNetConfig),
 }
 
 

@@ -39,8 +39,21 @@ from firebot.detection.boxes import as_boxes, box_iou, nms
 from firebot.detection.detector import WEIGHTS_DIR, Detection, Detector, prepare_frame
 
 THERMAL_WEIGHTS = WEIGHTS_DIR / "thermal.safetensors"
-"""The thermal camera's model (``firebot detector train --recipe thermal``), used for a thermal
-image alone when it ships."""
+"""A window model of the thermal camera (``firebot detector train --recipe thermal``), used for
+a thermal image alone when it ships and the single-shot model below does not."""
+
+
+def thermal_alone_detector(config=None):
+    """The shipped detector for a thermal image alone: the single-shot ``CentreNet``
+    (``singleshot.THERMAL_CENTRE_WEIGHTS``) when it ships, else ``THERMAL_WEIGHTS``, else None
+    (the shared window model). ``config``: a ``DetectConfig`` for a window model."""
+    from firebot.detection.singleshot import THERMAL_CENTRE_WEIGHTS, SingleShotDetector
+
+    if THERMAL_CENTRE_WEIGHTS.exists():
+        return SingleShotDetector.load(THERMAL_CENTRE_WEIGHTS)
+    if THERMAL_WEIGHTS.exists():
+        return Detector.load(THERMAL_WEIGHTS, config)
+    return None
 
 BoxMap = tuple[float, float, float, float]
 """(width ×, height ×, centre x shift / width, centre y shift / height) applied to a box."""
@@ -216,12 +229,13 @@ class PairedDetector:
         self,
         detector: Detector | None = None,
         config: PairedConfig | None = None,
-        thermal_detector: Detector | None = None,
+        thermal_detector=None,
     ):
         self.detector = detector if detector is not None else Detector.load()
         self.config = config or PairedConfig()
         self.thermal_detector = thermal_detector
-        """Used for a thermal image alone (None: ``detector``)."""
+        """Used for a thermal image alone (None: ``detector``): a ``Detector`` or a
+        ``singleshot.SingleShotDetector``."""
 
     @classmethod
     def load(
@@ -229,14 +243,16 @@ class PairedDetector:
     ):
         """``Detector.load(path, **detector_kwargs)`` wrapped in the paired pipeline.
 
-        ``thermal_path``: the model for a thermal image alone; "auto" = the shipped
-        ``thermal.safetensors`` when ``path`` is the shipped default, None = ``path``'s model.
+        ``thermal_path``: the model for a thermal image alone; "auto" = the shipped thermal
+        model (``thermal_alone_detector``) when ``path`` is the shipped default, None =
+        ``path``'s model.
         """
         detector = Detector.load(path, **detector_kwargs)
-        if thermal_path == "auto":
-            thermal_path = THERMAL_WEIGHTS if path is None and THERMAL_WEIGHTS.exists() else None
         thermal = None
-        if thermal_path is not None:
+        if thermal_path == "auto":
+            if path is None:
+                thermal = thermal_alone_detector(detector_kwargs.get("config"))
+        elif thermal_path is not None:
             thermal = Detector.load(thermal_path, **detector_kwargs)
         return cls(detector, config, thermal)
 
@@ -343,6 +359,7 @@ class PairedDetector:
 
 __all__ = [
     "THERMAL_WEIGHTS",
+    "thermal_alone_detector",
     "PairedConfig",
     "PairedDetector",
     "spanning_boxes",

@@ -1,0 +1,189 @@
+"""The single-shot thermal detector: targets, decoding, resumable training, the shipped model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from firebot.detection.cnn import CentreNet, CentreNetConfig, load_model
+from firebot.detection.singleshot import (
+    THERMAL_CENTRE_WEIGHTS,
+    SingleShotDetector,
+    decode,
+    pad_to_multiple,
+)
+from firebot.detection.training.singleshot import (
+    CentreTrainConfig,
+    centre_loss,
+    heat_targets,
+    make_batch,
+    train_centre,
+    training_scenes,
+)
+
+
+def _output_from_targets(boxes: np.ndarray, rows: int, cols: int, stride: int = 4):
+    """The network output that would say exactly these faces (heat logit ±, regression)."""
+    heat, cells, regression = heat_targets(boxes, rows, cols, stride)
+    out = torch.zeros(5, rows // stride, cols // stride)
+    out[0] = torch.where(torch.from_numpy(heat) >= 1.0, 8.0, -8.0)
+    for (i, j), target in zip(cells, regression, strict=True):
+        out[1:, i, j] = torch.from_numpy(target)
+    return out, heat
+
+
+def test_targets_peak_at_each_face_centre_and_decode_back_to_the_boxes():
+    boxes = np.array(
+        [[10.0, 20.0, 22.0, 35.0], [60.0, 8.0, 100.0, 58.0], [130.0, 70.0, 137.0, 79.0]]
+    )
+    out, heat = _output_from_targets(boxes, 96, 144)
+    assert heat.shape == (24, 36) and heat.max() == 1.0 and (heat >= 1.0).sum() == 3
+    # The peak's spread grows with the face: the 40 px face's heat reaches farther.
+    assert heat[8, 20 + 2] > heat[18, 33 + 2]
+    found, scores = decode(out, 4, 0.5)
+    order = np.argsort(found[:, 0])
+    np.testing.assert_allclose(found[order], boxes, atol=1e-4)
+    assert np.all(scores > 0.99)
+
+
+def test_decode_keeps_only_local_maxima_above_the_threshold():
+    out = torch.full((5, 10, 10), -8.0)
+    out[0, 4, 4], out[0, 4, 5], out[0, 8, 1] = 2.0, 1.0, -0.5  # 0.88, 0.73 (not a peak), 0.38
+    boxes, scores = decode(out, 4, 0.3)
+    assert len(boxes) == 2 and set(np.round(scores, 2)) == {0.88, 0.38}
+    assert len(decode(out, 4, 0.5)[0]) == 1
+
+
+def test_centre_net_runs_on_any_padded_size_and_gives_cells_of_four_pixels():
+    model = CentreNet().eval()
+    frame = pad_to_multiple(np.random.default_rng(0).random((121, 161), np.float32), 16)
+    assert frame.shape == (128, 176)
+    with torch.no_grad():
+        out = model(torch.from_numpy(frame)[None, None])
+    assert out.shape == (1, 5, 32, 44)
+
+
+def test_loss_falls_when_the_network_fits_one_batch(shared_data):
+    scenes = training_scenes(shared_data)[:8]
+    cfg = CentreTrainConfig(batch=4, crop_rows=64, crop_cols=80)
+    torch.manual_seed(0)
+    model = CentreNet(CentreNetConfig(channels=(8, 8, 16, 16, 16)))
+    batch = make_batch(scenes, np.random.default_rng(1), cfg, 4)
+    assert batch[0].shape == (4, 1, 64, 80) and len(batch[2]) > 0
+    optimizer = torch.optim.Adam(model.parameters(), 3e-3)
+    first = None
+    for _ in range(25):
+        loss, _parts = centre_loss(model(batch[0]), *batch[1:])
+        first = float(loss) if first is None else first
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert float(loss) < 0.6 * first
+
+
+def test_training_never_reads_the_held_out_participants(shared_data):
+    with pytest.raises(ValueError, match="held out"):
+        training_scenes(shared_data, participants=("1", "5"))
+    names = {len(training_scenes(shared_data))}
+    assert names == {516}  # participants 1-4 only
+
+
+@pytest.mark.slow
+def test_a_stopped_run_resumed_gives_the_same_weights(shared_data, tmp_path):
+    cfg = CentreTrainConfig(steps=4, batch=4, crop_rows=64, crop_cols=80, checkpoint_every=2)
+    net = CentreNetConfig(channels=(8, 8, 16, 16, 16))
+    kwargs = {"seed": 3, "data_root": shared_data, "net_config": net, "progress": False}
+    whole = train_centre(cfg, tmp_path / "whole", **kwargs)
+    train_centre(cfg, tmp_path / "crashed", stop_after=2, **kwargs)
+    assert not (tmp_path / "crashed" / "thermal_centre.safetensors").exists()
+    resumed = train_centre(cfg, tmp_path / "crashed", **kwargs)
+    a, b = load_model(whole)[0].state_dict(), load_model(resumed)[0].state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    card = load_model(resumed)[1]
+    assert card.seed == 3 and card.training["history"][-1]["step"] == 4
+
+
+needs_weights = pytest.mark.skipif(
+    not THERMAL_CENTRE_WEIGHTS.exists(), reason="no shipped thermal_centre.safetensors"
+)
+
+
+@needs_weights
+def test_shipped_model_finds_held_out_participants_faces_with_their_boxes(shared_data):
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
+    from firebot.detection.evaluation.metrics import evaluate_detections
+
+    detector = SingleShotDetector.load()
+    scenes = load_thermal_scenes(shared_data, participants=("5", "6", "group1"), every=12)
+    predictions = []
+    for scene in scenes:
+        found = detector.detect(thermal=scene.thermal, score_threshold=0.05)
+        predictions.append(
+            (np.array([d.box for d in found]).reshape(-1, 4), np.array([d.score for d in found]))
+        )
+    metrics = evaluate_detections(predictions, [s.boxes for s in scenes], 0.5, detector.threshold)
+    assert metrics.ap >= 0.6, metrics
+
+
+@needs_weights
+def test_shipped_model_is_deterministic_and_refuses_visible_images():
+    from skimage import data
+
+    detector = SingleShotDetector.load()
+    grey = data.camera().astype(np.float32) / 255
+    first = detector.detect(thermal=grey, score_threshold=0.05)
+    assert first == detector.detect(thermal=grey, score_threshold=0.05)
+    with pytest.raises(ValueError, match="thermal scenes only"):
+        detector.detect(visible=grey)
+    with pytest.raises(ValueError, match="grey float rows × columns"):
+        detector.detect_frame(np.zeros((4, 5, 3), np.float32))
+    with pytest.raises(ValueError, match="holds a DeepCNN, not a CentreNet"):
+        SingleShotDetector.load(THERMAL_CENTRE_WEIGHTS.with_name("detector.safetensors"))
+
+
+def test_pair_training_frames_use_training_subjects_and_scenes_only(shared_data, monkeypatch):
+    from firebot.detection.evaluation import composites
+    from firebot.detection.training import singleshot
+    from firebot.splits import is_rgbt_val_subject, rgbt_subject
+
+    seen_scenes, seen_faces = [], []
+    real_load, real_make = composites.load_scene_pairs, composites.make_composite_scenes
+
+    def load_spy(names, root=None):
+        seen_scenes.extend(names)
+        return real_load(names, root)
+
+    def make_spy(faces, scenes, config=None, seed=0):
+        seen_faces.extend(f.name for f in faces)
+        return real_make(faces, scenes, config, seed)
+
+    monkeypatch.setattr(composites, "load_scene_pairs", load_spy)
+    monkeypatch.setattr(composites, "make_composite_scenes", make_spy)
+    frames = singleshot.pair_training_frames(shared_data, n_frames=6, seed=0)
+    held_out = set(composites.heldout_scene_names(shared_data)) | {"vifb/labMan"}
+    assert seen_scenes and not set(seen_scenes) & held_out
+    assert seen_faces and not any(is_rgbt_val_subject(rgbt_subject(f)) for f in seen_faces)
+    composite, smoke = frames[:6], frames[6:]
+    assert len(smoke) == 516  # the training participants' thermal scenes, visible flat
+    for pair, boxes in composite:
+        assert pair.shape == (2, 120, 160) and pair.dtype == np.uint8 and len(boxes) >= 1
+        widths = boxes[:, 2] - boxes[:, 0]
+        assert np.all((widths > 6) & (widths < 45))
+    flat = smoke[0][0][0]
+    assert flat.min() == flat.max()
+
+
+@needs_weights
+def test_a_thermal_image_alone_goes_to_the_single_shot_model():
+    from firebot.detection.paired import PairedDetector, thermal_alone_detector
+
+    assert isinstance(thermal_alone_detector(), SingleShotDetector)
+    paired = PairedDetector.load()
+    assert isinstance(paired.thermal_detector, SingleShotDetector)
+    assert (
+        PairedDetector.load(
+            THERMAL_CENTRE_WEIGHTS.with_name("detector.safetensors")
+        ).thermal_detector
+        is None
+    )
