@@ -191,9 +191,12 @@ def test_cli_pipelines(shared_data, clutter_scenes, tmp_path):
     assert main([*args, "--pipeline", "paper", "--out", str(tmp_path / "paper")]) == 0
     from firebot.imageio import load_image
 
-    paired_dets = json.loads((tmp_path / "paired" / "detections.json").read_text())["detections"]
-    expected = PairedDetector().detect(load_image(vis), load_image(th))
-    assert [d["box"] for d in paired_dets] == [e.to_dict()["box"] for e in expected]
+    assert main([*args, "--pipeline", "windows", "--out", str(tmp_path / "windows")]) == 0
+    shipped = PairedDetector.load()
+    for name, method in (("paired", "single-shot"), ("windows", "windows")):
+        found = json.loads((tmp_path / name / "detections.json").read_text())["detections"]
+        expected = shipped.detect(load_image(vis), load_image(th), method=method)
+        assert [d["box"] for d in found] == [e.to_dict()["box"] for e in expected]
     paper = json.loads((tmp_path / "paper" / "detections.json").read_text())["detections"]
     fused = prepare_frame(load_image(vis), load_image(th))
     assert [d["box"] for d in paper] == [
@@ -280,9 +283,9 @@ def _clutter_predictions(paired, scenes):
 @pytest.mark.shared_data
 @pytest.mark.parametrize("noise", [0.0, 0.3])
 def test_paired_beats_the_better_camera_on_clutter(paired, clutter_20, noise):
-    """Acceptance (issue 11): on cluttered 640×480 pairs, paired AP@0.5 >= the best single
-    camera + 0.01, clean and at 30 % salt-and-pepper; the single cameras include each camera's
-    windows with the paired pipeline's own box map."""
+    """On cluttered 640×480 pairs, the windows method's AP@0.5 >= the best single camera +
+    0.01, clean and at 30 % salt-and-pepper; the single cameras include each camera's windows
+    with the paired pipeline's own box map."""
     from firebot.detection.evaluation.metrics import evaluate_detections
 
     scenes = clutter_20[noise]
@@ -303,7 +306,7 @@ def test_default_operating_point_on_clutter(paired, clutter_20):
     predictions = []
     for scene in clutter_20[0.0]:
         found = paired.detect(scene.visible, scene.thermal, min_face=CLUTTER_MIN_FACE)
-        assert all(d.score >= paired.config.score_threshold for d in found)
+        assert all(d.score >= paired.threshold for d in found)
         predictions.append(
             (np.array([d.box for d in found]).reshape(-1, 4), np.array([d.score for d in found]))
         )
@@ -331,3 +334,31 @@ def test_one_blind_camera_still_finds_faces(paired, clutter_20):
             if len(boxes):
                 found += int((box_iou(scene.boxes, boxes).max(axis=1) >= 0.3).sum())
         assert found >= 0.4 * n_faces, (blind, found, n_faces)
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("noise", [0.0, 0.3])
+def test_the_default_pair_detection_beats_the_better_camera_on_clutter(paired, clutter_20, noise):
+    """Acceptance (issue 11): what ``detect`` runs on a pair (the single-shot pair model when
+    it ships) reaches AP@0.5 >= the best single camera + 0.01, clean and at 30 %; the single
+    cameras are the window detector's (as shipped and with the paired box map) and the
+    single-shot thermal model."""
+    from firebot.detection.evaluation.clutter import CLUTTER_MIN_FACE
+    from firebot.detection.evaluation.metrics import evaluate_detections
+
+    scenes = clutter_20[noise]
+    gts = [s.boxes for s in scenes]
+    predictions = _clutter_predictions(paired, scenes)
+    if paired.thermal_detector is not None:
+        predictions["thermal_alone_model"] = [
+            _arrays(paired.detect(thermal=s.thermal, single_threshold=0.05)) for s in scenes
+        ]
+    sweep = {"min_face": CLUTTER_MIN_FACE, "single_shot_threshold": 0.05, "score_threshold": 0.05}
+    default = [_arrays(paired.detect(s.visible, s.thermal, **sweep)) for s in scenes]
+    ap = {k: evaluate_detections(p, gts, 0.5).ap for k, p in predictions.items() if k != "paired"}
+    ap_default = evaluate_detections(default, gts, 0.5).ap
+    assert ap_default >= max(ap.values()) + 0.01, (ap_default, ap)
+
+
+def _arrays(found):
+    return np.array([d.box for d in found]).reshape(-1, 4), np.array([d.score for d in found])

@@ -133,7 +133,12 @@ def test_shipped_model_is_deterministic_and_refuses_visible_images():
     detector = SingleShotDetector.load()
     grey = data.camera().astype(np.float32) / 255
     first = detector.detect(thermal=grey, score_threshold=0.05)
-    assert first == detector.detect(thermal=grey, score_threshold=0.05)
+    assert first and first == detector.detect(thermal=grey, score_threshold=0.05)
+    # The frozen, inference-optimised copy finds what the module itself finds.
+    plain = detector.detect(thermal=grey, score_threshold=0.05, frozen=False)
+    assert len(plain) == len(first)
+    np.testing.assert_allclose([d.box for d in plain], [d.box for d in first], atol=1e-3)
+    np.testing.assert_allclose([d.score for d in plain], [d.score for d in first], atol=1e-5)
     with pytest.raises(ValueError, match="thermal scenes only"):
         detector.detect(visible=grey)
     with pytest.raises(ValueError, match="grey float rows × columns"):

@@ -10,15 +10,16 @@ from pathlib import Path
 from firebot.cli_options import add_out, add_resume, add_seed
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"}
-PIPELINES = ("paired", "paper", "visible", "thermal")
+PIPELINES = ("paired", "windows", "paper", "visible", "thermal")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     det = subparsers.add_parser(
         "detect",
         help="find faces in a visible and/or thermal image (or folders of them)",
-        description="Detect faces. Both images -> the paired pipeline by default (each camera "
-        "searched, boxes merged by weighted box fusion); --pipeline paper fuses the pair first "
+        description="Detect faces. Both images -> the paired pipeline by default (the single-shot "
+        "pair model: one pass over both cameras; --pipeline windows: each camera searched by the "
+        "window detector, boxes merged by weighted box fusion); --pipeline paper fuses the pair first "
         "(the paper's order); either image alone works. Single mode writes DIR/detections.json and DIR/overlay.png; folder mode writes "
         "DIR/<stem>.json per image (pairs matched by file stem).",
     )
@@ -39,14 +40,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--threshold",
         type=float,
         default=None,
-        help="score threshold (default: paired 0.6, one camera the model's 0.5)",
+        help="score threshold (default: each model's own, chosen on validation data)",
     )
     det.add_argument(
         "--pipeline",
         choices=list(PIPELINES),
         default=None,
-        help="paired (default with both images): each camera, then weighted box fusion; "
-        "paper: Kalman-fuse, then detect; visible / thermal: that image only",
+        help="paired (default with both images): the single-shot pair model; windows: each "
+        "camera's window detections, then weighted box fusion; paper: Kalman-fuse, then "
+        "detect; visible / thermal: that image only",
     )
     det.add_argument(
         "--no-refine",
@@ -193,12 +195,11 @@ def run_train_centre(args: argparse.Namespace) -> int:
     from firebot.detection.cnn import load_model
 
     validation = load_model(path)[1].metrics["validation"]
-    rows = validation.items() if config.recipe == "pair" else [("participants 5-6", validation)]
-    for what, val in rows:
+    for what, val in validation.items():
         print(
             f"wrote {path}: {what} AP@0.5 {val['ap_iou_0.5']:.3f} (AP@0.3 "
             f"{val['ap_iou_0.3']:.3f}), precision {val['precision']:.3f} recall "
-            f"{val['recall']:.3f} at {val['threshold']}"
+            f"{val['recall']:.3f} at the chosen threshold {val['threshold']}"
         )
     return 0
 
@@ -268,6 +269,7 @@ def resolve_pipeline(pipeline: str | None, has_visible: bool, has_thermal: bool)
         return "visible" if has_visible else "thermal"
     needs = {
         "paired": (True, True),
+        "windows": (True, True),
         "paper": (True, True),
         "visible": (True, False),
         "thermal": (False, True),
@@ -284,8 +286,9 @@ def _run_pipeline(pipeline: str, detector, paired, vis, th):
     """(detections, the grey frame to draw them on) of one image or pair."""
     from firebot.detection.detector import prepare_frame
 
-    if pipeline == "paired":
-        return paired.detect(vis, th), prepare_frame(visible=vis)
+    if pipeline in ("paired", "windows"):
+        method = "windows" if pipeline == "windows" else "single-shot"
+        return paired.detect(vis, th, method=method), prepare_frame(visible=vis)
     if pipeline == "paper":
         frame = prepare_frame(vis, th)
         return detector.detect_frame(frame), frame
@@ -297,7 +300,12 @@ def _run_pipeline(pipeline: str, detector, paired, vis, th):
 def run_detect(args: argparse.Namespace) -> int:
     from firebot._io import prepare_out_dir
     from firebot.detection.detector import DetectConfig, Detector, draw_detections
-    from firebot.detection.paired import PairedConfig, PairedDetector, thermal_alone_detector
+    from firebot.detection.paired import (
+        PairedConfig,
+        PairedDetector,
+        pair_single_shot,
+        thermal_alone_detector,
+    )
     from firebot.imageio import load_image, save_png
 
     single = args.visible is not None or args.thermal is not None
@@ -315,8 +323,10 @@ def run_detect(args: argparse.Namespace) -> int:
     if args.threshold is not None:
         paired_overrides["score_threshold"] = args.threshold
         paired_overrides["single_threshold"] = args.threshold
+        paired_overrides["single_shot_threshold"] = args.threshold
     thermal = thermal_alone_detector(config) if args.weights is None else None
-    paired = PairedDetector(detector, PairedConfig(**paired_overrides), thermal)
+    single_shot = pair_single_shot() if args.weights is None else None
+    paired = PairedDetector(detector, PairedConfig(**paired_overrides), thermal, single_shot)
     if single:
         pipeline = resolve_pipeline(
             args.pipeline, args.visible is not None, args.thermal is not None

@@ -264,8 +264,8 @@ class CentreNetConfig:
     output_stride: int = 4
     """The heat map's cell, in input pixels."""
     threshold: float = 0.3
-    """Default score (peak heat) for a reported face; the card's figure was chosen on the
-    validation participants."""
+    """Default score (peak heat) for a reported face. Training replaces it by the best-F1
+    threshold on its validation frames (``training.singleshot.validate``)."""
 
     @property
     def size_multiple(self) -> int:

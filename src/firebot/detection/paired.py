@@ -1,4 +1,15 @@
-"""Paired detection: each camera searched on its own, the boxes merged (late fusion).
+"""Paired detection: both cameras read before any decision, never fused pixel by pixel first.
+
+``PairedDetector.detect(visible, thermal)`` runs, by default (``PairedConfig.method``), the
+single-shot pair model when it ships (``singleshot.py``: ``CentreNet`` over the visible and
+registered thermal frames stacked as two channels, one pass per octave, boxes regressed in the
+data's own convention). ``method="windows"`` runs the window detector's late fusion described
+below, which was the default before the single-shot model and stays selectable
+(``firebot detect --pipeline windows``). Both beat the better single camera on the clutter
+benchmark; the single-shot model is the more accurate and 5–9× the faster
+(``benchmarks/RESULTS.md``).
+
+The windows method: each camera searched on its own, the boxes merged (late fusion).
 
 The paper fuses the visible and thermal frames first (Kalman, per pixel) and searches the fused
 frame. On cluttered frames that loses what the detector needs: a fused face is neither a
@@ -43,6 +54,13 @@ THERMAL_WEIGHTS = WEIGHTS_DIR / "thermal.safetensors"
 a thermal image alone when it ships and the single-shot model below does not."""
 
 
+def pair_single_shot():
+    """The shipped single-shot pair model (``singleshot.PAIR_CENTRE_WEIGHTS``), or None."""
+    from firebot.detection.singleshot import PAIR_CENTRE_WEIGHTS, SingleShotDetector
+
+    return SingleShotDetector.load(PAIR_CENTRE_WEIGHTS) if PAIR_CENTRE_WEIGHTS.exists() else None
+
+
 def thermal_alone_detector(config=None):
     """The shipped detector for a thermal image alone: the single-shot ``CentreNet``
     (``singleshot.THERMAL_CENTRE_WEIGHTS``) when it ships, else ``THERMAL_WEIGHTS``, else None
@@ -55,6 +73,7 @@ def thermal_alone_detector(config=None):
         return Detector.load(THERMAL_WEIGHTS, config)
     return None
 
+
 BoxMap = tuple[float, float, float, float]
 """(width ×, height ×, centre x shift / width, centre y shift / height) applied to a box."""
 
@@ -63,6 +82,12 @@ BoxMap = tuple[float, float, float, float]
 class PairedConfig:
     """Late-fusion options (chosen on the clutter set's tuning draw, see the module doc)."""
 
+    method: str = "single-shot"
+    """single-shot: a pair goes to the single-shot pair model (``singleshot.py``: one pass
+    over both cameras stacked) when the detector has one; windows: each camera's window
+    detections merged by weighted box fusion (the options below)."""
+    single_shot_threshold: float | None = None
+    """Threshold of the single-shot pair model; None: its card's (chosen on the tuning draw)."""
     score_threshold: float = 0.6
     """Report fused boxes scoring at least this: the shipped operating point. On the tuning
     draw (all noise levels pooled) the best-F1 threshold is 0.63 and precision stays >= 0.9
@@ -117,6 +142,8 @@ class PairedConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.visible_weight + self.thermal_weight <= 0:
             raise ValueError("at least one camera score weight must be positive")
+        if self.method not in ("single-shot", "windows"):
+            raise ValueError(f"method must be 'single-shot' or 'windows', got {self.method!r}")
         if not 0.0 <= self.lone_weight <= 1.0:
             raise ValueError(f"lone_weight must be in [0, 1], got {self.lone_weight}")
         if not 0.0 < self.wbf_iou <= 1.0:
@@ -230,12 +257,17 @@ class PairedDetector:
         detector: Detector | None = None,
         config: PairedConfig | None = None,
         thermal_detector=None,
+        single_shot=None,
     ):
         self.detector = detector if detector is not None else Detector.load()
         self.config = config or PairedConfig()
         self.thermal_detector = thermal_detector
         """Used for a thermal image alone (None: ``detector``): a ``Detector`` or a
         ``singleshot.SingleShotDetector``."""
+        if single_shot is not None and single_shot.in_channels != 2:
+            raise ValueError("single_shot must be a pair model (two input channels)")
+        self.single_shot = single_shot
+        """The single-shot pair model for a registered pair (None: the windows method)."""
 
     @classmethod
     def load(
@@ -248,13 +280,28 @@ class PairedDetector:
         ``path``'s model.
         """
         detector = Detector.load(path, **detector_kwargs)
-        thermal = None
+        thermal = single_shot = None
         if thermal_path == "auto":
             if path is None:
                 thermal = thermal_alone_detector(detector_kwargs.get("config"))
         elif thermal_path is not None:
             thermal = Detector.load(thermal_path, **detector_kwargs)
-        return cls(detector, config, thermal)
+        if path is None:
+            single_shot = pair_single_shot()
+        return cls(detector, config, thermal, single_shot)
+
+    def uses_single_shot(self, config: PairedConfig | None = None) -> bool:
+        """Whether a registered pair goes to the single-shot pair model."""
+        cfg = config or self.config
+        return self.single_shot is not None and cfg.method == "single-shot"
+
+    @property
+    def threshold(self) -> float:
+        """The score threshold a pair's reported faces pass."""
+        if self.uses_single_shot():
+            chosen = self.config.single_shot_threshold
+            return self.single_shot.threshold if chosen is None else float(chosen)
+        return float(self.config.score_threshold)
 
     def _camera_overrides(self, cfg: PairedConfig) -> dict:
         overrides = {
@@ -342,6 +389,10 @@ class PairedDetector:
             return [d for d, drop in zip(found, spanning, strict=True) if not drop]
         v = prepare_frame(visible=visible)
         t = prepare_frame(thermal=thermal)
+        if self.uses_single_shot(cfg) and v.shape == t.shape:
+            return self.single_shot.detect(
+                v, t, min_face=cfg.min_face, score_threshold=cfg.single_shot_threshold
+            )
         if v.shape != t.shape:
             raise ValueError(
                 f"thermal image size {t.shape[0]}×{t.shape[1]} (rows × columns) does not match "
@@ -355,10 +406,9 @@ class PairedDetector:
         ]
 
 
-
-
 __all__ = [
     "THERMAL_WEIGHTS",
+    "pair_single_shot",
     "thermal_alone_detector",
     "PairedConfig",
     "PairedDetector",

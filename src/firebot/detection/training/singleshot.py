@@ -52,6 +52,9 @@ class CentreTrainConfig:
     blur_probability: float = 0.2
     smoke_probability: float = 0.15
     """Pairs only: the visible channel replaced by a flat haze (smoke hides it)."""
+    thermal_dropout_probability: float = 0.1
+    """Pairs only: the thermal channel flat (glass, a failed sensor), so that the visible
+    camera alone still finds faces."""
     checkpoint_every: int = 250
     threads: int = 2
     mosaic_probability: float = 0.5
@@ -228,6 +231,9 @@ def _augment(frame, boxes, rng, cfg: CentreTrainConfig):
         # Smoke: the visible camera sees a flat haze, the thermal one is unchanged.
         haze = rng.uniform(0.75, 1.0)
         out[0] = out[0] * (1 - haze) + haze * rng.uniform(0.4, 0.9)
+    elif len(out) == 2 and rng.random() < cfg.thermal_dropout_probability:
+        # Glass (opaque to long-wave infrared) or a failed sensor: a flat thermal image.
+        out[1] = np.full_like(out[1], rng.uniform(0.2, 0.8))
     return np.ascontiguousarray(np.stack(out), np.float32), boxes
 
 
@@ -304,20 +310,6 @@ def _checkpoint(out_dir: Path, model, optimizer, step: int, history: list) -> No
     write_json(out_dir / "checkpoint.json", {"step": step, "history": history})
 
 
-def evaluate_centre(model, root=None, participants=VALIDATION_PARTICIPANTS, threshold=None):
-    """``_ap_row`` of a thermal model on ``participants``'s frames (upscaled ×4 as in
-    ``bench_thermal_heldout.py``): AP@0.5, AP@0.3, precision / recall at ``threshold`` (None:
-    the model's) and the best-F1 and precision-0.9 thresholds."""
-    from firebot.detection.evaluation.datasets import load_thermal_scenes
-    from firebot.detection.singleshot import SingleShotDetector
-
-    detector = SingleShotDetector(model.eval())
-    scenes = load_thermal_scenes(root, participants=participants)
-    predictions = _predict(detector, scenes, score_threshold=0.05)
-    thr = detector.threshold if threshold is None else threshold
-    return _ap_row(predictions, [s.boxes for s in scenes], thr)
-
-
 def _ap_row(predictions, truth, threshold) -> dict:
     from firebot.detection.evaluation.metrics import evaluate_detections, operating_points
 
@@ -347,22 +339,48 @@ def _predict(detector, scenes, **overrides):
     return out
 
 
-def evaluate_pair_centre(model, root=None, levels=(0.0, 0.3), min_face: float = 24.0) -> dict:
-    """``_ap_row`` of a pair model on the clutter set's tuning draw (``clutter.TUNING_SEED``:
-    validation subjects in held-out scenes, a draw the benchmark never uses) per noise level."""
-    from firebot.detection.evaluation.clutter import TUNING_SEED, ClutterConfig, load_clutter_sets
+def choose_threshold(predictions, truth) -> float:
+    """The best-F1 score threshold at IoU 0.5 over validation frames, rounded down to 0.01
+    (so that the chosen point's detections are all kept)."""
+    from firebot.detection.evaluation.metrics import operating_points
+
+    best = operating_points(predictions, truth, 0.5)["best_f1"]["threshold"]
+    return float(np.floor(best * 100) / 100)
+
+
+def validate(model, recipe: str = "thermal", root=None) -> tuple[float, dict]:
+    """(threshold, rows): the default threshold chosen on the recipe's validation frames
+    (``choose_threshold``, all of them pooled) and ``_ap_row`` of each validation set at it.
+
+    thermal: participants 5 and 6 (upscaled ×4, as ``bench_thermal_heldout.py``; the group
+    shots are never read). pair: the clutter set's tuning draw (``clutter.TUNING_SEED``,
+    validation subjects in held-out scenes; the benchmark's draw is never read), clean and at
+    30 % salt-and-pepper, searched from 24 px as the benchmark does."""
     from firebot.detection.singleshot import SingleShotDetector
 
     detector = SingleShotDetector(model.eval())
-    sets = load_clutter_sets(root, ClutterConfig(noise_levels=tuple(levels)), seed=TUNING_SEED)
-    return {
-        f"noise_{level:g}": _ap_row(
-            _predict(detector, scenes, score_threshold=0.05, min_face=min_face),
-            [s.boxes for s in scenes],
-            detector.threshold,
+    if recipe == "pair":
+        from firebot.detection.evaluation.clutter import (
+            CLUTTER_MIN_FACE,
+            TUNING_SEED,
+            ClutterConfig,
+            load_clutter_sets,
         )
-        for level, scenes in sets.items()
+
+        drawn = load_clutter_sets(root, ClutterConfig(noise_levels=(0.0, 0.3)), seed=TUNING_SEED)
+        sets = {f"tuning_noise_{level:g}": scenes for level, scenes in drawn.items()}
+        overrides = {"min_face": CLUTTER_MIN_FACE}
+    else:
+        from firebot.detection.evaluation.datasets import load_thermal_scenes
+
+        sets = {"participants_5_6": load_thermal_scenes(root, participants=VALIDATION_PARTICIPANTS)}
+        overrides = {}
+    predictions = {
+        k: _predict(detector, v, score_threshold=0.05, **overrides) for k, v in sets.items()
     }
+    truth = {k: [s.boxes for s in v] for k, v in sets.items()}
+    threshold = choose_threshold(sum(predictions.values(), []), sum(truth.values(), []))
+    return threshold, {k: _ap_row(predictions[k], truth[k], threshold) for k in sets}
 
 
 @flush_denormals()
@@ -441,8 +459,10 @@ def train_centre(
     if bar is not None:
         bar.close()
     model.eval()
+    threshold, rows = validate(model, cfg.recipe, data_root)
+    model.config = dataclasses.replace(model.config, threshold=threshold)
+    metrics = {"validation": rows, "threshold": "best F1 at IoU 0.5, validation frames pooled"}
     if cfg.recipe == "pair":
-        metrics = {"validation": evaluate_pair_centre(model, data_root)}
         data = {
             "train": f"{cfg.pair_frames} composites of the training faces_rgbt subjects in the "
             "training VIFB / TNO pairs (pair_training_frames), and thermal_faces_boxes "
@@ -452,7 +472,6 @@ def train_centre(
         }
         name = "pair_centre.safetensors"
     else:
-        metrics = {"validation": evaluate_centre(model, data_root)}
         data = {
             "train": f"thermal_faces_boxes participants {', '.join(TRAIN_PARTICIPANTS)} (160×120)",
             "validation": "participants 5, 6 (upscaled ×4, as bench_thermal_heldout.py)",
@@ -477,8 +496,8 @@ def train_centre(
 __all__ = [
     "CentreTrainConfig",
     "centre_loss",
-    "evaluate_centre",
-    "evaluate_pair_centre",
+    "choose_threshold",
+    "validate",
     "pair_training_frames",
     "heat_targets",
     "make_batch",
