@@ -73,6 +73,7 @@ def main(argv=None) -> int:
         groups = {"all": range(len(scenes))}
         for part in ("5", "6", "group1"):
             groups[part] = [i for i, s in enumerate(scenes) if s.name.rsplit("_", 1)[0] == part]
+        groups["5+6"] = groups["5"] + groups["6"]  # the validation participants (issue 11)
         for group, idx in groups.items():
             preds = [predictions[i] for i in idx]
             gts = [scenes[i].boxes for i in idx]

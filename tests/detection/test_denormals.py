@@ -35,16 +35,27 @@ def _subnormals_in_file(path) -> int:
     state = load(path.read_bytes())  # the raw tensors, not through load_model
     tiny = torch.finfo(torch.float32).tiny
     total = 0
-    for value in state.values():
-        assert value.dtype == torch.float32
+    for name, value in state.items():
+        if not value.is_floating_point():
+            assert name.endswith("num_batches_tracked"), name  # batch norm's step counter
+            continue
+        assert value.dtype == torch.float32, name
         magnitude = value.abs()
         total += int(((magnitude > 0) & (magnitude < tiny)).sum())
     return total
 
 
-def test_four_networks_are_shipped():
-    """The shipped weights folder holds the detector, proposal, box and paper networks."""
-    assert {p.stem for p in SHIPPED} == {"detector", "proposal", "box", "paper_cnn"}
+def test_every_network_is_shipped():
+    """The shipped weights folder holds the detector, proposal, box and paper networks and
+    the single-shot thermal and pair models."""
+    assert {p.stem for p in SHIPPED} == {
+        "detector",
+        "proposal",
+        "box",
+        "paper_cnn",
+        "thermal_centre",
+        "pair_centre",
+    }
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)

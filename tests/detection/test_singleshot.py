@@ -109,21 +109,38 @@ needs_weights = pytest.mark.skipif(
 )
 
 
-@needs_weights
-def test_shipped_model_finds_held_out_participants_faces_with_their_boxes(shared_data):
-    from firebot.detection.evaluation.datasets import load_thermal_scenes
+def _thermal_ap(detector, scenes) -> float:
     from firebot.detection.evaluation.metrics import evaluate_detections
 
-    detector = SingleShotDetector.load()
-    scenes = load_thermal_scenes(shared_data, participants=("5", "6", "group1"), every=12)
     predictions = []
     for scene in scenes:
         found = detector.detect(thermal=scene.thermal, score_threshold=0.05)
         predictions.append(
             (np.array([d.box for d in found]).reshape(-1, 4), np.array([d.score for d in found]))
         )
-    metrics = evaluate_detections(predictions, [s.boxes for s in scenes], 0.5, detector.threshold)
-    assert metrics.ap >= 0.6, metrics
+    return evaluate_detections(predictions, [s.boxes for s in scenes], 0.5).ap
+
+
+@needs_weights
+def test_shipped_model_finds_validation_participants_faces_with_their_boxes(shared_data):
+    """Acceptance (issue 11): AP@0.5 >= 0.7 on the validation participants' thermal scenes
+    (5 and 6, every third frame here), at the default box convention (the YOLO box)."""
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
+
+    scenes = load_thermal_scenes(shared_data, participants=("5", "6"), every=3)
+    assert _thermal_ap(SingleShotDetector.load(), scenes) >= 0.7
+
+
+@needs_weights
+def test_shipped_model_beats_the_window_model_on_group_shots_it_never_saw(shared_data):
+    """The group shots are read by no training or choice; there the single-shot model is
+    still ahead of the window detector it replaces for thermal images (0.51 vs 0.41 here)."""
+    from firebot.detection.detector import Detector
+    from firebot.detection.evaluation.datasets import load_thermal_scenes
+
+    scenes = load_thermal_scenes(shared_data, participants=("group1",), every=6)
+    single_shot = _thermal_ap(SingleShotDetector.load(), scenes)
+    assert single_shot >= _thermal_ap(Detector.load(), scenes) + 0.05
 
 
 @needs_weights
