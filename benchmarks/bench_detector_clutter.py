@@ -60,6 +60,14 @@ SINGLE_CAMERA = (
 )
 
 
+def single_shot_models() -> dict:
+    """The single-shot pipelines whose weights ship: name → weights path."""
+    from firebot.detection.singleshot import PAIR_CENTRE_WEIGHTS, THERMAL_CENTRE_WEIGHTS
+
+    found = {"thermal_centre": THERMAL_CENTRE_WEIGHTS, "centre_pair": PAIR_CENTRE_WEIGHTS}
+    return {name: path for name, path in found.items() if path.exists()}
+
+
 def _arrays(detections) -> tuple[np.ndarray, np.ndarray]:
     boxes = np.array([d.box for d in detections], np.float64).reshape(-1, 4)
     return boxes, np.array([d.score for d in detections], np.float64)
@@ -146,11 +154,7 @@ def main(argv=None) -> int:
     )
     from firebot.detection.evaluation.metrics import evaluate_detections
     from firebot.detection.paired import PairedDetector
-    from firebot.detection.singleshot import (
-        PAIR_CENTRE_WEIGHTS,
-        THERMAL_CENTRE_WEIGHTS,
-        SingleShotDetector,
-    )
+    from firebot.detection.singleshot import SingleShotDetector
 
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
@@ -168,13 +172,9 @@ def main(argv=None) -> int:
     thresholds["paired"] = paired.config.score_threshold
     thresholds["haar"] = -np.inf
     single_shot = {}
-    for name, path in (
-        ("thermal_centre", THERMAL_CENTRE_WEIGHTS),
-        ("centre_pair", PAIR_CENTRE_WEIGHTS),
-    ):
-        if path.exists():
-            single_shot[name] = SingleShotDetector.load(path)
-            thresholds[name] = single_shot[name].threshold
+    for name, path in single_shot_models().items():
+        single_shot[name] = SingleShotDetector.load(path)
+        thresholds[name] = single_shot[name].threshold
     pipelines = (*PIPELINES[:-1], *single_shot, PIPELINES[-1])
     out = prepare_out_dir(args.out)
 

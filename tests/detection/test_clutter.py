@@ -134,7 +134,8 @@ def test_benchmark_script_writes_its_files(shared_data, tmp_path):
     )
     with open(out / "clutter.csv") as f:
         rows = list(csv.DictReader(f))
-    assert [r["pipeline"] for r in rows] == list(bench.PIPELINES)
+    expected = [*bench.PIPELINES[:-1], *bench.single_shot_models(), bench.PIPELINES[-1]]
+    assert [r["pipeline"] for r in rows] == expected
     assert all(0.0 <= float(r["ap_iou_0.5"]) <= 1.0 for r in rows)
     assert (out / "clutter_ap.png").stat().st_size > 0
     assert {"clutter", "paired", "seed"} <= set(

@@ -83,6 +83,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--steps", type=int, default=None, help="training steps (centre only; default 3000)"
     )
     tr.add_argument(
+        "--thermal-composites",
+        type=int,
+        default=None,
+        help="centre, thermal recipe: add the thermal halves of this many composite pairs "
+        "(other thermal cameras) to the Lepton frames (default 0)",
+    )
+    tr.add_argument(
         "--threads", type=int, default=None, help="torch CPU threads (default 2; not for box)"
     )
     tr.add_argument("--data", default=None, help="shared data folder (default ../shared/data)")
@@ -185,7 +192,12 @@ def run_train_centre(args: argparse.Namespace) -> int:
         raise ValueError(f"{flags} do not apply to --arch centre")
     if args.recipe == "default":
         raise ValueError("--arch centre takes --recipe thermal or pair")
-    overrides = {"steps": args.steps, "threads": args.threads, "recipe": args.recipe}
+    overrides = {
+        "steps": args.steps,
+        "threads": args.threads,
+        "recipe": args.recipe,
+        "thermal_composite_frames": args.thermal_composites,
+    }
     config = CentreTrainConfig(**{k: v for k, v in overrides.items() if v is not None})
     out = Path(args.out)
     if not args.resume:
@@ -211,8 +223,8 @@ def run_train(args: argparse.Namespace) -> int:
         return run_train_box(args)
     if args.arch == "centre":
         return run_train_centre(args)
-    if args.steps is not None:
-        raise ValueError("--steps applies to --arch centre only")
+    if args.steps is not None or args.thermal_composites is not None:
+        raise ValueError("--steps and --thermal-composites apply to --arch centre only")
 
     overrides = {
         "arch": args.arch,

@@ -65,6 +65,9 @@ class CentreTrainConfig:
     composite pairs of ``pair_training_frames`` and the thermal scenes in smoke."""
     pair_frames: int = 1200
     """Composite pairs drawn for the pair recipe."""
+    thermal_composite_frames: int = 0
+    """Thermal recipe: thermal halves of this many composite pairs added to the Lepton frames
+    (0: the Lepton frames only)."""
 
     def __post_init__(self):
         if self.recipe not in ("thermal", "pair"):
@@ -427,6 +430,11 @@ def train_centre(
         scenes = pair_training_frames(data_root, cfg.pair_frames, seed)
     else:
         scenes = training_scenes(data_root)
+        if cfg.thermal_composite_frames:
+            # Other thermal cameras: the composites' thermal halves (Tufts heads, FLIR Vue Pro,
+            # in VIFB / TNO infrared scenes). The Lepton frames alone made a specialist.
+            drawn = pair_training_frames(data_root, cfg.thermal_composite_frames, seed)
+            scenes += [(pair[1], boxes) for pair, boxes in drawn[: cfg.thermal_composite_frames]]
     stride = model.config.output_stride
     bar = None
     if progress:
