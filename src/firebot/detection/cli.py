@@ -204,9 +204,11 @@ def run_train_centre(args: argparse.Namespace) -> int:
         for name in ("checkpoint.json", "checkpoint.safetensors"):
             (out / name).unlink(missing_ok=True)
     path = train_centre(config, out, seed=args.seed, data_root=args.data)
-    from firebot.detection.cnn import load_model
+    import json
 
-    validation = load_model(path)[1].metrics["validation"]
+    from firebot.detection.cnn import card_path
+
+    validation = json.loads(card_path(path).read_text())["metrics"]["validation"]
     for what, val in validation.items():
         print(
             f"wrote {path}: {what} AP@0.5 {val['ap_iou_0.5']:.3f} (AP@0.3 "

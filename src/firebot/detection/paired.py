@@ -390,8 +390,8 @@ class PairedDetector:
         v = prepare_frame(visible=visible)
         t = prepare_frame(thermal=thermal)
         if self.uses_single_shot(cfg) and v.shape == t.shape:
-            return self.single_shot.detect(
-                v, t, min_face=cfg.min_face, score_threshold=cfg.single_shot_threshold
+            return self.single_shot.detect_frame(  # v, t are grey float already
+                np.stack([v, t]), min_face=cfg.min_face, score_threshold=cfg.single_shot_threshold
             )
         if v.shape != t.shape:
             raise ValueError(

@@ -85,10 +85,6 @@ def training_scenes(root=None, participants=TRAIN_PARTICIPANTS):
     return [(s.thermal, s.boxes) for s in scenes]
 
 
-def _overlap(a: np.ndarray, b) -> bool:
-    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
-
-
 def pair_training_frames(root=None, n_frames: int = 1200, seed: int = 0, rows=120, cols=160):
     """Registered (visible, thermal) training pairs with face boxes: (uint8 (2, rows, cols),
     boxes (K, 4) px).
@@ -106,6 +102,7 @@ def pair_training_frames(root=None, n_frames: int = 1200, seed: int = 0, rows=12
     from firebot.detection.evaluation.composites import (
         CompositeConfig,
         ImagePair,
+        _overlaps,
         load_scene_pairs,
         make_composite_scenes,
         paste_face,
@@ -136,7 +133,7 @@ def pair_training_frames(root=None, n_frames: int = 1200, seed: int = 0, rows=12
             sy, sx = (int(rng.integers(0, n - side + 1)) for n in (480, 640))
             y0, x0 = (int(rng.integers(0, n - side + 1)) for n in (480, 640))
             box = np.array([x0, y0, x0 + side, y0 + side], np.float64)
-            if any(_overlap(box, b) for b in scene.meta["pasted_boxes"]):
+            if _overlaps(box, scene.meta["pasted_boxes"]):
                 continue
             patch = ImagePair(
                 "patch", other.visible[sy : sy + side, sx : sx + side],
