@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 from firebot._io import write_csv, write_json  # noqa: E402
 from firebot.detection.boxes import box_iou  # noqa: E402
 from firebot.detection.detector import Detector  # noqa: E402
+from firebot.detection.paired import pair_single_shot, thermal_alone_detector  # noqa: E402
 from firebot.fusion.kalman import kalman_fuse  # noqa: E402
 from firebot.imageio import to_grey_float  # noqa: E402
 from firebot.sim.building import BuildingConfig, build_building, occupancy_grid  # noqa: E402
@@ -50,6 +51,7 @@ REGISTRATION_DISTANCES_M = (1.0, 2.0, 3.0, 4.0)
 DIRECTIONS = 16
 MIN_FACE_PIXELS = 30
 HIT_IOU = 0.3
+MODALITIES = ("visible", "thermal", "fused", "thermal_single_shot", "pair_single_shot")
 
 
 def _parse_seeds(text: str) -> list[int]:
@@ -123,6 +125,8 @@ def _detect_hits(detector, image, truth_box, min_face: float) -> tuple[bool, flo
 
 def run(seeds: list[int], out: Path, min_face: float = 16.0) -> dict:
     detector = Detector.load()
+    pair_model = pair_single_shot()
+    thermal_model = thermal_alone_detector()
     face_rows, registration_rows = [], []
     started = time.perf_counter()
     for seed in seeds:
@@ -181,6 +185,23 @@ def run(seeds: list[int], out: Path, min_face: float = 16.0) -> dict:
                         )
                         face_rows.append({**base, "modality": "thermal", "found": iou >= HIT_IOU,
                                           "iou": iou})  # fmt: skip
+                        if thermal_model is not None:
+                            found = thermal_model.detect(thermal=frame.thermal_display)
+                            boxes = np.array([d.box for d in found]).reshape(-1, 4)
+                            iou = (
+                                float(box_iou(thermal_box[None], boxes)[0].max())
+                                if len(boxes) else 0.0
+                            )  # fmt: skip
+                            face_rows.append({**base, "modality": "thermal_single_shot",
+                                              "found": iou >= HIT_IOU, "iou": iou})  # fmt: skip
+                    if pair_model is not None:
+                        found = pair_model.detect_frame(
+                            np.stack([grey, to_grey_float(pair.thermal_display)]), min_face=min_face
+                        )
+                        boxes = np.array([d.box for d in found]).reshape(-1, 4)
+                        iou = float(box_iou(visible_box[None], boxes)[0].max()) if len(boxes) else 0.0
+                        face_rows.append({**base, "modality": "pair_single_shot",
+                                          "found": iou >= HIT_IOU, "iou": iou})  # fmt: skip
                 if smoke != "none":
                     continue
                 # Registration IoU of the whole survivor at 1–4 m (clear air).
@@ -231,7 +252,7 @@ def run(seeds: list[int], out: Path, min_face: float = 16.0) -> dict:
 def _summarise(face_rows, registration_rows, wall_s: float) -> dict:
     recall = {}
     for smoke in ("none", "dense"):
-        for modality in ("visible", "thermal", "fused"):
+        for modality in MODALITIES:
             rows = [r for r in face_rows if r["smoke"] == smoke and r["modality"] == modality]
             if rows:
                 recall[f"{modality}/{smoke}"] = {
@@ -278,7 +299,7 @@ def main() -> None:
     print("detector recall on faces in view at 1–3 m (IoU ≥ 0.3 with the face plate):")
     print("| modality | clear air | dense smoke |")
     print("|---|---|---|")
-    for modality in ("visible", "thermal", "fused"):
+    for modality in MODALITIES:
         cells = []
         for smoke in ("none", "dense"):
             cell = summary["recall_iou_0_3"].get(f"{modality}/{smoke}")
