@@ -176,7 +176,7 @@ def test_shipped_model_is_deterministic_and_refuses_visible_images():
     assert len(plain) == len(first)
     np.testing.assert_allclose([d.box for d in plain], [d.box for d in first], atol=1e-3)
     np.testing.assert_allclose([d.score for d in plain], [d.score for d in first], atol=1e-5)
-    with pytest.raises(ValueError, match="thermal scenes only"):
+    with pytest.raises(ValueError, match="reads the thermal camera only"):
         detector.detect(visible=grey)
     with pytest.raises(ValueError, match="grey float rows × columns"):
         detector.detect_frame(np.zeros((4, 5, 3), np.float32))
@@ -229,3 +229,62 @@ def test_a_thermal_image_alone_goes_to_the_single_shot_model():
         ).thermal_detector
         is None
     )
+
+
+def test_visible_training_frames_use_training_photos_and_face_free_scenes_only(
+    shared_data, monkeypatch
+):
+    from firebot.detection.training import data, singleshot
+
+    splits = []
+    real_files, real_scenes = data.lfw_files, data.scene_images
+
+    def files_spy(root=None, split="train", limit=None):
+        splits.append(("lfw", split))
+        return real_files(root, split, limit)
+
+    def scenes_spy(root=None, split="train", limit=None):
+        splits.append(("scenes", split))
+        return real_scenes(root, split, limit)
+
+    monkeypatch.setattr(data, "lfw_files", files_spy)
+    monkeypatch.setattr(data, "scene_images", scenes_spy)
+    frames = singleshot.visible_training_frames(shared_data, n_frames=12, seed=0)
+    assert splits == [("lfw", "train"), ("scenes", "train")]
+    low, high = singleshot.VISIBLE_FACE_WIDTH_PX
+    for frame, boxes in frames:
+        assert frame.shape == (240, 320) and frame.dtype == np.uint8 and 1 <= len(boxes) <= 5
+        widths = boxes[:, 2] - boxes[:, 0]
+        assert np.all((widths >= low - 1) & (widths <= high + 1))
+        assert np.all(boxes[:, :2] >= 0) and np.all(boxes[:, 2] <= 320) and np.all(boxes[:, 3] <= 240)
+    again = singleshot.visible_training_frames(shared_data, n_frames=12, seed=0)
+    assert all(np.array_equal(a[0], b[0]) for a, b in zip(frames, again, strict=True))
+    splits.clear()
+    singleshot.visible_training_frames(shared_data, n_frames=2, seed=0, split="val")
+    assert splits == [("lfw", "val"), ("scenes", "val")]
+
+
+def test_a_visible_model_reads_the_visible_camera_and_a_visible_image_alone_goes_to_it():
+    from skimage import data
+
+    from firebot.detection.detector import Detector
+    from firebot.detection.paired import PairedDetector
+
+    torch.manual_seed(0)
+    model = CentreNet(CentreNetConfig(camera="visible", threshold=0.0)).eval()
+    visible = SingleShotDetector(model)
+    assert visible.camera == "visible" and SingleShotDetector(CentreNet().eval()).camera == "thermal"
+    photo = data.astronaut()
+    found = visible.detect(visible=photo)
+    assert found  # threshold 0: every peak of the untrained heat map is a "face"
+    with pytest.raises(ValueError, match="reads the visible camera only"):
+        visible.detect(thermal=photo)
+    with pytest.raises(ValueError, match=r"give a visible image \(visible=\)"):
+        visible.detect()
+    paired = PairedDetector(Detector.load(), visible_detector=visible)
+    alone = {d.box for d in paired.detect(visible=photo)}
+    # the visible model's boxes (those spanning two confident ones dropped), not the windows'
+    assert alone and alone <= {d.box for d in found}
+    assert not alone & {d.box for d in PairedDetector(Detector.load()).detect(visible=photo)}
+    with pytest.raises(ValueError, match="visible_detector must be"):
+        PairedDetector(Detector.load(), visible_detector=SingleShotDetector(CentreNet().eval()))

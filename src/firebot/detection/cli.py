@@ -72,11 +72,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     tr.add_argument(
         "--recipe",
-        choices=["default", "thermal", "pair"],
+        choices=["default", "thermal", "pair", "visible"],
         default=None,
         help="training data: default (every camera) or thermal (the thermal camera's model, "
         "weights/thermal.safetensors); with --arch centre: thermal (default, "
-        "thermal_centre.safetensors) or pair (a registered pair, pair_centre.safetensors)",
+        "thermal_centre.safetensors), pair (a registered pair, pair_centre.safetensors) or "
+        "visible (photographs, visible_centre.safetensors)",
     )
     tr.add_argument("--epochs", type=int, default=None, help="epochs (default 10)")
     tr.add_argument(
@@ -191,7 +192,7 @@ def run_train_centre(args: argparse.Namespace) -> int:
         flags = ", ".join("--" + f.replace("_", "-") for f in ignored)
         raise ValueError(f"{flags} do not apply to --arch centre")
     if args.recipe == "default":
-        raise ValueError("--arch centre takes --recipe thermal or pair")
+        raise ValueError("--arch centre takes --recipe thermal, pair or visible")
     overrides = {
         "steps": args.steps,
         "threads": args.threads,
@@ -319,6 +320,7 @@ def run_detect(args: argparse.Namespace) -> int:
         PairedDetector,
         pair_single_shot,
         thermal_alone_detector,
+        visible_alone_detector,
     )
     from firebot.imageio import load_image, save_png
 
@@ -340,7 +342,10 @@ def run_detect(args: argparse.Namespace) -> int:
         paired_overrides["single_shot_threshold"] = args.threshold
     thermal = thermal_alone_detector(config) if args.weights is None else None
     single_shot = pair_single_shot() if args.weights is None else None
-    paired = PairedDetector(detector, PairedConfig(**paired_overrides), thermal, single_shot)
+    visible = visible_alone_detector() if args.weights is None else None
+    paired = PairedDetector(
+        detector, PairedConfig(**paired_overrides), thermal, single_shot, visible
+    )
     if single:
         pipeline = resolve_pipeline(
             args.pipeline, args.visible is not None, args.thermal is not None

@@ -266,6 +266,8 @@ class CentreNetConfig:
     threshold: float = 0.3
     """Default score (peak heat) for a reported face. Training replaces it by the best-F1
     threshold on its validation frames (``training.singleshot.validate``)."""
+    camera: str = "thermal"
+    """What a one-camera model reads: ``thermal`` or ``visible`` (``pair`` for two channels)."""
 
     @property
     def size_multiple(self) -> int:

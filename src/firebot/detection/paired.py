@@ -61,6 +61,16 @@ def pair_single_shot():
     return SingleShotDetector.load(PAIR_CENTRE_WEIGHTS) if PAIR_CENTRE_WEIGHTS.exists() else None
 
 
+def visible_alone_detector():
+    """The shipped single-shot model of the visible camera alone
+    (``singleshot.VISIBLE_CENTRE_WEIGHTS``), or None (the window detector is used)."""
+    from firebot.detection.singleshot import VISIBLE_CENTRE_WEIGHTS, SingleShotDetector
+
+    if VISIBLE_CENTRE_WEIGHTS.exists():
+        return SingleShotDetector.load(VISIBLE_CENTRE_WEIGHTS)
+    return None
+
+
 def thermal_alone_detector(config=None):
     """The shipped detector for a thermal image alone: the single-shot ``CentreNet``
     (``singleshot.THERMAL_CENTRE_WEIGHTS``) when it ships, else ``THERMAL_WEIGHTS``, else None
@@ -258,6 +268,7 @@ class PairedDetector:
         config: PairedConfig | None = None,
         thermal_detector=None,
         single_shot=None,
+        visible_detector=None,
     ):
         self.detector = detector if detector is not None else Detector.load()
         self.config = config or PairedConfig()
@@ -268,6 +279,10 @@ class PairedDetector:
             raise ValueError("single_shot must be a pair model (two input channels)")
         self.single_shot = single_shot
         """The single-shot pair model for a registered pair (None: the windows method)."""
+        if visible_detector is not None and getattr(visible_detector, "camera", "") != "visible":
+            raise ValueError("visible_detector must be a one-camera model of the visible camera")
+        self.visible_detector = visible_detector
+        """Used for a visible image alone (None: ``detector``): a visible single-shot model."""
 
     @classmethod
     def load(
@@ -280,7 +295,7 @@ class PairedDetector:
         ``path``'s model.
         """
         detector = Detector.load(path, **detector_kwargs)
-        thermal = single_shot = None
+        thermal = single_shot = visible = None
         if thermal_path == "auto":
             if path is None:
                 thermal = thermal_alone_detector(detector_kwargs.get("config"))
@@ -288,7 +303,8 @@ class PairedDetector:
             thermal = Detector.load(thermal_path, **detector_kwargs)
         if path is None:
             single_shot = pair_single_shot()
-        return cls(detector, config, thermal, single_shot)
+            visible = visible_alone_detector()
+        return cls(detector, config, thermal, single_shot, visible)
 
     def uses_single_shot(self, config: PairedConfig | None = None) -> bool:
         """Whether a registered pair goes to the single-shot pair model."""
@@ -377,6 +393,8 @@ class PairedDetector:
             detector = self.detector
             if visible is None and self.thermal_detector is not None:
                 detector = self.thermal_detector
+            elif thermal is None and self.visible_detector is not None:
+                detector = self.visible_detector
             found = detector.detect(visible, thermal, **single)
             if len(found) <= cfg.containment_count:
                 return found
@@ -410,6 +428,7 @@ __all__ = [
     "THERMAL_WEIGHTS",
     "pair_single_shot",
     "thermal_alone_detector",
+    "visible_alone_detector",
     "PairedConfig",
     "PairedDetector",
     "spanning_boxes",

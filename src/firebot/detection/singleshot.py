@@ -34,6 +34,8 @@ THERMAL_CENTRE_WEIGHTS = WEIGHTS_DIR / "thermal_centre.safetensors"
 """The shipped thermal single-shot model (``firebot detector train --arch centre``)."""
 PAIR_CENTRE_WEIGHTS = WEIGHTS_DIR / "pair_centre.safetensors"
 """The shipped single-shot model of a registered pair (``--arch centre --recipe pair``)."""
+VISIBLE_CENTRE_WEIGHTS = WEIGHTS_DIR / "visible_centre.safetensors"
+"""The single-shot model of the visible camera alone (``--arch centre --recipe visible``)."""
 NET_MIN_FACE = 8.0
 """Face width (network input px) that ``min_face`` is mapped to: the smallest training faces
 the network finds reliably."""
@@ -149,6 +151,11 @@ class SingleShotDetector:
     def in_channels(self) -> int:
         return int(self.model.config.in_channels)
 
+    @property
+    def camera(self) -> str:
+        """``thermal`` or ``visible`` for a one-camera model, ``pair`` for a pair model."""
+        return "pair" if self.in_channels == 2 else str(self.model.config.camera)
+
     def detect_frame(self, frame: np.ndarray, **overrides) -> list[Detection]:
         """Faces in a grey float [0, 1] frame (rows × columns) for a one-camera model, or a
         registered (visible, thermal) stack (2, rows, columns) for a pair model."""
@@ -214,19 +221,21 @@ class SingleShotDetector:
         return [Detection(tuple(float(v) for v in boxes[i]), float(scores[i])) for i in idx]
 
     def detect(self, visible=None, thermal=None, **overrides) -> list[Detection]:
-        """Faces in a thermal image (a one-camera model) or a registered visible/thermal pair
+        """Faces in one camera's image (a one-camera model: its ``camera``) or a registered pair
         of equal size (a pair model); any layout ``imageio.to_grey_float`` reads."""
         from firebot.imageio import to_grey_float
 
         if self.in_channels == 1:
-            if visible is not None:
+            camera = self.camera
+            given, other = (thermal, visible) if camera == "thermal" else (visible, thermal)
+            if other is not None:
                 raise ValueError(
-                    "this single-shot model was trained on thermal scenes only; give thermal=, "
-                    "and use Detector or PairedDetector for visible images"
+                    f"this single-shot model reads the {camera} camera only; give {camera}=, "
+                    "and use PairedDetector for a pair"
                 )
-            if thermal is None:
-                raise ValueError("give a thermal image")
-            return self.detect_frame(to_grey_float(thermal, name="thermal image"), **overrides)
+            if given is None:
+                raise ValueError(f"give a {camera} image ({camera}=)")
+            return self.detect_frame(to_grey_float(given, name=f"{camera} image"), **overrides)
         if visible is None or thermal is None:
             raise ValueError(
                 "this single-shot model reads a registered pair: give visible= and thermal="

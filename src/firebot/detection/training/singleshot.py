@@ -32,6 +32,12 @@ from firebot.seeding import check_seed
 TRAIN_PARTICIPANTS = ("1", "2", "3", "4")
 """``splits.THERMAL_TRAIN_PARTICIPANTS`` as file prefixes."""
 VALIDATION_PARTICIPANTS = ("5", "6")
+RECIPES = ("thermal", "pair", "visible")
+WEIGHT_NAMES = {
+    "thermal": "thermal_centre.safetensors",
+    "pair": "pair_centre.safetensors",
+    "visible": "visible_centre.safetensors",
+}
 """Used to choose the threshold and report the card's figures (issue 11: develop on 5–6)."""
 
 
@@ -62,16 +68,23 @@ class CentreTrainConfig:
     (several smaller people in one view, as in the held-out group shots; YOLOv4's mosaic)."""
     recipe: str = "thermal"
     """thermal: one camera, the thermal scenes. pair: two channels (visible, thermal), the
-    composite pairs of ``pair_training_frames`` and the thermal scenes in smoke."""
+    composite pairs of ``pair_training_frames`` and the thermal scenes in smoke. visible: one
+    camera, real photographs of people in real scenes (``visible_training_frames``)."""
     pair_frames: int = 1200
     """Composite pairs drawn for the pair recipe."""
     thermal_composite_frames: int = 0
     """Thermal recipe: thermal halves of this many composite pairs added to the Lepton frames
     (0: the Lepton frames only)."""
+    visible_frames: int = 2400
+    """Visible recipe: scenes drawn by ``visible_training_frames``."""
 
     def __post_init__(self):
-        if self.recipe not in ("thermal", "pair"):
-            raise ValueError(f"recipe must be 'thermal' or 'pair', got {self.recipe!r}")
+        if self.recipe not in RECIPES:
+            raise ValueError(f"recipe must be one of {', '.join(RECIPES)}, got {self.recipe!r}")
+
+    @property
+    def in_channels(self) -> int:
+        return 2 if self.recipe == "pair" else 1
 
 
 def training_scenes(root=None, participants=TRAIN_PARTICIPANTS):
@@ -158,6 +171,101 @@ def pair_training_frames(root=None, n_frames: int = 1200, seed: int = 0, rows=12
     return out
 
 
+VISIBLE_VALIDATION_FRAMES = 200
+VISIBLE_FACE_WIDTH_PX = (12.0, 140.0)
+"""Face widths (``lfw_face_box``) pasted into a ``visible_training_frames`` scene, px."""
+
+
+def visible_training_frames(
+    root=None, n_frames: int = 2400, seed: int = 0, split: str = "train", rows=240, cols=320
+):
+    """Real photographs of people at scene scale: (uint8 (rows, cols), face boxes (K, 4) px).
+
+    Each frame is a crop of a face-free scene of ``split`` (``data.scene_images``: VIFB and TNO
+    visible, infrared and fused, scikit-image's sample scenes; the held-out scenes for "val")
+    with 1–5 faces_lfw photos of ``split`` pasted in, faces 12–140 px wide, their box the
+    window detector's ``lfw_face_box`` (forehead to chin, ear to ear: dlib's and Haar's box).
+    A pasted LFW photo brings its person's hair, shoulders, clothes and backdrop, the context a
+    real photograph puts round a face. Half of the photos are feathered, half pasted hard; 0–3
+    crops of other scenes are pasted alike, so that a pasted rectangle is not what makes a
+    face."""
+    import cv2
+
+    from firebot.detection.evaluation.composites import feather_mask
+    from firebot.detection.training.data import _grey, lfw_face_box, lfw_files, scene_images
+
+    photos = lfw_files(root, split)
+    scenes = [img for img, _name, exclude in scene_images(root, split) if exclude is None]
+    if not photos or not scenes:
+        raise FileNotFoundError(
+            f"no faces_lfw photos or face-free scenes of split {split!r} under the shared data"
+        )
+    rng = np.random.default_rng([seed, 3, 0 if split == "train" else 1])
+    order = rng.permutation(len(photos))
+    used = 0
+
+    def background():
+        scene = scenes[int(rng.integers(len(scenes)))]
+        k = max(rows / scene.shape[0], cols / scene.shape[1]) * float(rng.uniform(1.0, 2.0))
+        big = cv2.resize(scene, None, fx=k, fy=k, interpolation=cv2.INTER_AREA if k < 1 else
+                         cv2.INTER_LINEAR)  # fmt: skip
+        y0 = int(rng.integers(0, big.shape[0] - rows + 1))
+        x0 = int(rng.integers(0, big.shape[1] - cols + 1))
+        return np.ascontiguousarray(big[y0 : y0 + rows, x0 : x0 + cols], np.float32)
+
+    def paste(canvas, tile, x0, y0):
+        side = tile.shape[0]
+        alpha = feather_mask(side, 0.12 * side) if rng.random() < 0.5 else 1.0
+        region = canvas[y0 : y0 + side, x0 : x0 + side]
+        canvas[y0 : y0 + side, x0 : x0 + side] = alpha * tile + (1 - alpha) * region
+
+    def place(side, taken):
+        for _ in range(30):
+            x0 = int(rng.integers(0, cols - side + 1))
+            y0 = int(rng.integers(0, rows - side + 1))
+            box = np.array([x0, y0, x0 + side, y0 + side], np.float64)
+            if all(
+                min(box[2], o[2]) - max(box[0], o[0]) <= 0
+                or min(box[3], o[3]) - max(box[1], o[1]) <= 0
+                for o in taken
+            ):
+                return x0, y0, box
+        return None
+
+    out = []
+    for _ in range(n_frames):
+        canvas = background()
+        taken, boxes = [], []
+        for _ in range(int(rng.integers(1, 6))):
+            face_w = float(np.exp(rng.uniform(*np.log(VISIBLE_FACE_WIDTH_PX))))
+            photo = _grey(photos[order[used % len(order)]])
+            used += 1
+            face = lfw_face_box(photo.shape)
+            side = min(rows, int(round(face_w * photo.shape[1] / (face[2] - face[0]))))
+            spot = place(side, taken)
+            if spot is None:
+                continue
+            x0, y0, box = spot
+            tile = cv2.resize(photo, (side, side), interpolation=cv2.INTER_AREA)
+            paste(canvas, tile, x0, y0)
+            taken.append(box)
+            k = side / photo.shape[1]
+            boxes.append([x0 + face[0] * k, y0 + face[1] * k, x0 + face[2] * k, y0 + face[3] * k])
+        for _ in range(int(rng.integers(0, 4))):
+            side = int(rng.integers(20, rows // 2))
+            spot = place(side, taken)
+            if spot is None:
+                continue
+            x0, y0, box = spot
+            other = background()
+            sy, sx = int(rng.integers(0, rows - side + 1)), int(rng.integers(0, cols - side + 1))
+            paste(canvas, other[sy : sy + side, sx : sx + side], x0, y0)
+            taken.append(box)
+        frame = np.round(np.clip(canvas, 0, 1) * 255).astype(np.uint8)
+        out.append((frame, np.array(boxes, np.float64).reshape(-1, 4)))
+    return out
+
+
 def heat_targets(boxes: np.ndarray, rows: int, cols: int, stride: int):
     """CenterNet targets on the (rows/stride, cols/stride) grid of one crop:
     heat (h, w) in [0, 1], and for each face (K,): centre cell (i, j), offset (dx, dy), log size
@@ -219,7 +327,9 @@ def _augment(frame, boxes, rng, cfg: CentreTrainConfig):
     out = []
     for channel in canvas:
         channel = np.clip(channel, 0.0, 1.0) ** float(np.exp(rng.uniform(*np.log(cfg.gamma_range))))
-        if rng.random() < cfg.invert_probability:
+        # a photograph's faces are never negatives; a thermal palette may be (black-hot)
+        invert = cfg.invert_probability if cfg.recipe != "visible" else 0.0
+        if rng.random() < invert:
             channel = 1.0 - channel
         channel = channel * rng.uniform(0.7, 1.3) + rng.uniform(-0.15, 0.15)
         if rng.random() < cfg.blur_probability:
@@ -353,13 +463,25 @@ def validate(model, recipe: str = "thermal", root=None) -> tuple[float, dict]:
     (``choose_threshold``, all of them pooled) and ``_ap_row`` of each validation set at it.
 
     thermal: participants 5 and 6 (upscaled ×4, as ``bench_thermal_heldout.py``; the group
-    shots are never read). pair: the clutter set's tuning draw (``clutter.TUNING_SEED``,
+    shots are never read). visible: ``VISIBLE_VALIDATION_FRAMES`` scenes of the validation
+    faces_lfw photos in the held-out scenes (``visible_training_frames(split="val")``). pair: the clutter set's tuning draw (``clutter.TUNING_SEED``,
     validation subjects in held-out scenes; the benchmark's draw is never read), clean and at
     30 % salt-and-pepper, searched from 24 px as the benchmark does."""
     from firebot.detection.singleshot import SingleShotDetector
 
     detector = SingleShotDetector(model.eval())
-    if recipe == "pair":
+    if recipe == "visible":
+        from firebot.detection.evaluation.datasets import BoxedScene
+
+        drawn = visible_training_frames(root, VISIBLE_VALIDATION_FRAMES, 0, split="val")
+        sets = {
+            "lfw_val_in_heldout_scenes": [
+                BoxedScene(f"val/{i}", boxes, visible=frame.astype(np.float32) / 255)
+                for i, (frame, boxes) in enumerate(drawn)
+            ]
+        }
+        overrides = {"min_face": VISIBLE_FACE_WIDTH_PX[0]}
+    elif recipe == "pair":
         from firebot.detection.evaluation.clutter import (
             CLUTTER_MIN_FACE,
             TUNING_SEED,
@@ -393,7 +515,7 @@ def train_centre(
     progress: bool = True,
     stop_after: int | None = None,
 ) -> Path:
-    """Train ``CentreNet`` and write ``out_dir/thermal_centre.safetensors`` with its card.
+    """Train ``CentreNet`` and write ``out_dir/<WEIGHT_NAMES[recipe]>`` with its card.
 
     Resumes from ``out_dir/checkpoint.*`` when present. ``stop_after`` ends the run after that
     many steps in total without writing the model (a stand-in for a crash, for the tests)."""
@@ -403,12 +525,12 @@ def train_centre(
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
+    camera = {"pair": "pair", "visible": "visible"}.get(cfg.recipe, "thermal")
     if net_config is None:
-        net_config = CentreNetConfig(in_channels=2 if cfg.recipe == "pair" else 1)
-    if net_config.in_channels != (2 if cfg.recipe == "pair" else 1):
-        raise ValueError(
-            f"the {cfg.recipe} recipe needs in_channels {2 if cfg.recipe == 'pair' else 1}"
-        )
+        net_config = CentreNetConfig(in_channels=cfg.in_channels, camera=camera)
+    if net_config.in_channels != cfg.in_channels:
+        raise ValueError(f"the {cfg.recipe} recipe needs in_channels {cfg.in_channels}")
+    net_config = dataclasses.replace(net_config, camera=camera)
     model = CentreNet(net_config)
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
@@ -425,6 +547,8 @@ def train_centre(
         start, history = int(state["step"]), list(state["history"])
     if cfg.recipe == "pair":
         scenes = pair_training_frames(data_root, cfg.pair_frames, seed)
+    elif cfg.recipe == "visible":
+        scenes = visible_training_frames(data_root, cfg.visible_frames, seed)
     else:
         scenes = training_scenes(data_root)
         if cfg.thermal_composite_frames:
@@ -475,14 +599,22 @@ def train_centre(
             "validation": "the clutter set's tuning draw (seed 1), clean and 30 % noise",
             "never_read": "the clutter benchmark's draw (seed 0)",
         }
-        name = "pair_centre.safetensors"
+    elif cfg.recipe == "visible":
+        data = {
+            "train": f"{cfg.visible_frames} scenes: faces_lfw training photos (every photo whose "
+            "sorted index % 10 != 0) pasted into the training VIFB / TNO scenes and "
+            "scikit-image's face-free samples (visible_training_frames)",
+            "validation": f"{VISIBLE_VALIDATION_FRAMES} scenes of the validation faces_lfw "
+            "photos in the held-out VIFB / TNO scenes",
+            "never_read": "faces_boxes_dlib (the real photographs the bar is measured on)",
+        }
     else:
         data = {
             "train": f"thermal_faces_boxes participants {', '.join(TRAIN_PARTICIPANTS)} (160×120)",
             "validation": "participants 5, 6 (upscaled ×4, as bench_thermal_heldout.py)",
             "never_read": "group1 shots",
         }
-        name = "thermal_centre.safetensors"
+    name = WEIGHT_NAMES[cfg.recipe]
     card = ModelCard(
         arch=CentreNet.arch,
         config=dataclasses.asdict(model.config),
@@ -504,6 +636,7 @@ __all__ = [
     "choose_threshold",
     "validate",
     "pair_training_frames",
+    "visible_training_frames",
     "heat_targets",
     "make_batch",
     "train_centre",
