@@ -15,6 +15,8 @@ thermal registered), clean and at 10/20/30/40 % salt-and-pepper, and runs on eve
   as the paired pipeline maps them (its box calibration without the fusion);
 - ``thermal_centre``: the single-shot thermal model (``singleshot.THERMAL_CENTRE_WEIGHTS``) on
   the thermal image, when it ships;
+- ``visible_centre``: the single-shot visible model (``singleshot.VISIBLE_CENTRE_WEIGHTS``) on
+  the visible image, when it ships;
 - ``centre_pair``: the single-shot pair model (``singleshot.PAIR_CENTRE_WEIGHTS``: one pass
   over the stacked visible and thermal images per octave), when it ships;
 - ``haar``: OpenCV's Haar cascade on the visible image (24 px minimum, OpenCV's defaults).
@@ -57,14 +59,23 @@ SINGLE_CAMERA = (
     "visible_mapped",
     "thermal_mapped",
     "thermal_centre",
+    "visible_centre",
 )
 
 
 def single_shot_models() -> dict:
     """The single-shot pipelines whose weights ship: name → weights path."""
-    from firebot.detection.singleshot import PAIR_CENTRE_WEIGHTS, THERMAL_CENTRE_WEIGHTS
+    from firebot.detection.singleshot import (
+        PAIR_CENTRE_WEIGHTS,
+        THERMAL_CENTRE_WEIGHTS,
+        VISIBLE_CENTRE_WEIGHTS,
+    )
 
-    found = {"thermal_centre": THERMAL_CENTRE_WEIGHTS, "centre_pair": PAIR_CENTRE_WEIGHTS}
+    found = {
+        "thermal_centre": THERMAL_CENTRE_WEIGHTS,
+        "visible_centre": VISIBLE_CENTRE_WEIGHTS,
+        "centre_pair": PAIR_CENTRE_WEIGHTS,
+    }
     return {name: path for name, path in found.items() if path.exists()}
 
 
@@ -115,10 +126,10 @@ def run_frame(paired, haar, scene, min_face: float, sweep: float, single_shot=No
         seconds[name] = seconds["paired"]
     for name, model in (single_shot or {}).items():
         start = time.perf_counter()
-        pair = name == "centre_pair"
+        camera = model.camera  # thermal, visible or pair
         found = model.detect(
-            visible=scene.visible if pair else None,
-            thermal=scene.thermal,
+            visible=scene.visible if camera != "thermal" else None,
+            thermal=scene.thermal if camera != "visible" else None,
             score_threshold=sweep,
             min_face=min_face,
         )

@@ -41,6 +41,9 @@ def main(argv=None) -> int:
 
     from firebot._io import prepare_out_dir, write_csv, write_json
     from firebot.detection.boxes import box_iou
+    import json
+
+    from firebot.detection.cnn import card_path
     from firebot.detection.detector import Detector
     from firebot.detection.evaluation.datasets import load_thermal_scenes
     from firebot.detection.evaluation.metrics import evaluate_detections
@@ -54,6 +57,11 @@ def main(argv=None) -> int:
     for name in args.models.split(","):
         if name == "centre":
             detector = SingleShotDetector.load()
+        elif (
+            name.endswith(".safetensors")
+            and json.loads(card_path(name).read_text()).get("arch") == "centre"
+        ):
+            detector = SingleShotDetector.load(name)  # a single-shot model of one's own
         else:
             detector = Detector.load({"default": None, "thermal": THERMAL_WEIGHTS}.get(name, name))
         overrides = {"score_threshold": 0.05}

@@ -123,13 +123,14 @@ def _thermal_ap(detector, scenes) -> float:
 
 @needs_weights
 def test_shipped_model_finds_validation_participants_faces_with_their_boxes(shared_data):
-    """Participants 5 and 6 (every third frame here), at the default box convention (the YOLO
-    box): far ahead of the window detector (0.41 on these frames). Issue 11 asks >= 0.7 on all
-    their frames; the shipped model has 0.692 there, not met (benchmarks/RESULTS.md)."""
+    """Issue 11's bar: AP@0.5 >= 0.7 on every frame of participants 5 and 6 (never trained
+    on), at the default box convention (the YOLO box); the window detector scores 0.41 there.
+    The shipped model has 0.777 (benchmarks/RESULTS.md, "Thermal alone")."""
     from firebot.detection.evaluation.datasets import load_thermal_scenes
 
-    scenes = load_thermal_scenes(shared_data, participants=("5", "6"), every=3)
-    assert _thermal_ap(SingleShotDetector.load(), scenes) >= 0.6
+    scenes = load_thermal_scenes(shared_data, participants=("5", "6"))
+    assert len(scenes) == 301
+    assert _thermal_ap(SingleShotDetector.load(), scenes) >= 0.7
 
 
 @needs_weights

@@ -186,9 +186,10 @@ def visible_training_frames(
     with 1–5 faces_lfw photos of ``split`` pasted in, faces 12–140 px wide, their box the
     window detector's ``lfw_face_box`` (forehead to chin, ear to ear: dlib's and Haar's box).
     A pasted LFW photo brings its person's hair, shoulders, clothes and backdrop, the context a
-    real photograph puts round a face. Half of the photos are feathered, half pasted hard; 0–3
-    crops of other scenes are pasted alike, so that a pasted rectangle is not what makes a
-    face."""
+    real photograph puts round a face. 40 % of the photos are blended in through a soft
+    ellipse round the head (no edge of the photo is left), 30 % feathered and 30 % pasted hard;
+    0–3 crops of other scenes are pasted alike, so that neither a rectangle nor an ellipse is
+    what makes a face."""
     import cv2
 
     from firebot.detection.evaluation.composites import feather_mask
@@ -213,9 +214,24 @@ def visible_training_frames(
         x0 = int(rng.integers(0, big.shape[1] - cols + 1))
         return np.ascontiguousarray(big[y0 : y0 + rows, x0 : x0 + cols], np.float32)
 
+    yy, xx = np.mgrid[0:1:1j * 64, 0:1:1j * 64]
+
+    def head_mask(side):
+        # an ellipse round the face box and the hair (lfw_face_box: 0.61 × 0.66 of the photo,
+        # centred a little low), soft at its rim: no rectangle is left to give the face away
+        r = np.hypot((xx - 0.5) / 0.42, (yy - 0.47) / 0.5)
+        mask = np.clip((1.0 - r) / 0.2, 0.0, 1.0).astype(np.float32)
+        return cv2.resize(mask, (side, side), interpolation=cv2.INTER_LINEAR)
+
     def paste(canvas, tile, x0, y0):
         side = tile.shape[0]
-        alpha = feather_mask(side, 0.12 * side) if rng.random() < 0.5 else 1.0
+        mode = rng.random()
+        if mode < 0.4:
+            alpha = head_mask(side)
+        elif mode < 0.7:
+            alpha = feather_mask(side, 0.12 * side)
+        else:
+            alpha = 1.0
         region = canvas[y0 : y0 + side, x0 : x0 + side]
         canvas[y0 : y0 + side, x0 : x0 + side] = alpha * tile + (1 - alpha) * region
 
