@@ -37,12 +37,12 @@ def main(argv=None) -> int:
     parser.add_argument("--min-face", type=float, default=None, help="default: the detector's")
     args = parser.parse_args(argv)
 
+    import json
+
     import torch
 
     from firebot._io import prepare_out_dir, write_csv, write_json
     from firebot.detection.boxes import box_iou
-    import json
-
     from firebot.detection.cnn import card_path
     from firebot.detection.detector import Detector
     from firebot.detection.evaluation.datasets import load_thermal_scenes
