@@ -77,6 +77,8 @@ class CentreTrainConfig:
     (0: the Lepton frames only)."""
     visible_frames: int = 2400
     """Visible recipe: scenes drawn by ``visible_training_frames``."""
+    visible_ellipse_fraction: float = 0.0
+    """Visible recipe: share of the photos blended in through an ellipse round the head."""
 
     def __post_init__(self):
         if self.recipe not in RECIPES:
@@ -177,7 +179,13 @@ VISIBLE_FACE_WIDTH_PX = (12.0, 140.0)
 
 
 def visible_training_frames(
-    root=None, n_frames: int = 2400, seed: int = 0, split: str = "train", rows=240, cols=320
+    root=None,
+    n_frames: int = 2400,
+    seed: int = 0,
+    split: str = "train",
+    rows=240,
+    cols=320,
+    ellipse_fraction: float = 0.0,
 ):
     """Real photographs of people at scene scale: (uint8 (rows, cols), face boxes (K, 4) px).
 
@@ -186,10 +194,10 @@ def visible_training_frames(
     with 1–5 faces_lfw photos of ``split`` pasted in, faces 12–140 px wide, their box the
     window detector's ``lfw_face_box`` (forehead to chin, ear to ear: dlib's and Haar's box).
     A pasted LFW photo brings its person's hair, shoulders, clothes and backdrop, the context a
-    real photograph puts round a face. 40 % of the photos are blended in through a soft
-    ellipse round the head (no edge of the photo is left), 30 % feathered and 30 % pasted hard;
-    0–3 crops of other scenes are pasted alike, so that neither a rectangle nor an ellipse is
-    what makes a face."""
+    real photograph puts round a face. ``ellipse_fraction`` of the photos are blended in
+    through a soft ellipse round the head (no edge of the photo is left), the rest half
+    feathered, half pasted hard; 0–3 crops of other scenes are pasted alike, so that a pasted
+    shape is not what makes a face. (0.4 was tried: worse on real photos, RESULTS.md.)"""
     import cv2
 
     from firebot.detection.evaluation.composites import feather_mask
@@ -226,9 +234,9 @@ def visible_training_frames(
     def paste(canvas, tile, x0, y0):
         side = tile.shape[0]
         mode = rng.random()
-        if mode < 0.4:
+        if mode < ellipse_fraction:
             alpha = head_mask(side)
-        elif mode < 0.7:
+        elif mode < ellipse_fraction + (1 - ellipse_fraction) / 2:
             alpha = feather_mask(side, 0.12 * side)
         else:
             alpha = 1.0
@@ -564,7 +572,9 @@ def train_centre(
     if cfg.recipe == "pair":
         scenes = pair_training_frames(data_root, cfg.pair_frames, seed)
     elif cfg.recipe == "visible":
-        scenes = visible_training_frames(data_root, cfg.visible_frames, seed)
+        scenes = visible_training_frames(
+            data_root, cfg.visible_frames, seed, ellipse_fraction=cfg.visible_ellipse_fraction
+        )
     else:
         scenes = training_scenes(data_root)
         if cfg.thermal_composite_frames:
