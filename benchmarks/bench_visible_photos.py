@@ -40,7 +40,7 @@ def main(argv=None) -> int:
 
     from firebot._io import prepare_out_dir, write_csv, write_json
     from firebot.detection.detector import Detector
-    from firebot.detection.evaluation.datasets import BoxedScene, load_dlib_scenes
+    from firebot.detection.evaluation.datasets import load_dlib_scenes
     from firebot.detection.evaluation.methods import HaarCascadeConfig, haar_method
     from firebot.detection.evaluation.metrics import evaluate_detections
     from firebot.detection.singleshot import VISIBLE_CENTRE_WEIGHTS, SingleShotDetector
@@ -48,16 +48,9 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     sets = {"dlib": load_dlib_scenes(args.data)}
     if not args.no_lfw_val:
-        from firebot.detection.training.singleshot import (
-            VISIBLE_VALIDATION_FRAMES,
-            visible_training_frames,
-        )
+        from firebot.detection.training.singleshot import visible_validation_scenes
 
-        drawn = visible_training_frames(args.data, VISIBLE_VALIDATION_FRAMES, 0, split="val")
-        sets["lfw_val"] = [
-            BoxedScene(f"val/{i}", boxes, visible=frame.astype(np.float32) / 255)
-            for i, (frame, boxes) in enumerate(drawn)
-        ]
+        sets["lfw_val"] = visible_validation_scenes(args.data)
     weights = args.weights or VISIBLE_CENTRE_WEIGHTS
     methods = {}
     window = Detector.load()

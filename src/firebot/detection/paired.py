@@ -54,31 +54,36 @@ THERMAL_WEIGHTS = WEIGHTS_DIR / "thermal.safetensors"
 a thermal image alone when it ships and the single-shot model below does not."""
 
 
+def _shipped_single_shot(path):
+    """The single-shot model at ``path`` when it ships, else None."""
+    from firebot.detection.singleshot import SingleShotDetector
+
+    return SingleShotDetector.load(path) if path.exists() else None
+
+
 def pair_single_shot():
     """The shipped single-shot pair model (``singleshot.PAIR_CENTRE_WEIGHTS``), or None."""
-    from firebot.detection.singleshot import PAIR_CENTRE_WEIGHTS, SingleShotDetector
+    from firebot.detection.singleshot import PAIR_CENTRE_WEIGHTS
 
-    return SingleShotDetector.load(PAIR_CENTRE_WEIGHTS) if PAIR_CENTRE_WEIGHTS.exists() else None
+    return _shipped_single_shot(PAIR_CENTRE_WEIGHTS)
 
 
 def visible_alone_detector():
     """The shipped single-shot model of the visible camera alone
     (``singleshot.VISIBLE_CENTRE_WEIGHTS``), or None (the window detector is used)."""
-    from firebot.detection.singleshot import VISIBLE_CENTRE_WEIGHTS, SingleShotDetector
+    from firebot.detection.singleshot import VISIBLE_CENTRE_WEIGHTS
 
-    if VISIBLE_CENTRE_WEIGHTS.exists():
-        return SingleShotDetector.load(VISIBLE_CENTRE_WEIGHTS)
-    return None
+    return _shipped_single_shot(VISIBLE_CENTRE_WEIGHTS)
 
 
 def thermal_alone_detector(config=None):
     """The shipped detector for a thermal image alone: the single-shot ``CentreNet``
     (``singleshot.THERMAL_CENTRE_WEIGHTS``) when it ships, else ``THERMAL_WEIGHTS``, else None
     (the shared window model). ``config``: a ``DetectConfig`` for a window model."""
-    from firebot.detection.singleshot import THERMAL_CENTRE_WEIGHTS, SingleShotDetector
+    from firebot.detection.singleshot import THERMAL_CENTRE_WEIGHTS
 
     if THERMAL_CENTRE_WEIGHTS.exists():
-        return SingleShotDetector.load(THERMAL_CENTRE_WEIGHTS)
+        return _shipped_single_shot(THERMAL_CENTRE_WEIGHTS)
     if THERMAL_WEIGHTS.exists():
         return Detector.load(THERMAL_WEIGHTS, config)
     return None

@@ -32,13 +32,10 @@ from firebot.seeding import check_seed
 TRAIN_PARTICIPANTS = ("1", "2", "3", "4")
 """``splits.THERMAL_TRAIN_PARTICIPANTS`` as file prefixes."""
 VALIDATION_PARTICIPANTS = ("5", "6")
-RECIPES = ("thermal", "pair", "visible")
-WEIGHT_NAMES = {
-    "thermal": "thermal_centre.safetensors",
-    "pair": "pair_centre.safetensors",
-    "visible": "visible_centre.safetensors",
-}
 """Used to choose the threshold and report the card's figures (issue 11: develop on 5–6)."""
+RECIPES = ("thermal", "pair", "visible")
+"""Training data of a run; also the camera its model reads (``CentreNetConfig.camera``)."""
+WEIGHT_NAMES = {recipe: f"{recipe}_centre.safetensors" for recipe in RECIPES}
 
 
 @dataclass
@@ -200,7 +197,7 @@ def visible_training_frames(
     shape is not what makes a face. (0.4 was tried: worse on real photos, RESULTS.md.)"""
     import cv2
 
-    from firebot.detection.evaluation.composites import feather_mask
+    from firebot.detection.evaluation.composites import _overlaps, feather_mask
     from firebot.detection.training.data import _grey, lfw_face_box, lfw_files, scene_images
 
     photos = lfw_files(root, split)
@@ -248,11 +245,7 @@ def visible_training_frames(
             x0 = int(rng.integers(0, cols - side + 1))
             y0 = int(rng.integers(0, rows - side + 1))
             box = np.array([x0, y0, x0 + side, y0 + side], np.float64)
-            if all(
-                min(box[2], o[2]) - max(box[0], o[0]) <= 0
-                or min(box[3], o[3]) - max(box[1], o[1]) <= 0
-                for o in taken
-            ):
+            if not _overlaps(box, taken):
                 return x0, y0, box
         return None
 
@@ -288,6 +281,18 @@ def visible_training_frames(
         frame = np.round(np.clip(canvas, 0, 1) * 255).astype(np.uint8)
         out.append((frame, np.array(boxes, np.float64).reshape(-1, 4)))
     return out
+
+
+def visible_validation_scenes(root=None) -> list:
+    """The visible recipe's validation set as ``BoxedScene`` s: ``VISIBLE_VALIDATION_FRAMES``
+    scenes of the validation faces_lfw photos in the held-out scenes."""
+    from firebot.detection.evaluation.datasets import BoxedScene
+
+    drawn = visible_training_frames(root, VISIBLE_VALIDATION_FRAMES, 0, split="val")
+    return [
+        BoxedScene(f"val/{i}", boxes, visible=frame.astype(np.float32) / 255)
+        for i, (frame, boxes) in enumerate(drawn)
+    ]
 
 
 def heat_targets(boxes: np.ndarray, rows: int, cols: int, stride: int):
@@ -487,23 +492,15 @@ def validate(model, recipe: str = "thermal", root=None) -> tuple[float, dict]:
     (``choose_threshold``, all of them pooled) and ``_ap_row`` of each validation set at it.
 
     thermal: participants 5 and 6 (upscaled ×4, as ``bench_thermal_heldout.py``; the group
-    shots are never read). visible: ``VISIBLE_VALIDATION_FRAMES`` scenes of the validation
-    faces_lfw photos in the held-out scenes (``visible_training_frames(split="val")``). pair: the clutter set's tuning draw (``clutter.TUNING_SEED``,
+    shots are never read). visible: ``visible_validation_scenes``. pair: the clutter set's
+    tuning draw (``clutter.TUNING_SEED``,
     validation subjects in held-out scenes; the benchmark's draw is never read), clean and at
     30 % salt-and-pepper, searched from 24 px as the benchmark does."""
     from firebot.detection.singleshot import SingleShotDetector
 
     detector = SingleShotDetector(model.eval())
     if recipe == "visible":
-        from firebot.detection.evaluation.datasets import BoxedScene
-
-        drawn = visible_training_frames(root, VISIBLE_VALIDATION_FRAMES, 0, split="val")
-        sets = {
-            "lfw_val_in_heldout_scenes": [
-                BoxedScene(f"val/{i}", boxes, visible=frame.astype(np.float32) / 255)
-                for i, (frame, boxes) in enumerate(drawn)
-            ]
-        }
+        sets = {"lfw_val_in_heldout_scenes": visible_validation_scenes(root)}
         overrides = {"min_face": VISIBLE_FACE_WIDTH_PX[0]}
     elif recipe == "pair":
         from firebot.detection.evaluation.clutter import (
@@ -549,12 +546,11 @@ def train_centre(
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(seed)
-    camera = {"pair": "pair", "visible": "visible"}.get(cfg.recipe, "thermal")
     if net_config is None:
-        net_config = CentreNetConfig(in_channels=cfg.in_channels, camera=camera)
+        net_config = CentreNetConfig(in_channels=cfg.in_channels)
     if net_config.in_channels != cfg.in_channels:
         raise ValueError(f"the {cfg.recipe} recipe needs in_channels {cfg.in_channels}")
-    net_config = dataclasses.replace(net_config, camera=camera)
+    net_config = dataclasses.replace(net_config, camera=cfg.recipe)
     model = CentreNet(net_config)
     optimizer = torch.optim.AdamW(
         model.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
@@ -663,6 +659,7 @@ __all__ = [
     "validate",
     "pair_training_frames",
     "visible_training_frames",
+    "visible_validation_scenes",
     "heat_targets",
     "make_batch",
     "train_centre",
