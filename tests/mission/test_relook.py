@@ -85,6 +85,64 @@ def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     assert mapped.survivors() == [] and "robot's map" in mapped.vetoed()[0][1]
 
 
+def test_small_warm_shape_far_from_people_gets_one_look_of_its_own():
+    """A small skin-temperature shape with no person track near (a sitting body's lap, the rest
+    out of view) is a hint: one look from near, never evidence. Near a person track, a radiator
+    or inside a fire's heated surroundings it is not."""
+    tracker = SurvivorTracker()
+    tracker.add([_obs((4.0, 3.0), 0, verdict="reject", kind="small_warm")])
+    (hint,) = tracker.hint_candidates()
+    assert tracker.survivors() == [] and tracker.relook_candidates() == []
+    hint.relooks = 1
+    assert tracker.hint_candidates() == []
+    near = SurvivorTracker()
+    near.add([_obs((2.0, 1.0), 0), _obs((2.8, 1.0), 0, verdict="reject", kind="small_warm")])
+    assert near.hint_candidates() == []
+    heated = SurvivorTracker()
+    fire = _obs((6.0, 1.0), 0, cue="hot", verdict="fire", kind="fire")
+    heated.add([fire, _obs((4.5, 1.0), 0, verdict="reject", kind="small_warm")])
+    assert heated.hint_candidates() == []
+
+
+def test_a_hand_does_not_join_a_wide_region_it_only_touches():
+    """A hand at skin temperature 1.1 m from a wide warm region's position, touching its edge,
+    starts its own track (seed 25: it confirmed the warm appliance beside the survivor); a face
+    there still joins the region."""
+    for kind, tracks in (("hand", 2), ("face", 1)):
+        tracker = SurvivorTracker()
+        tracker.add([_obs((2.0, 1.0), 0)])  # points reach 2.3
+        tracker.add([_obs((3.1, 1.0), 1, cue="face", kind=kind)])
+        assert len([t for t in tracker.tracks if t.verdict == "person"]) == tracks, kind
+
+
+def test_a_body_split_in_one_view_is_placed_by_its_larger_skin_blob():
+    """One view, two regions of one body: a whole-body one whose largest skin blob is a hand and
+    a partial one holding the head (seed 22). The survivor is placed at the head."""
+    tracker = SurvivorTracker()
+    body = _obs((9.1, -2.05), 4, kind="person", extent_m=0.97, head_cells=3)
+    head = _obs((9.2, -1.0), 4, kind="partial", extent_m=0.5, head_cells=9)
+    tracker.add([body, head])
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    assert np.allclose(track.position[:2], (9.2, -1.0))
+    other_view = SurvivorTracker()  # the same two regions from two views: no rival
+    other_view.add([body, _obs((9.2, -1.0), 5, kind="partial", extent_m=0.5, head_cells=9)])
+    (track,) = [t for t in other_view.tracks if t.verdict == "person"]
+    assert np.allclose(track.position[:2], (9.1, -2.05))
+
+
+def test_the_highest_evidence_places_before_the_nearest_view():
+    """Only partial views and hands: the head-height ones place the survivor even when a view of
+    the legs on the floor was taken from nearer (seed 25: 0.92 m off)."""
+    tracker = SurvivorTracker()
+    head = _obs((3.35, 2.75), 2, cue="face", kind="hand", camera=(3.3, 1.2))
+    head.position = np.array([3.35, 2.75, 0.77])
+    legs = _obs((3.28, 1.98), 2, kind="partial", camera=(3.3, 1.2))
+    legs.position = np.array([3.28, 1.98, 0.15])
+    tracker.add([head, legs])
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    assert np.allclose(track.position, head.position)
+
+
 @pytest.fixture(scope="module")
 def floor():
     building = build_building(BuildingConfig(seed=0, smoke="light"))

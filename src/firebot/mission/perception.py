@@ -197,6 +197,13 @@ class PerceptionConfig:
     """...or this far when the candidate had no depth (dense smoke: depth reaches ~1.1 m), m."""
     relook_aim_height_m: float = 0.35
     """The head tilts to look at this height above the floor at the candidate, m."""
+    hint_relook_budget: int = 3
+    """Second looks per mission at small skin-temperature shapes (``small_warm`` rejects) with no
+    person track near: on seeds 0-9 and 20-29, 27 of 29 such shapes lay within 1.5 m of a
+    survivor (a hand, an arm, a sitting body's lap, the rest out of view). Counted apart from
+    ``relook_budget``, so they never take a candidate's second look."""
+    hint_clear_m: float = 1.2
+    """A small warm shape this close to a person track is taken as that person's part, m."""
 
     def __post_init__(self) -> None:
         lo, hi = self.skin_range_c
@@ -213,8 +220,8 @@ class PerceptionConfig:
             raise ValueError("cluster_radius_m must be > 0 and touch_distance_m >= 0")
         if not 0 < self.partial_min_extent_m <= self.person_min_extent_m:
             raise ValueError("need 0 < partial_min_extent_m <= person_min_extent_m")
-        if self.relook_budget < 0 or self.relook_per_track < 0:
-            raise ValueError("relook_budget and relook_per_track must be >= 0")
+        if self.relook_budget < 0 or self.relook_per_track < 0 or self.hint_relook_budget < 0:
+            raise ValueError("relook_budget, relook_per_track and hint_relook_budget must be >= 0")
         if self.relook_distance_m <= 0 or self.relook_distance_no_depth_m <= 0:
             raise ValueError("relook distances must be > 0")
 
@@ -292,6 +299,10 @@ class Observation:
     cut_top: bool = False
     """The region touches the top of the thermal view: a sitting or slumped body whose head is
     above the view (the viewpoints' tilt looks down at the floor); the mission looks up."""
+    head_cells: int = 0
+    """Grid cells of the region's largest bare-skin blob (its head, or a hand), 0 for none: one
+    body seen as two regions in one view (cooler clothing between) has its head in the one with
+    the larger blob."""
 
     @property
     def range_m(self) -> float:
@@ -512,6 +523,7 @@ def thermal_regions(
         top = float(np.quantile(pts[:, 2], 0.95))
         flat = float(np.mean(pts[:, 2] < 0.04)) if placement == "depth" else 0.0
         hot_cells = int(hot_rim.sum())
+        head_cells = 0
         if hot_border > cfg.halo_fraction or encloses_hot or hot_cells >= cfg.halo_min_cells:
             verdict, kind = "reject", "halo"
             reason = (f"rim of a hot object: {hot_border:.0%} of its border is above "
@@ -535,7 +547,8 @@ def thermal_regions(
             reason = (f"warm shape with no human form: {extent:.2f} m across "
                       f"(a person spans ≥ {cfg.person_min_extent_m:.1f} m)")  # fmt: skip
         else:
-            head = _head_position(region, temp0, world, near, median_t, cfg) if placement == "depth" else None
+            head, head_cells = (_head_position(region, temp0, world, near, median_t, cfg)
+                                if placement == "depth" else (None, 0))  # fmt: skip
             centre = centre if head is None else head
             where = "" if placement == "depth" else " (no depth: ranged by floor contact)"
             if extent < cfg.person_min_extent_m:
@@ -553,6 +566,7 @@ def thermal_regions(
             points=_subsample(pts, cfg.kept_points), box=box, temperature_c=median_t, peak_c=peak,
             extent_m=extent, top_m=top, kind=kind, placement=placement, contrast_c=float(contrast),
             cut_off=bool((region & view_edge).any()), cut_top=bool((region & top_edge).any()),
+            head_cells=head_cells,
         ))  # fmt: skip
     del ambient_c  # the skin band is absolute; ambient is used by the face check
     return out
@@ -591,17 +605,18 @@ def _floor_contact_points(region: np.ndarray, contact, cfg: PerceptionConfig) ->
     return direction[rr, cc] * depth + origin  # (K, 3)
 
 
-def _head_position(region, temp, world, near, median_t, cfg) -> np.ndarray | None:
-    """The median world point of the region's largest bare-skin blob (the head), or None."""
+def _head_position(region, temp, world, near, median_t, cfg) -> tuple[np.ndarray | None, int]:
+    """The median world point of the region's largest bare-skin blob (the head) and the blob's
+    size in grid cells; (None, 0) when there is none."""
     from scipy import ndimage
 
     warm = region & near & (temp >= median_t + cfg.head_contrast_c)
     if warm.sum() < 2:
-        return None
+        return None, 0
     labels, n = ndimage.label(warm, structure=np.ones((3, 3), bool))
     sizes = np.bincount(labels.ravel())[1:]
     blob = labels == (1 + int(np.argmax(sizes)))
-    return np.median(world[blob], axis=0)
+    return np.median(world[blob], axis=0), int(sizes.max())
 
 
 def _extent(points: np.ndarray) -> float:
@@ -892,10 +907,13 @@ class Track:
     def position(self) -> np.ndarray:
         """Survivors: the median of the best placed evidence, the head. Best first: faces at skin
         temperature with the head blobs of whole-body views (person regions ``whole_body_m``
-        across or more, not cut by the view's edge), then those of whole bodies cut by the edge,
-        then any depth-placed person region (nearest views first: within ``near_m`` of the
-        nearest range), then floor-contact and partial ones; of these, the evidence within
-        ``head_band_m`` of the highest. Fires and rejects: the median of their observations."""
+        across or more, not cut by the view's edge; a view's other region of the same body
+        with a larger skin blob stands in for it, :meth:`_view_head`), then those of whole
+        bodies cut by the edge; failing both, every depth-placed sighting (partial regions and
+        hands too, uncut ones first), of which the evidence within ``head_band_m`` of the
+        highest, nearest views first (within ``near_m`` of the nearest range), then floor-contact
+        ones. Of the chosen, the evidence within ``head_band_m`` of the highest. Fires and
+        rejects: the median of their observations."""
         if self.verdict != "person":
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
@@ -909,18 +927,42 @@ class Track:
         # 0.9 m across, 96-100 % at 0.9 m and more; the range, 1.4-3 m, made no difference)
         whole = [o for o in good if o.kind == "person" and o.extent_m >= self.whole_body_m]
         chosen = [*faces, *[o for o in whole if not o.cut_off]] or [*faces, *whole]
+        chosen = [self._view_head(o) for o in chosen]
         if not chosen:
-            chosen = ([o for o in good if not o.cut_off] or good
-                      or [o for o in person if o.placement == "depth"] or person)  # fmt: skip
+            # no face, no whole body: every depth-placed sighting, hands too (a head seen in
+            # part reads as one), the highest first, then the nearest views of it: a near view
+            # of the legs must not outvote a farther one of the head (seed 25: 0.92 m off)
+            placed = [o for o in person if o.placement == "depth"]
+            chosen = [o for o in placed if not o.cut_off] or placed or person
+            chosen = self._head_band(chosen)
             ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
             if ranges:
                 chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
-        if chosen:
-            # the head is a body's highest bare skin: a sitting person's hands on the floor
-            # (found as skin blobs, even as faces) do not pull the position off the head
-            top = max(float(o.position[2]) for o in chosen)
-            chosen = [o for o in chosen if o.position[2] >= top - self.head_band_m]
+        chosen = self._head_band(chosen)
         return np.median(np.stack([o.position for o in chosen or self.observations]), axis=0)
+
+    def _head_band(self, chosen: list[Observation]) -> list[Observation]:
+        """The evidence within ``head_band_m`` of the highest: the head is a body's highest bare
+        skin, so a sitting person's hands on the floor (found as skin blobs, even as faces) do not
+        pull the position off the head."""
+        if not chosen:
+            return chosen
+        top = max(float(o.position[2]) for o in chosen)
+        return [o for o in chosen if o.position[2] >= top - self.head_band_m]
+
+    def _view_head(self, ob: Observation) -> Observation:
+        """``ob``, or the region of the same view (viewpoint and pan) and track whose bare-skin
+        blob is larger: a body seen as two regions, cooler clothing between, has its head in one
+        and often only a hand in the other (seed 22: the whole-body region's blob was a hand,
+        0.89 m from the head, which was a separate 0.5 m region)."""
+        if ob.cue != "thermal":
+            return ob
+        view = (ob.viewpoint, round(ob.pan, 3))
+        rivals = [o for o in self.observations
+                  if o.cue == "thermal" and o.verdict == "person" and o.placement == "depth"
+                  and (o.viewpoint, round(o.pan, 3)) == view and o.head_cells > ob.head_cells
+                  and np.hypot(*(o.position[:2] - ob.position[:2])) <= self.split_body_m]  # fmt: skip
+        return max(rivals, key=lambda o: o.head_cells) if rivals else ob
 
     @property
     def shows_whole(self) -> bool:
@@ -963,6 +1005,8 @@ class Track:
     while a person-sized one does, m."""
     head_band_m = 0.25
     """Evidence more than this below the highest placed evidence is not the head, m."""
+    split_body_m = 1.2
+    """Two regions of one view this close may be one body (its head and the rest), m."""
 
     @property
     def has_depth(self) -> bool:
@@ -993,6 +1037,13 @@ class Track:
         three); they get a second look from near instead."""
         return any(o.cue == "face" and o.verdict == "person" and o.placement == "depth"
                    for o in self.observations)  # fmt: skip
+
+    @property
+    def has_skin_head(self) -> bool:
+        """A face at skin temperature placed by depth (not a hand: a hand a body's length from
+        a cut-off body is no sign that it is that body's head)."""
+        return any(o.cue == "face" and o.verdict == "person" and o.kind == "face"
+                   and o.placement == "depth" for o in self.observations)  # fmt: skip
 
     @property
     def peak_c(self) -> float:
@@ -1052,6 +1103,11 @@ class SurvivorTracker:
             if d > cfg.touch_max_distance_m:
                 continue
             if d > cfg.cluster_radius_m:
+                if ob.kind == "hand":
+                    # a hand is no body's head: touching a wide region's edge 1.2 m away is no
+                    # sign it belongs to it (seed 25: a survivor's hand confirmed the warm
+                    # appliance beside her)
+                    continue
                 pts = _subsample(track.points, 1024)[:, :2]
                 gap = np.sqrt(((pts[:, None, :] - ob.points[None, :, :2]) ** 2).sum(-1)).min()
                 if gap > cfg.touch_distance_m:
@@ -1107,8 +1163,8 @@ class SurvivorTracker:
                 return True
             # a body only ever seen cut off by the view (its legs, the head out of view) and
             # a face a body's length away: the face is that body's head
-            cut_body_and_face = ((other.part_only and other.only_cut_off and track.has_skin_face)
-                                 or (track.part_only and track.only_cut_off and other.has_skin_face))  # fmt: skip
+            cut_body_and_face = ((other.part_only and other.only_cut_off and track.has_skin_head)
+                                 or (track.part_only and track.only_cut_off and other.has_skin_head))  # fmt: skip
             return gap <= cfg.cut_merge_radius_m and cut_body_and_face
 
         group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
@@ -1223,6 +1279,30 @@ class SurvivorTracker:
             elif t.relooks == 0 and (heated or (t.confirmed and (
                     t.spread_m > cfg.cluster_radius_m / 2 or t.only_cut_off or not t.has_depth))):
                 # heated: only a face can vouch for it, and from near its face may be in view
+                out.append(t)
+        return out
+
+    def hint_candidates(self) -> list[Track]:
+        """Small skin-temperature shapes worth a look from near, oldest first: ``small_warm``
+        rejects never looked at again, farther than ``hint_clear_m`` from every person track
+        and than ``appliance_rim_m`` from every hot reject (a radiator's rim), outside every
+        fire's ``fire_heated_radius_m``."""
+        cfg = self.config
+        people = [t.position[:2] for t in self.tracks if t.verdict == "person"]
+        hot = [t.position[:2] for t in self.rejects()
+               if t.kind in ("radiator", "appliance", "pet", "halo", "hot_face")]  # fmt: skip
+        fires = [t.position[:2] for t in self.fires()]
+
+        def far(xy, places, limit) -> bool:
+            return all(float(np.hypot(*(xy - p))) > limit for p in places)
+
+        out = []
+        for t in self.rejects():
+            if t.relooks or not any(o.kind == "small_warm" for o in t.observations):
+                continue
+            xy = t.position[:2]
+            if (far(xy, people, cfg.hint_clear_m) and far(xy, hot, cfg.appliance_rim_m)
+                    and far(xy, fires, cfg.fire_heated_radius_m)):  # fmt: skip
                 out.append(t)
         return out
 

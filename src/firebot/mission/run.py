@@ -263,12 +263,13 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
     from firebot.mission.navigation import Viewpoint
 
     target = np.asarray(track.position[:2], float)
-    seen_from = [o.camera_xy for o in track.observations if o.verdict == "person"]
+    hint = track.verdict != "person"  # a small warm shape: the rest of a body may be beside it
+    seen_from = [o.camera_xy for o in track.observations if hint or o.verdict == "person"]
     first = np.asarray(seen_from[0] if seen_from else target + (1.0, 0.0), float)
     if not np.all(np.isfinite(first)):
         first = target + np.array([1.0, 0.0])
     bearing = math.atan2(first[1] - target[1], first[0] - target[0])
-    distance = config.relook_distance_m if track.has_depth else config.relook_distance_no_depth_m
+    distance = config.relook_distance_m if track.has_depth or hint else config.relook_distance_no_depth_m
     grids = occupancy.grids()
     blocked, walls = grids["blocked"], occupancy.walls
     solid = occupancy.walls | occupancy.obstacles
@@ -307,7 +308,8 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
                 continue
             yaw = math.atan2(target[1] - spot[1], target[0] - spot[0])
             # a body cut off at the view's edge: aim higher (a sitting head is at 0.8 m)
-            height = config.relook_aim_height_m + (0.3 if getattr(track, "only_cut_off", False) else 0.0)
+            aim_higher = hint or getattr(track, "only_cut_off", False)
+            height = config.relook_aim_height_m + (0.3 if aim_higher else 0.0)
             tilt = float(np.clip(math.atan2(tilt_camera_height_m - height, scale * distance), 0.0, 0.6))
             return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), tilt), misses
     return None, misses
@@ -347,14 +349,21 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
         return
     tried = state.relook_spots
     tracker.set_heat_sources(_heat_sources(occupancy))
-    while len(state.relooks) < cfg.relook_budget:
-        candidates = tracker.relook_candidates()  # each try spends one of a track's tries
+    while True:
+        hints_used = sum(1 for r in state.relooks if r.get("hint"))
+        candidates, hint = [], False
+        if len(state.relooks) - hints_used < cfg.relook_budget:
+            candidates = tracker.relook_candidates()  # each try spends one of a track's tries
+        if not candidates and hints_used < cfg.hint_relook_budget:
+            candidates, hint = tracker.hint_candidates(), True
         if not candidates:
             return
         track = candidates[0]
         track.relooks += 1
         index = RELOOK_VIEWPOINT_BASE + len(state.relooks)
         row = {"track": track.id, "index": index, "target": np.round(track.position, 3).tolist()}
+        if hint:
+            row["hint"] = True  # a small warm shape, not a person candidate
         state.relooks.append(row)
         vp, misses = relook_viewpoint(track, occupancy, cfg, room, tried.get(track.id, []),
                                       reachable=_reachable_from(nav, robot))  # fmt: skip
