@@ -7,6 +7,10 @@ GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
 # The mission report is checked in a real browser (tests/mission/test_report_browser.py).
 BROWSER_PACKAGES := chromium
 
+# The suite runs one pytest worker per core, each test file on one worker (its module fixtures
+# built once); `make test PYTEST_ARGS=...` overrides, e.g. PYTEST_ARGS="-p no:xdist tests/fusion".
+PYTEST_ARGS ?= -n auto --dist loadfile --durations=15
+
 .PHONY: demo test gl venv clean bench
 
 $(BIN)/python:

@@ -85,6 +85,22 @@ def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     assert mapped.survivors() == [] and "robot's map" in mapped.vetoed()[0][1]
 
 
+def test_thermal_alone_needs_a_whole_body_or_two_person_sized_views():
+    """One 0.66 m region and two partial views (a warm pet through light smoke, seed 3) is not
+    a survivor on thermal alone; the same with the one region 0.95 m across (a whole body), or
+    with a second person-sized view, is."""
+    def sightings(extent, second="partial"):
+        tracker = SurvivorTracker()
+        tracker.add([_obs((0.5, -4.5), 2, kind="person", extent_m=extent),
+                     _obs((0.45, -4.45), 3, kind=second, extent_m=0.57),
+                     _obs((0.6, -4.4), 6, kind="partial", extent_m=0.37)])  # fmt: skip
+        return tracker.survivors()
+
+    assert sightings(0.66) == []
+    assert len(sightings(0.95)) == 1
+    assert len(sightings(0.66, second="person")) == 1
+
+
 def test_small_warm_shape_far_from_people_gets_one_look_of_its_own():
     """A small skin-temperature shape with no person track near (a sitting body's lap, the rest
     out of view) is a hint: one look from near, never evidence. Near a person track, a radiator

@@ -1014,9 +1014,16 @@ class Track:
         return any(o.placement == "depth" for o in self.observations if o.verdict == "person")
 
     @property
-    def has_full_region(self) -> bool:
-        """A person-sized (not partial) skin region is among the sightings."""
-        return any(o.cue == "thermal" and o.kind == "person" for o in self.observations)
+    def has_body_evidence(self) -> bool:
+        """Enough of a body for a thermal-only survivor: one sighting of a whole body
+        (``whole_body_m`` across or more), or person-sized regions from two directions. One
+        0.6–0.9 m region and partial ones is what a warm pet gives through light smoke (seed 3:
+        0.66 m at 34 °C, with 0.57 and 0.37 m partial views); no survivor confirmed on thermal
+        alone over seeds 0–9 and 20–29 lacked both."""
+        regions = [o for o in self.observations if o.cue == "thermal" and o.kind == "person"]
+        if any(o.extent_m >= self.whole_body_m for o in regions):
+            return True
+        return len({(o.viewpoint, round(o.pan, 3)) for o in regions}) >= 2
 
     @property
     def cues(self) -> list[str]:
@@ -1195,7 +1202,7 @@ class SurvivorTracker:
         # and smoke pulls a pet's or a stove body's reading into the skin band; the second look
         # comes from 1.0 m, where depth works
         return track.has_skin_face or (
-            track.has_full_region and track.sightings >= self.config.min_thermal_sightings
+            track.has_body_evidence and track.sightings >= self.config.min_thermal_sightings
             and track.has_depth
         )
 
