@@ -209,6 +209,29 @@ def test_relook_stand_point_free_other_direction_clear_line(floor):
     assert vp is not None
 
 
+def test_a_hints_look_stands_at_the_full_distance_and_aims_at_a_sitting_head(floor):
+    """A small warm shape's look (a reject track: no person evidence, so no depth-placed one)
+    stands ``relook_distance_m`` off, not the no-depth distance, facing it from another side
+    than the camera that saw it, with the head aimed 0.3 m higher than for a candidate."""
+    building, occupancy = floor
+    config = PerceptionConfig()
+    survivor = building.layout.survivors[0]
+    room = next(r for r in building.layout.rooms if r.name == survivor.room)
+    head = np.asarray(survivor.head[:2])
+    first = np.array([(room.rect[0] + room.rect[2]) / 2, (room.rect[1] + room.rect[3]) / 2])
+    hint = SurvivorTracker()
+    hint.add([_obs(head, 0, verdict="reject", kind="small_warm", camera=tuple(first))])
+    candidate = SurvivorTracker()
+    candidate.add([_obs(head, 0, camera=tuple(first))])
+    vp_hint, misses = relook_viewpoint(hint.tracks[0], occupancy, config, room.name)
+    vp_person, _ = relook_viewpoint(candidate.tracks[0], occupancy, config, room.name)
+    assert vp_hint is not None, misses
+    distance = np.hypot(vp_hint.x - head[0], vp_hint.y - head[1])
+    assert distance >= 0.8 * config.relook_distance_m - 1e-9 > config.relook_distance_no_depth_m * 0.8
+    assert (vp_hint.x, vp_hint.y) == (vp_person.x, vp_person.y)  # the same search, same spot
+    assert vp_hint.tilt < vp_person.tilt  # aimed higher: less down-tilt
+
+
 @pytest.fixture(scope="module")
 def dense():
     building = build_building(BuildingConfig(seed=0, smoke="dense"))
