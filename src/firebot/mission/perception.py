@@ -305,6 +305,11 @@ class Observation:
     the larger blob."""
 
     @property
+    def view(self) -> tuple[int, float]:
+        """The direction it was seen in: (viewpoint, pan rounded to 1 mrad)."""
+        return self.viewpoint, round(self.pan, 3)
+
+    @property
     def range_m(self) -> float:
         """Horizontal distance from the camera to the observation, m."""
         return float(np.hypot(self.position[0] - self.camera_xy[0], self.position[1] - self.camera_xy[1]))
@@ -957,10 +962,9 @@ class Track:
         0.89 m from the head, which was a separate 0.5 m region)."""
         if ob.cue != "thermal":
             return ob
-        view = (ob.viewpoint, round(ob.pan, 3))
         rivals = [o for o in self.observations
                   if o.cue == "thermal" and o.verdict == "person" and o.placement == "depth"
-                  and (o.viewpoint, round(o.pan, 3)) == view and o.head_cells > ob.head_cells
+                  and o.view == ob.view and o.head_cells > ob.head_cells
                   and np.hypot(*(o.position[:2] - ob.position[:2])) <= self.split_body_m]  # fmt: skip
         return max(rivals, key=lambda o: o.head_cells) if rivals else ob
 
@@ -1023,7 +1027,7 @@ class Track:
         regions = [o for o in self.observations if o.cue == "thermal" and o.kind == "person"]
         if any(o.extent_m >= self.whole_body_m for o in regions):
             return True
-        return len({(o.viewpoint, round(o.pan, 3)) for o in regions}) >= 2
+        return len({o.view for o in regions}) >= 2
 
     @property
     def cues(self) -> list[str]:
@@ -1032,7 +1036,7 @@ class Track:
     @property
     def sightings(self) -> int:
         """Distinct (viewpoint, pan) directions with person-sized thermal evidence."""
-        return len({(o.viewpoint, round(o.pan, 3)) for o in self.observations
+        return len({o.view for o in self.observations
                     if o.cue == "thermal" and o.verdict == "person"})  # fmt: skip
         # person-sized and partial regions both count; _evidence needs one person-sized
 
@@ -1042,14 +1046,16 @@ class Track:
         by its size alone does not count: in dense smoke the CNN reads faces into thermal texture
         beyond the depth's reach, and such faces confirmed "survivors" where nothing was (seed 0,
         three); they get a second look from near instead."""
-        return any(o.cue == "face" and o.verdict == "person" and o.placement == "depth"
-                   for o in self.observations)  # fmt: skip
+        return self._skin_face(("face", "hand"))
 
     @property
     def has_skin_head(self) -> bool:
         """A face at skin temperature placed by depth (not a hand: a hand a body's length from
         a cut-off body is no sign that it is that body's head)."""
-        return any(o.cue == "face" and o.verdict == "person" and o.kind == "face"
+        return self._skin_face(("face",))
+
+    def _skin_face(self, kinds: tuple[str, ...]) -> bool:
+        return any(o.cue == "face" and o.verdict == "person" and o.kind in kinds
                    and o.placement == "depth" for o in self.observations)  # fmt: skip
 
     @property
@@ -1195,7 +1201,7 @@ class SurvivorTracker:
 
     def _evidence(self, track: Track) -> bool:
         if self.face_alone:
-            faces = {(o.viewpoint, round(o.pan, 3)) for o in track.observations if o.cue == "face"}
+            faces = {o.view for o in track.observations if o.cue == "face"}
             return len(faces) >= 2
         # thermal-only evidence needs a sighting placed by depth: ranged by floor contact alone
         # (dense smoke, beyond the depth camera's reach) a region's size and place are coarse,
