@@ -306,3 +306,44 @@ def test_a_walk_that_stops_moving_ends_even_when_the_stuck_monitor_stays_silent(
     robot.close()
     assert result.reason == "no progress" and result.stuck_at is not None
     assert result.sim_time_s < robot.config.stall_s + 15.0
+
+
+class _StandingRobot:
+    """Just a pose and the scan listeners: what ``Navigator.look_back_yaw`` reads."""
+
+    def __init__(self, pose: Pose2D):
+        self._pose, self.scan_listeners, self.events = pose, [], None
+
+    def pose(self) -> Pose2D:
+        return self._pose
+
+
+def test_unseen_floor_behind_the_pans_gets_a_look_back_towards_it():
+    """The robot stands 0.75 m inside the east room's doorway looking east; its pans (±1 rad)
+    saw the floor ahead. The strip along the doorway wall, behind it to the north, is unseen:
+    it turns that way. Once that strip is seen too, no look-back; nor when the unseen floor is
+    a sliver smaller than a seated person, nor with a fire 1.8 m away (turning to it maps more
+    of its heat, which can close the keep-out over the doorway)."""
+    navigator = Navigator(_StandingRobot(Pose2D(3.75, 1.0, 0.0)), _two_room_plan())
+    occupancy = navigator.occupancy
+    xs, ys = occupancy.cell_centres()
+    east = occupancy.room_cells["east"]
+    ahead = (xs[None, :] >= 3.9) & (ys[:, None] >= 0.0)
+    occupancy.floor_hits[east & ahead] = 1
+    yaw = navigator.look_back_yaw("east", (1.0, 0.0, -1.0))
+    assert yaw is not None and 1.6 < yaw < 2.7, yaw  # north-west: mostly the strip north of the door
+    occupancy.floor_hits[east] = 1
+    assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is None
+    sliver = east & (xs[None, :] < 3.2) & (ys[:, None] > 1.6) & (ys[:, None] < 2.0)
+    occupancy.floor_hits[sliver] = 0
+    assert sliver.sum() * 0.05**2 < 0.3
+    assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is None
+
+    occupancy.floor_hits[east & ~ahead] = 0
+    occupancy._cache = None
+    assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is not None
+    fire = np.hypot(xs[None, :] - 4.8, ys[:, None] - 2.5) < 0.2  # 1.8 m away: too near
+    occupancy.hot_hits[fire] = 100
+    occupancy._cache = None
+    assert occupancy.hot.any()
+    assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is None

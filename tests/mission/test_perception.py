@@ -421,3 +421,32 @@ def test_a_face_ranged_only_by_its_size_is_a_candidate_not_a_survivor():
     assert tracker.survivors() == [] and len(tracker.relook_candidates()) == 1
     tracker.add([_face((2.1, 0.0), 1000)])
     assert len(tracker.survivors()) == 1
+
+
+def test_a_body_touching_a_nearer_warm_thing_in_the_image_is_a_region_of_its_own():
+    """A survivor slumped on a sofa 2.7 m away, seen beside a warm cabinet 1 m away with a hot
+    core (seed 33): in the image the two are one skin-temperature region, which the cabinet
+    measured, and the body was rejected with it as a hot thing's rim. Split at the range gap,
+    the body is a person region at its own range, and the cabinet is still rejected. A blurred
+    rim one cell wide on the wall behind a body is no region of its own."""
+    from firebot.mission.perception import thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 4.0, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    depth[180:420, 150:330], thermal[180:420, 150:330] = 1.0, 35.0  # the cabinet
+    thermal[260:330, 200:280] = 45.0  # its hot core
+    depth[150:330, 330:470], thermal[150:330, 330:470] = 2.7, 31.0  # the body beside it
+    found = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
+    people = [o for o in found if o.verdict == "person"]
+    assert len(people) == 1, [o.reason for o in found]
+    assert people[0].position[0] == pytest.approx(2.7, abs=0.05) and people[0].extent_m > 0.6
+    assert any(o.verdict == "reject" and o.position[0] < 1.2 for o in found), [o.reason for o in found]
+
+    rim = np.zeros((480, 640), bool)
+    rim[146:334, 326:474] = True
+    rim[150:330, 330:470] = False
+    depth[rim], thermal[rim] = 4.0, 30.0  # the body's blur, on the wall behind
+    again = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
+    assert not [o for o in again if o.position[0] > 3.5], [o.reason for o in again]

@@ -144,15 +144,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for future in concurrent.futures.as_completed(futures):
             results = future.result()
             rows.append(summary_row(results))
-            print(f"seed {futures[future]}: {results.get('survivors_found')} / "
-                  f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
+            if results.get("error") and results.get("survivors_true") is None:
+                print(f"seed {futures[future]}: failed: {results['error']}", file=sys.stderr)
+            else:
+                print(f"seed {futures[future]}: {results.get('survivors_found')} / "
+                      f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
     rows.sort(key=lambda r: r[0])
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
     links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
     write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke)",
                  [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>")])  # fmt: skip
     exact = sum(1 for r in rows if r[3] is not None and r[3] == r[4] and r[5] == r[3])
-    print(f"exact count in {exact} of {len(rows)}; summary: {out / 'summary.html'}")
+    failed = sum(1 for r in rows if r[3] is None)
+    print(f"exact count in {exact} of {len(rows)}"
+          + (f" ({failed} failed: see above)" if failed else "") + f"; summary: {out / 'summary.html'}")
     return 0
 
 

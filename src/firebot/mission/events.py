@@ -32,6 +32,7 @@ EVENT_KINDS = (
     "relook",
     "merge",
     "look_up",
+    "look_back",
     "end",
 )
 """What an event can be; ``kind`` of every line is one of these."""

@@ -22,7 +22,7 @@ without any world position.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
@@ -166,15 +166,38 @@ class WallMap:
     """(rows, cols) float32 m; rows along +y (``grid[row, col]`` convention of sim.building)."""
     origin: tuple[float, float]
     resolution: float
+    _fields: dict = field(default_factory=dict, compare=False, repr=False)
+    """Per-cell functions of the distance, computed once (``point_log_likelihood``)."""
 
     def lookup(self, xy: np.ndarray) -> np.ndarray:
         """Distance (...,) at world points (..., 2); points off the map get the map's maximum."""
-        col = np.floor((xy[..., 0] - self.origin[0]) / self.resolution).astype(np.int32)
-        row = np.floor((xy[..., 1] - self.origin[1]) / self.resolution).astype(np.int32)
-        rows, cols = self.distance.shape
-        inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+        row, col, inside = self._cells(xy[..., 0], xy[..., 1])
         out = np.full(xy.shape[:-1], float(self.distance.max()), np.float32)
         out[inside] = self.distance[row[inside], col[inside]]
+        return out
+
+    def _cells(self, x: np.ndarray, y: np.ndarray):
+        """Row, column (int32) and on-the-map mask of world points x, y (...,)."""
+        col = np.floor((x - self.origin[0]) / self.resolution).astype(np.int32)
+        row = np.floor((y - self.origin[1]) / self.resolution).astype(np.int32)
+        rows, cols = self.distance.shape
+        return row, col, (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+
+    def point_log_likelihood(self, x: np.ndarray, y: np.ndarray, config) -> np.ndarray:
+        """The likelihood field's per-point log-likelihood at world points x, y (...,): the
+        scan model of :func:`_log_likelihoods`, evaluated once per cell rather than per point
+        and pose (the same float32 operations, so the same values)."""
+        key = (config.hit_sigma_m, config.random_fraction, config.max_distance_m)
+        table = self._fields.get(key)
+        if table is None:
+            # the off-map value (the largest distance) rides along as one extra entry
+            d = np.append(self.distance.ravel(), np.float32(self.distance.max()))
+            table = _point_log_likelihood(np.minimum(d, config.max_distance_m), config)
+            self._fields[key] = table
+        flat = table[:-1].reshape(self.distance.shape)
+        row, col, inside = self._cells(x, y)
+        out = np.full(np.shape(x), table[-1], np.float32)
+        out[inside] = flat[row[inside], col[inside]]
         return out
 
     def near(self, centre: np.ndarray, radius: float, reach: float) -> WallMap | None:
@@ -323,13 +346,18 @@ def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, conf
     cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])  # (K,)
     wx = cos[:, None] * points[None, :, 0] - sin[:, None] * points[None, :, 1] + poses[:, 0:1]
     wy = sin[:, None] * points[None, :, 0] + cos[:, None] * points[None, :, 1] + poses[:, 1:2]
-    d = np.minimum(walls.lookup(np.stack([wx, wy], axis=-1)), config.max_distance_m)  # (K, N)
-    hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / config.hit_sigma_m))
-    # the uniform term's density over the capped distance range
-    per_point = np.log(hit + config.random_fraction * config.hit_sigma_m / config.max_distance_m)
+    per_point = walls.point_log_likelihood(wx, wy, config)  # (K, N)
     if independent is None:
         return per_point.sum(axis=1) / config.points_per_independent
     return per_point.mean(axis=1) * independent
+
+
+def _point_log_likelihood(d: np.ndarray, config) -> np.ndarray:
+    """Log-likelihood of points at capped wall distances ``d`` (float32 m): a Gaussian hit
+    (``hit_sigma_m``) mixed with a uniform ``random_fraction``."""
+    hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / config.hit_sigma_m))
+    # the uniform term's density over the capped distance range
+    return np.log(hit + config.random_fraction * config.hit_sigma_m / config.max_distance_m)
 
 
 def _grid(centre: np.ndarray, half: np.ndarray, steps: int) -> np.ndarray:

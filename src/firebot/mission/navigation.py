@@ -108,6 +108,17 @@ class NavigationConfig:
     0.42 m tilted 0.35 rad sees the floor from 0.6 m; depth is mapped to 4 m)."""
     coverage_candidate_step_m: float = 0.25
     """Spacing of the candidate spots for a follow-up viewpoint, m."""
+    look_back_min_area_m2: float = 0.3
+    """After a viewpoint's pans, unseen floor of its room at least this big within
+    ``coverage_view_range_m`` but outside the pans' view gets one more look, the body turned to
+    it: the strip inside a doorway, beside it, is behind a viewpoint that looks into the room,
+    and people sit against that wall (seed 31: sitting 0.8 m from the doorway, never in view;
+    a seated person covers ~0.3 m² of floor), m²."""
+    look_back_heat_clear_m: float = 1.0
+    """No look-back within the heat keep-out plus this of mapped heat, m."""
+    look_back_view_half_rad: float = 0.45
+    """Half the view a pan covers for the look-back test, rad (the thermal camera's 57° view,
+    less a margin at its edges)."""
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "robot_radius_m", "squeeze_radius_m", "heat_keepout_m",
@@ -467,6 +478,39 @@ class Navigator:
         centroid = targets[seen[k]].mean(axis=0) if seen[k].any() else targets.mean(axis=0)
         spot = candidates[k]
         return spot, float(math.atan2(centroid[1] - spot[1], centroid[0] - spot[0]))
+
+    def look_back_yaw(self, room: str, pans) -> float | None:
+        """The heading of the unseen floor of ``room`` outside the view of ``pans`` (rad, head
+        pans from the body's heading), when there is at least ``look_back_min_area_m2`` of it
+        within ``coverage_view_range_m`` of the robot; None otherwise. The map and the estimated
+        pose only."""
+        c, occupancy = self.config, self.occupancy
+        cells = occupancy.room_cells.get(room)
+        if cells is None:
+            return None
+        pose = self.robot.pose()
+        xs, ys = occupancy.cell_centres()
+        hot_rows, hot_cols = np.nonzero(occupancy.hot)
+        if len(hot_rows) and np.hypot(xs[hot_cols] - pose.x, ys[hot_rows] - pose.y).min() <= (
+            c.heat_keepout_m + c.look_back_heat_clear_m
+        ):
+            # turning to a fire this near maps more of its heat, which can close the keep-out
+            # over the doorway behind the robot (seed 30: every room left unsearched)
+            return None
+        unseen = cells & ~occupancy.floor_seen & ~occupancy.obstacles & ~occupancy.grids()["heat"]
+        if not unseen.any():
+            return None
+        rows, cols = np.nonzero(unseen)
+        dx, dy = xs[cols] - pose.x, ys[rows] - pose.y
+        distance = np.hypot(dx, dy)
+        bearing = np.arctan2(dy, dx)
+        relative = np.angle(np.exp(1j * (bearing[:, None] - pose.yaw - np.asarray(pans, float)[None, :])))
+        near, far = c.coverage_view_range_m
+        outside = ((distance >= near) & (distance <= far)
+                   & (np.abs(relative).min(axis=1) > c.look_back_view_half_rad))  # fmt: skip
+        if outside.sum() * c.resolution_m**2 < c.look_back_min_area_m2:
+            return None
+        return float(np.angle(np.exp(1j * bearing[outside]).mean()))
 
     # -------------------------------------------------------------- planning
     def _nearest_free(self, blocked: np.ndarray, xy: np.ndarray, within_m: float):

@@ -360,6 +360,21 @@ def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) ->
     return points[max(groups, key=len)]
 
 
+def _other_depth_groups(cells: np.ndarray, z: np.ndarray, gap_m: float) -> list[np.ndarray]:
+    """Masks of ``cells`` (rows, cols) split where their ranges ``z`` jump by more than
+    ``gap_m``, largest first (the first is :func:`_main_depth_cluster`'s group)."""
+    rr, cc = np.nonzero(cells)
+    ranges = z[rr, cc]
+    order = np.argsort(ranges)
+    breaks = np.flatnonzero(np.diff(ranges[order]) > gap_m) + 1
+    masks = []
+    for group in sorted(np.split(order, breaks), key=len, reverse=True):
+        mask = np.zeros(cells.shape, bool)
+        mask[rr[group], cc[group]] = True
+        masks.append(mask)
+    return masks
+
+
 def _within(world: np.ndarray, cells: np.ndarray, points: np.ndarray, gap_m: float) -> np.ndarray:
     """(rows, cols) bool: the ``cells`` whose world point (``world`` (rows, cols, 3), NaN without
     depth) lies within ``gap_m`` of any of ``points`` (N, 3)."""
@@ -487,6 +502,7 @@ def thermal_regions(
     # A closing first, so a body whose limbs' blurred gaps dip below the band stays one region.
     closed = ndimage.binary_closing(skin, structure=structure) | skin
     labels, n = ndimage.label(closed, structure=structure)
+    pieces = []  # (region mask, its points, placement, encloses hot cells)
     for k in range(1, n + 1):
         region = (labels == k) & skin
         cells = int(region.sum())
@@ -494,8 +510,21 @@ def thermal_regions(
             continue
         placement = "depth"
         pts = region_geometry(region)
+        others = []
         if len(pts) >= cfg.contact_min_depth_fraction * cells:
+            # the largest range group measures the region; the others, when solid (not a
+            # blurred rim on the wall behind), are things of their own that touch it in the
+            # image: a survivor slumped on furniture 1.7 m behind a warm cabinet (seed 33) was
+            # lost inside the cabinet's region, and rejected with it
             pts = _main_depth_cluster(pts, z[region & near], cfg.region_depth_gap_m)
+            for other in _other_depth_groups(region & near, z, cfg.region_depth_gap_m)[1:]:
+                opened = ndimage.binary_opening(other, structure=structure)
+                if int(opened.sum()) < cfg.min_region_cells:
+                    continue
+                other_pts = world[other]
+                enclosed = ndimage.binary_fill_holes(other) & hot & ~other
+                enclosed &= _within(world, enclosed, other_pts, cfg.halo_depth_gap_m)
+                others.append((other, other_pts, "depth", bool(enclosed.sum() >= 2)))
         if len(pts) < cfg.contact_min_depth_fraction * cells:
             # Dense smoke: no depth on most of the region. Range it where it meets the floor,
             # which must be in view: a region cut by the bottom of the view has its lowest
@@ -510,6 +539,9 @@ def thermal_regions(
             pts, placement = placed, "floor_contact"
         if len(pts) < cfg.min_region_cells // 2:
             continue
+        encloses_hot = bool((ndimage.binary_fill_holes(closed & (labels == k)) & hot).sum() >= 2)
+        pieces += [(region, pts, placement, encloses_hot), *others]
+    for region, pts, placement, encloses_hot in pieces:
         rr, cc = np.nonzero(region)
         box = (float(cols[cc.min()] - s / 2), float(rows[rr.min()] - s / 2),
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
@@ -518,7 +550,6 @@ def thermal_regions(
         if placement == "depth" and hot_rim.any():
             hot_rim &= _within(world, hot_rim, pts, cfg.halo_depth_gap_m)
         hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
-        encloses_hot = bool((ndimage.binary_fill_holes(closed & (labels == k)) & hot).sum() >= 2)
         median_t = float(np.median(temp0[region]))
         cool_border = border & valid_t & ~hot
         contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan

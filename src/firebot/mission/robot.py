@@ -152,6 +152,11 @@ class RobotConfig:
     scan_width: int = 160
     scan_height: int = 120
     """Resolution of the walking scans' colour/depth stream (the full head is 640 × 480)."""
+    scan_shadows: bool = False
+    """Shadows and floor reflections in the walking scans' colour image. Off: a scan's colour
+    only decides which depth pixels are too dark to match, which the surface's own colour
+    decides, not the lamp's shadows; on CPU rendering they made a 160 × 120 colour render 82 ms
+    instead of 24 (measured), and scans were half of a mission's rendering."""
     capture_settle_s: float = 0.3
     """Standing still after pointing the head before the first frame, s."""
     frame_interval_s: float = 0.1
@@ -308,7 +313,8 @@ class Robot:
         self.physics = HexapodPhysics(building.model)
         self.head = SensorHead(building.model, self.physics.data)
         self.scan_head = SensorHead(building.model, self.physics.data, SensorHeadConfig(
-            rgbd=RGBDCameraConfig(width=config.scan_width, height=config.scan_height)))  # fmt: skip
+            rgbd=RGBDCameraConfig(width=config.scan_width, height=config.scan_height,
+                                  shadows=config.scan_shadows, reflections=config.scan_shadows)))  # fmt: skip
         self._rays_full = self.head.rgbd_intrinsics.ray_directions()
         self._rays_scan = self.scan_head.rgbd_intrinsics.ray_directions()
         self.params = GaitParams(stride_m=config.stride_m, step_height_m=config.step_height_m,

@@ -207,6 +207,7 @@ def _loop(state: MissionState, detector) -> None:
                 continue
             for pan in vp.pans:
                 _look(state, perception, index, float(pan), float(vp.tilt), gif_every)
+            _look_back(state, perception, index, vp, gif_every)
             _relook(state, perception, vp.room, gif_every)
             bar.set_postfix(survivors=len(state.tracker.survivors()))
         occupancy = getattr(nav, "occupancy", None)
@@ -243,6 +244,26 @@ def _look(state: MissionState, perception: Perception, index: int, pan: float, t
                           reason="a person region touches the top of the view")  # fmt: skip
         _look(state, perception, index, pan, look_up, gif_every)
     return view
+
+
+def _look_back(state: MissionState, perception: Perception, index: int, vp, gif_every: int):
+    """One more look, the body turned, at unseen floor of the room the pans could not see
+    (``Navigator.look_back_yaw``)."""
+    nav, robot = state.navigator, state.robot
+    finder = getattr(nav, "look_back_yaw", None)
+    yaw = finder(vp.room, vp.pans) if callable(finder) else None
+    if yaw is None:
+        return
+    state.events.emit("look_back", robot.sim_time, viewpoint=index, room=vp.room,
+                      yaw=round(yaw, 4), reason="unseen floor of the room behind the pans")  # fmt: skip
+    turned = robot.turn_to(yaw)
+    if not turned.reached:
+        return
+    _look(state, perception, LOOK_BACK_VIEWPOINT_BASE + index, 0.0, float(vp.tilt), gif_every)
+
+
+LOOK_BACK_VIEWPOINT_BASE = 2000
+"""Look-backs get viewpoint indices from here: another direction than the viewpoint's own pans."""
 
 
 RELOOK_VIEWPOINT_BASE = 1000
