@@ -347,3 +347,23 @@ def test_unseen_floor_behind_the_pans_gets_a_look_back_towards_it():
     occupancy._cache = None
     assert occupancy.hot.any()
     assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is None
+
+
+def test_heat_mapped_behind_the_robot_leaves_it_its_own_way_back():
+    """The robot walked from the west room into the east one; then it mapped a fire 0.8 m from
+    the doorway, whose keep-out now closes the doorway. It may go back along its own walked
+    way (no nearer the fire than it already went), and say so; it may not cut through keep-out
+    it never walked."""
+    robot = _StandingRobot(Pose2D(4.5, 1.0, 0.0))
+    robot.path = [{"estimate": [x, 1.0]} for x in np.arange(1.5, 4.51, 0.05)]
+    navigator = Navigator(robot, _two_room_plan())
+    occupancy = navigator.occupancy
+    xs, ys = occupancy.cell_centres()
+    occupancy.hot_hits[np.hypot(xs[None, :] - 3.4, ys[:, None] - 1.7) < 0.15] = 100
+    occupancy._cache = None
+    assert occupancy.grids()["heat"][occupancy.cells_of(np.array([3.0, 1.0]))[:2]].all()
+    path = navigator.plan((4.5, 1.0), (1.5, 3.0))
+    assert path is not None and navigator.last_plan_retraced
+    assert np.hypot(path[-1][0] - 1.5, path[-1][1] - 3.0) < 0.1
+    robot.path = [{"estimate": [x, 1.0]} for x in np.arange(3.8, 4.51, 0.05)]  # came another way
+    assert navigator.plan((4.5, 1.0), (1.5, 3.0)) is None and not navigator.last_plan_retraced

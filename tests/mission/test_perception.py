@@ -450,3 +450,27 @@ def test_a_body_touching_a_nearer_warm_thing_in_the_image_is_a_region_of_its_own
     depth[rim], thermal[rim] = 4.0, 30.0  # the body's blur, on the wall behind
     again = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
     assert not [o for o in again if o.position[0] > 3.5], [o.reason for o in again]
+
+
+def test_a_warm_region_lying_on_a_wall_of_the_plan_is_the_wall():
+    """A skin-temperature region whose points lie on the plan's wall (seed 37: 1.2 m across on
+    the wall behind a slumped survivor) is rejected as the wall; a body sitting against the same
+    wall, its front 0.3 m out, is still a person. Without the plan nothing is rejected so."""
+    plan = {
+        "extent": (0.0, 0.0, 4.0, 4.0),
+        "rooms": [{"name": "west", "rect": (0.0, 0.0, 2.0, 4.0)},
+                  {"name": "east", "rect": (2.0, 0.0, 4.0, 4.0)}],
+        "walls": [{"center": (2.0, 2.0), "half": (0.06, 2.0), "yaw": 0.0}],
+        "doorways": [],
+    }  # fmt: skip
+    on_wall = _person((1.92, 2.0), 0)
+    on_wall.points[:, 0] = np.random.default_rng(1).uniform(1.88, 1.95, len(on_wall.points))
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.set_walls(plan)
+    (kind, track, ob), = tracker.add([on_wall])
+    assert kind == "reject" and track.verdict == "reject" and ob.kind == "warm_wall", ob.reason
+    assert "wall on the floor plan" in ob.reason
+    changes = tracker.add([_person((1.64, 3.0), 1)])
+    assert changes[0][0] == "detection" and changes[0][1].verdict == "person"
+    plain = SurvivorTracker(PerceptionConfig())
+    assert plain.add([on_wall])[0][0] == "detection"

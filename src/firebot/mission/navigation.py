@@ -108,6 +108,9 @@ class NavigationConfig:
     0.42 m tilted 0.35 rad sees the floor from 0.6 m; depth is mapped to 4 m)."""
     coverage_candidate_step_m: float = 0.25
     """Spacing of the candidate spots for a follow-up viewpoint, m."""
+    walked_corridor_m: float = 0.1
+    """Cells this near the path walked so far count as walked: the robot may go back along
+    them through heat mapped after it passed (``Navigator.plan``), m."""
     look_back_min_area_m2: float = 0.3
     """After a viewpoint's pans, unseen floor of its room at least this big within
     ``coverage_view_range_m`` but outside the pans' view gets one more look, the body turned to
@@ -378,6 +381,9 @@ class Navigator:
         self.timing = {"planning": 0.0, "mapping": 0.0}
         self.room_status: dict[str, str] = {}
         self.replans = 0
+        self.last_plan_retraced = False
+        """The last plan went back along the walked way through the heat keep-out."""
+        self._walked: tuple[np.ndarray | None, int] = (None, -1)
         self._viewpoints: list[Viewpoint] | None = None
         robot.scan_listeners.append(self._on_scan)
 
@@ -561,6 +567,7 @@ class Navigator:
         """(N, 2) world path from ``start_xy`` to (the free cell nearest) ``goal_xy`` on the
         grid ``layer`` (``blocked``, or ``blocked_map`` / ``blocked_walls`` to explain a failure)."""
         started = time.perf_counter()
+        self.last_plan_retraced = False
         try:
             grids = self.occupancy.grids()
             blocked = grids[layer]
@@ -577,6 +584,14 @@ class Navigator:
                 squeeze = grids["squeeze"]
                 if not squeeze[start] and not squeeze[goal]:
                     cells = astar(squeeze, grids["cost"], start, goal)
+            if cells is None and layer == "blocked":
+                # heat mapped after the robot walked in can close the keep-out over its way
+                # out (seed 30: every room left unsearched). The way it walked is no nearer the
+                # heat than it already went: it may go back along it.
+                retrace = grids["blocked_map"] | (grids["heat"] & ~self.walked_cells())
+                if not retrace[start] and not retrace[goal]:
+                    cells = astar(retrace, grids["cost"], start, goal)
+                    self.last_plan_retraced = cells is not None
             if cells is None:
                 return None
             points = np.array([self.occupancy.centre_of(cell) for cell in cells])
@@ -584,6 +599,23 @@ class Navigator:
             return np.vstack([np.asarray(start_xy, float)[None], points[keep]])
         finally:
             self.timing["planning"] += time.perf_counter() - started
+
+    def walked_cells(self) -> np.ndarray:
+        """(rows, cols) bool: cells within ``walked_corridor_m`` of the path walked so far, by
+        the robot's own estimate."""
+        path = getattr(self.robot, "path", None) or []
+        occupancy, n = self.occupancy, len(path)
+        if self._walked[1] == n:
+            return self._walked[0]
+        walked = np.zeros(occupancy.shape, bool)
+        if n:
+            row, col, inside = occupancy.cells_of(np.array([p["estimate"] for p in path], float))
+            walked[row[inside], col[inside]] = True
+            r = int(round(self.config.walked_corridor_m / self.config.resolution_m))
+            if r > 0:
+                walked = ndimage.binary_dilation(walked, iterations=r)
+        self._walked = (walked, n)
+        return walked
 
     def _why_unreachable(self, start_xy, goal_xy) -> str:
         if self.plan(start_xy, goal_xy, "blocked_map") is not None:
@@ -607,7 +639,8 @@ class Navigator:
             return None
         grids = self.occupancy.grids()
         row, col, inside = self.occupancy.cells_of(window)
-        if (grids["heat"][row[inside], col[inside]]).any():
+        heat = grids["heat"][row[inside], col[inside]] & ~self.walked_cells()[row[inside], col[inside]]
+        if heat.any():
             return "heat ahead"
         # a path may squeeze past obstacles (``squeeze_radius_m``): abort only when it cannot
         if (grids["blocked_squeeze"][row[inside], col[inside]]).any():
@@ -645,6 +678,9 @@ class Navigator:
                            reason=reason)  # fmt: skip
                 return self._fail(viewpoint, reason)
             self.planned_path = path
+            if self.last_plan_retraced:
+                self._emit("replan", room=viewpoint.room, reason="retracing its own way through "
+                           "heat mapped after it walked there", pose=robot.pose().as_dict())  # fmt: skip
             if float(np.hypot(*(path[-1] - here))) <= c.reach_tolerance_m:
                 break
             walk = robot.follow_path(path, stop_within_m=c.reach_tolerance_m * 0.75,

@@ -31,7 +31,7 @@ Pure runtime: arrays and dataclasses in and out, no file I/O.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -204,6 +204,13 @@ class PerceptionConfig:
     ``relook_budget``, so they never take a candidate's second look."""
     hint_clear_m: float = 1.2
     """A small warm shape this close to a person track is taken as that person's part, m."""
+    wall_surface_m: float = 0.1
+    """Region points this near a wall of the floor plan lie on the wall, m."""
+    wall_surface_fraction: float = 0.6
+    """A skin-temperature region with at least this share of its points on a wall of the plan is
+    the wall, warmed, not a body: a person against a wall shows the camera a front 0.2-0.4 m
+    out from it (seed 37: a 1.2 m region on the wall behind a slumped survivor, its top 1.3 m
+    up, took her position 1 m onto the wall)."""
 
     def __post_init__(self) -> None:
         lo, hi = self.skin_range_c
@@ -1130,6 +1137,20 @@ class SurvivorTracker:
         free = np.flatnonzero(~inside)
         return bool(len(free) and inside[free[0]:free[-1] + 1].any())
 
+    def _on_a_wall(self, ob: Observation) -> Observation:
+        """``ob``, or a ``warm_wall`` rejection of it when a depth-placed thermal person region
+        lies on a wall of the plan (``wall_surface_fraction``)."""
+        if (self.walls is None or ob.cue != "thermal" or ob.verdict != "person"
+                or ob.placement != "depth" or not len(ob.points)):  # fmt: skip
+            return ob
+        cfg = self.config
+        share = float(np.mean(self.walls.lookup(ob.points[:, :2]) <= cfg.wall_surface_m))
+        if share < cfg.wall_surface_fraction:
+            return ob
+        return replace(ob, verdict="reject", kind="warm_wall", reason=(
+            f"skin-temperature surface {ob.extent_m:.2f} m across, {share:.0%} of it within "
+            f"{cfg.wall_surface_m:g} m of a wall on the floor plan: the wall, warmed, not a body"))
+
     def set_heat_sources(self, xy) -> None:
         """Where the robot's own map holds heat above ``fire_min_c`` (for :meth:`heated_by_fire`)."""
         self.heat_sources = np.asarray(xy, float).reshape(-1, 2)
@@ -1166,6 +1187,7 @@ class SurvivorTracker:
         ``fire`` | ``detection``, track, observation) in order, for the event log."""
         changes = []
         for ob in observations:
+            ob = self._on_a_wall(ob)
             track = self._match(ob)
             new = track is None
             if new:
