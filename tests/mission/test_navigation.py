@@ -322,8 +322,7 @@ def test_unseen_floor_behind_the_pans_gets_a_look_back_towards_it():
     """The robot stands 0.75 m inside the east room's doorway looking east; its pans (±1 rad)
     saw the floor ahead. The strip along the doorway wall, behind it to the north, is unseen:
     it turns that way. Once that strip is seen too, no look-back; nor when the unseen floor is
-    a sliver smaller than a seated person, nor with a fire 1.8 m away (turning to it maps more
-    of its heat, which can close the keep-out over the doorway)."""
+    a sliver smaller than a seated person, nor when the unseen floor lies in a fire's keep-out."""
     navigator = Navigator(_StandingRobot(Pose2D(3.75, 1.0, 0.0)), _two_room_plan())
     occupancy = navigator.occupancy
     xs, ys = occupancy.cell_centres()
@@ -342,7 +341,7 @@ def test_unseen_floor_behind_the_pans_gets_a_look_back_towards_it():
     occupancy.floor_hits[east & ~ahead] = 0
     occupancy._cache = None
     assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is not None
-    fire = np.hypot(xs[None, :] - 4.8, ys[:, None] - 2.5) < 0.2  # 1.8 m away: too near
+    fire = (np.abs(xs[None, :] - 3.45) < 0.1) & (ys[:, None] > 0.2) & (ys[:, None] < 3.8)  # on the strip
     occupancy.hot_hits[fire] = 100
     occupancy._cache = None
     assert occupancy.hot.any()

@@ -117,8 +117,6 @@ class NavigationConfig:
     it: the strip inside a doorway, beside it, is behind a viewpoint that looks into the room,
     and people sit against that wall (seed 31: sitting 0.8 m from the doorway, never in view;
     a seated person covers ~0.3 m² of floor), m²."""
-    look_back_heat_clear_m: float = 1.0
-    """No look-back within the heat keep-out plus this of mapped heat, m."""
     look_back_view_half_rad: float = 0.45
     """Half the view a pan covers for the look-back test, rad (the thermal camera's 57° view,
     less a margin at its edges)."""
@@ -496,13 +494,6 @@ class Navigator:
             return None
         pose = self.robot.pose()
         xs, ys = occupancy.cell_centres()
-        hot_rows, hot_cols = np.nonzero(occupancy.hot)
-        if len(hot_rows) and np.hypot(xs[hot_cols] - pose.x, ys[hot_rows] - pose.y).min() <= (
-            c.heat_keepout_m + c.look_back_heat_clear_m
-        ):
-            # turning to a fire this near maps more of its heat, which can close the keep-out
-            # over the doorway behind the robot (seed 30: every room left unsearched)
-            return None
         unseen = cells & ~occupancy.floor_seen & ~occupancy.obstacles & ~occupancy.grids()["heat"]
         if not unseen.any():
             return None
