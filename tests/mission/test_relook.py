@@ -159,6 +159,27 @@ def test_the_highest_evidence_places_before_the_nearest_view():
     assert np.allclose(track.position, head.position)
 
 
+def test_a_body_cut_by_the_views_edge_does_not_outrank_a_higher_skin_blob():
+    """A sitting survivor seen from 1.5 m fills the view: the one whole-body region (1.28 m) is
+    cut by the view's edge and its largest skin blob is a hand near the floor; her head, seen
+    as a small "hand" 0.77 m up, places her (seed 32: 0.55 m off). A whole body in full view
+    still places by its own head blob."""
+    tracker = SurvivorTracker()
+    body = _obs((6.31, 1.86), 9, extent_m=1.28, cut_off=True, camera=(6.5, 0.3))
+    body.position = np.array([6.31, 1.86, 0.17])
+    head = _obs((6.69, 1.67), 9, cue="face", kind="hand", camera=(6.5, 0.3))
+    head.position = np.array([6.69, 1.67, 0.77])
+    tracker.add([body, head])
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    assert np.allclose(track.position, head.position)
+    uncut = SurvivorTracker()
+    whole = _obs((6.31, 1.86), 9, extent_m=1.28, camera=(6.5, 0.3))
+    whole.position = np.array([6.31, 1.86, 0.17])
+    uncut.add([whole, head])
+    (track,) = [t for t in uncut.tracks if t.verdict == "person"]
+    assert np.allclose(track.position, whole.position)
+
+
 @pytest.fixture(scope="module")
 def floor():
     building = build_building(BuildingConfig(seed=0, smoke="light"))

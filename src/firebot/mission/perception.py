@@ -951,12 +951,12 @@ class Track:
         """Survivors: the median of the best placed evidence, the head. Best first: faces at skin
         temperature with the head blobs of whole-body views (person regions ``whole_body_m``
         across or more, not cut by the view's edge; a view's other region of the same body
-        with a larger skin blob stands in for it, :meth:`_view_head`), then those of whole
-        bodies cut by the edge; failing both, every depth-placed sighting (partial regions and
-        hands too, uncut ones first), of which the evidence within ``head_band_m`` of the
-        highest, nearest views first (within ``near_m`` of the nearest range), then floor-contact
-        ones. Of the chosen, the evidence within ``head_band_m`` of the highest. Fires and
-        rejects: the median of their observations."""
+        with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
+        depth-placed sighting (partial regions, hands and cut-off bodies too, uncut ones
+        first), of which the evidence within ``head_band_m`` of the highest, nearest views
+        first (within ``near_m`` of the nearest range), then floor-contact ones. Of the chosen,
+        the evidence within ``head_band_m`` of the highest. Fires and rejects: the median of
+        their observations."""
         if self.verdict != "person":
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
@@ -969,12 +969,14 @@ class Track:
         # a hand (measured on seeds 0-29, 102 views: 59 % of head blobs within 0.5 m under
         # 0.9 m across, 96-100 % at 0.9 m and more; the range, 1.4-3 m, made no difference)
         whole = [o for o in good if o.kind == "person" and o.extent_m >= self.whole_body_m]
-        chosen = [*faces, *[o for o in whole if not o.cut_off]] or [*faces, *whole]
-        chosen = [self._view_head(o) for o in chosen]
+        chosen = [self._view_head(o) for o in [*faces, *[o for o in whole if not o.cut_off]]]
         if not chosen:
-            # no face, no whole body: every depth-placed sighting, hands too (a head seen in
-            # part reads as one), the highest first, then the nearest views of it: a near view
-            # of the legs must not outvote a farther one of the head (seed 25: 0.92 m off)
+            # no face, no whole body in full view: every depth-placed sighting, hands and bodies
+            # cut by the view's edge too (a head seen in part reads as a hand; a cut body's
+            # largest skin blob may be a hand, its head out of view: seed 32, a sitting
+            # survivor placed 0.55 m off by such a view, her head seen as a "hand" 0.77 m up),
+            # the highest first, then the nearest views of it: a near view of the legs must not
+            # outvote a farther one of the head (seed 25: 0.92 m off)
             placed = [o for o in person if o.placement == "depth"]
             chosen = [o for o in placed if not o.cut_off] or placed or person
             chosen = self._head_band(chosen)
