@@ -366,3 +366,17 @@ def test_heat_mapped_behind_the_robot_leaves_it_its_own_way_back():
     assert np.hypot(path[-1][0] - 1.5, path[-1][1] - 3.0) < 0.1
     robot.path = [{"estimate": [x, 1.0]} for x in np.arange(3.8, 4.51, 0.05)]  # came another way
     assert navigator.plan((4.5, 1.0), (1.5, 3.0)) is None and not navigator.last_plan_retraced
+
+    # an obstacle mapped beside the doorway after it walked through narrows the way below its
+    # clearance: back along the walked way it fitted through, never through the plan's wall
+    clear = Navigator(_StandingRobot(Pose2D(4.5, 1.0, 0.0)), _two_room_plan())
+    clear.robot.path = [{"estimate": [x, 1.0]} for x in np.arange(1.5, 4.51, 0.05)]
+    for y in (0.85, 1.15):  # 0.15 m either side of the walked line: no squeezing between them
+        clear.occupancy.obstacle_hits[np.hypot(xs[None, :] - 3.15, ys[:, None] - y) < 0.04] = 50
+    clear.occupancy._cache = None
+    assert clear.occupancy.obstacles.any()
+    path = clear.plan((4.5, 1.0), (1.5, 1.0))
+    assert path is not None and clear.last_plan_retraced
+    walls = clear.occupancy.walls
+    row, col, _ = clear.occupancy.cells_of(path)
+    assert not walls[row, col].any()

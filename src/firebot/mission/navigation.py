@@ -577,9 +577,12 @@ class Navigator:
                     cells = astar(squeeze, grids["cost"], start, goal)
             if cells is None and layer == "blocked":
                 # heat mapped after the robot walked in can close the keep-out over its way
-                # out (seed 30: every room left unsearched). The way it walked is no nearer the
-                # heat than it already went: it may go back along it.
-                retrace = grids["blocked_map"] | (grids["heat"] & ~self.walked_cells())
+                # out (seed 30: every room left unsearched), and obstacles mapped from a new
+                # angle can narrow it below the robot's clearance. The way it walked is no
+                # nearer the heat than it already went, and it fitted: it may go back along it
+                # (never through the plan's walls).
+                walked = self.walked_cells()
+                retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)
                 if not retrace[start] and not retrace[goal]:
                     cells = astar(retrace, grids["cost"], start, goal)
                     self.last_plan_retraced = cells is not None
@@ -594,10 +597,11 @@ class Navigator:
     def walked_cells(self) -> np.ndarray:
         """(rows, cols) bool: cells within ``walked_corridor_m`` of the path walked so far, by
         the robot's own estimate."""
-        path = getattr(self.robot, "path", None) or []
+        path = getattr(getattr(self, "robot", None), "path", None) or []
         occupancy, n = self.occupancy, len(path)
-        if self._walked[1] == n:
-            return self._walked[0]
+        cached = getattr(self, "_walked", (None, -1))
+        if cached[1] == n:
+            return cached[0]
         walked = np.zeros(occupancy.shape, bool)
         if n:
             row, col, inside = occupancy.cells_of(np.array([p["estimate"] for p in path], float))
@@ -634,7 +638,10 @@ class Navigator:
         if heat.any():
             return "heat ahead"
         # a path may squeeze past obstacles (``squeeze_radius_m``): abort only when it cannot
-        if (grids["blocked_squeeze"][row[inside], col[inside]]).any():
+        squeeze = grids["blocked_squeeze"][row[inside], col[inside]]
+        if self.last_plan_retraced:  # going back the way it came, which it fitted through
+            squeeze = squeeze & ~self.walked_cells()[row[inside], col[inside]]
+        if squeeze.any():
             return "obstacle ahead"
         return None
 
