@@ -110,7 +110,7 @@ class NavigationConfig:
     """Spacing of the candidate spots for a follow-up viewpoint, m."""
     walked_corridor_m: float = 0.1
     """Cells this near the path walked so far count as walked: the robot may go back along
-    them through heat mapped after it passed (``Navigator.plan``), m."""
+    them through heat or obstacles mapped after it passed (``Navigator.plan``), m."""
     look_back_min_area_m2: float = 0.3
     """After a viewpoint's pans, unseen floor of its room at least this big within
     ``coverage_view_range_m`` but outside the pans' view gets one more look, the body turned to
@@ -380,7 +380,7 @@ class Navigator:
         self.room_status: dict[str, str] = {}
         self.replans = 0
         self.last_plan_retraced = False
-        """The last plan went back along the walked way through the heat keep-out."""
+        """The last plan went back along the walked way through heat or obstacles mapped since."""
         self._walked: tuple[np.ndarray | None, int] = (None, -1)
         self._viewpoints: list[Viewpoint] | None = None
         robot.scan_listeners.append(self._on_scan)
@@ -634,13 +634,17 @@ class Navigator:
             return None
         grids = self.occupancy.grids()
         row, col, inside = self.occupancy.cells_of(window)
-        heat = grids["heat"][row[inside], col[inside]] & ~self.walked_cells()[row[inside], col[inside]]
+        row, col = row[inside], col[inside]
+        heat = grids["heat"][row, col]
+        # a path may squeeze past obstacles (``squeeze_radius_m``): abort only when it cannot
+        squeeze = grids["blocked_squeeze"][row, col]
+        if heat.any() or (squeeze.any() and self.last_plan_retraced):
+            walked = self.walked_cells()[row, col]  # only when needed: it grows with the path
+            heat = heat & ~walked
+            if self.last_plan_retraced:  # going back the way it came, which it fitted through
+                squeeze = squeeze & ~walked
         if heat.any():
             return "heat ahead"
-        # a path may squeeze past obstacles (``squeeze_radius_m``): abort only when it cannot
-        squeeze = grids["blocked_squeeze"][row[inside], col[inside]]
-        if self.last_plan_retraced:  # going back the way it came, which it fitted through
-            squeeze = squeeze & ~self.walked_cells()[row[inside], col[inside]]
         if squeeze.any():
             return "obstacle ahead"
         return None
@@ -678,7 +682,8 @@ class Navigator:
             self.planned_path = path
             if self.last_plan_retraced:
                 self._emit("replan", room=viewpoint.room, reason="retracing its own way through "
-                           "heat mapped after it walked there", pose=robot.pose().as_dict())  # fmt: skip
+                           "heat or obstacles mapped after it walked there",
+                           pose=robot.pose().as_dict())  # fmt: skip
             if float(np.hypot(*(path[-1] - here))) <= c.reach_tolerance_m:
                 break
             walk = robot.follow_path(path, stop_within_m=c.reach_tolerance_m * 0.75,

@@ -355,31 +355,21 @@ def _grid_points(depth: np.ndarray, intrinsics, pose: CameraPose, stride: int):
     return world, rows, cols, z
 
 
+def _range_groups(ranges: np.ndarray, gap_m: float) -> list[np.ndarray]:
+    """Indices into ``ranges`` (N,) split where neighbouring ranges jump by more than ``gap_m``,
+    largest group first (ties in range order)."""
+    order = np.argsort(ranges)
+    breaks = np.flatnonzero(np.diff(ranges[order]) > gap_m) + 1
+    return sorted(np.split(order, breaks), key=len, reverse=True)
+
+
 def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) -> np.ndarray:
     """The points (N, 3) of the largest group of ``ranges`` (N,) with no gap over ``gap_m``
     between neighbours: what the region shows, without the blurred rim pixels that landed on
     the room behind it. A body seen end-on has a continuous range and stays whole."""
     if len(points) < 2:
         return points
-    order = np.argsort(ranges)
-    breaks = np.flatnonzero(np.diff(ranges[order]) > gap_m) + 1
-    groups = np.split(order, breaks)
-    return points[max(groups, key=len)]
-
-
-def _other_depth_groups(cells: np.ndarray, z: np.ndarray, gap_m: float) -> list[np.ndarray]:
-    """Masks of ``cells`` (rows, cols) split where their ranges ``z`` jump by more than
-    ``gap_m``, largest first (the first is :func:`_main_depth_cluster`'s group)."""
-    rr, cc = np.nonzero(cells)
-    ranges = z[rr, cc]
-    order = np.argsort(ranges)
-    breaks = np.flatnonzero(np.diff(ranges[order]) > gap_m) + 1
-    masks = []
-    for group in sorted(np.split(order, breaks), key=len, reverse=True):
-        mask = np.zeros(cells.shape, bool)
-        mask[rr[group], cc[group]] = True
-        masks.append(mask)
-    return masks
+    return points[_range_groups(ranges, gap_m)[0]]
 
 
 def _within(world: np.ndarray, cells: np.ndarray, points: np.ndarray, gap_m: float) -> np.ndarray:
@@ -523,8 +513,13 @@ def thermal_regions(
             # blurred rim on the wall behind), are things of their own that touch it in the
             # image: a survivor slumped on furniture 1.7 m behind a warm cabinet (seed 33) was
             # lost inside the cabinet's region, and rejected with it
-            pts = _main_depth_cluster(pts, z[region & near], cfg.region_depth_gap_m)
-            for other in _other_depth_groups(region & near, z, cfg.region_depth_gap_m)[1:]:
+            rr, cc = np.nonzero(region & near)  # the order of ``pts``
+            groups = _range_groups(z[rr, cc], cfg.region_depth_gap_m) if len(pts) >= 2 else []
+            if groups:
+                pts = pts[groups[0]]
+            for group in groups[1:]:
+                other = np.zeros(region.shape, bool)
+                other[rr[group], cc[group]] = True
                 opened = ndimage.binary_opening(other, structure=structure)
                 if int(opened.sum()) < cfg.min_region_cells:
                     continue
