@@ -380,3 +380,33 @@ def test_heat_mapped_behind_the_robot_leaves_it_its_own_way_back():
     walls = clear.occupancy.walls
     row, col, _ = clear.occupancy.cells_of(path)
     assert not walls[row, col].any()
+
+
+def test_heat_only_the_walking_scans_mapped_is_reported_as_a_fire():
+    """A wall heated by a fire behind it (no capture framed the flames) is in ``fires_found``,
+    marked ``walking scans``, at its hottest cell with its peak; heat within 1 m of a fire a
+    capture reported is that fire's surroundings, not a second fire."""
+    from types import SimpleNamespace
+
+    from firebot.mission.report import fires_found
+
+    open_plan = _two_room_plan()
+    open_plan["walls"] = open_plan["walls"][:4]
+    occupancy = OccupancyMap(open_plan, NavigationConfig(heat_min_points=1))
+    wall_face = _column(3.0, 3.9, 0.1, z=(0.1, 0.6))
+    temperature = np.where(wall_face[:, 0] > 3.05, 140.0, 110.0).astype(np.float32)
+    occupancy.add_scan(_scan_of(wall_face, temperature))
+    floor_by_fire = _column(1.0, 1.0, 0.1, z=(0.1, 0.3))
+    occupancy.add_scan(_scan_of(floor_by_fire, np.full(len(floor_by_fire), 300.0, np.float32)))
+    sources = occupancy.heat_sources()
+    assert len(sources) == 2
+    hottest = max(sources, key=lambda source: source[1])
+    assert hottest[1] == pytest.approx(300.0)
+    wall = min(sources, key=lambda source: source[1])
+    assert wall[1] == pytest.approx(140.0) and wall[0][0] > 3.0 and abs(wall[0][1] - 3.9) < 0.15
+
+    captured = SimpleNamespace(position=np.array([1.3, 1.2, 0.3]), peak_c=650.0)
+    fires = fires_found([captured], SimpleNamespace(occupancy=occupancy))
+    assert [f["seen_by"] for f in fires] == ["capture", "walking scans"]
+    assert fires[1]["peak_c"] == pytest.approx(140.0) and abs(fires[1]["position"][1] - 3.9) < 0.15
+    assert fires_found([], SimpleNamespace(occupancy=OccupancyMap(open_plan, NavigationConfig()))) == []

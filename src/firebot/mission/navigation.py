@@ -230,6 +230,8 @@ class OccupancyMap:
         self.obstacle_hits = np.zeros(self.shape, np.int32)
         self.floor_hits = np.zeros(self.shape, np.int32)
         self.hot_hits = np.zeros(self.shape, np.int32)
+        self.hot_peak_c = np.full(self.shape, -np.inf)
+        """(rows, cols) hottest reading of a hot point placed in each cell, °C (-inf: none)."""
         self.room_cells = {
             room["name"]: rasterise_boxes([_rect_box(room["rect"])], self.origin, res, self.shape)
             & ~(self.wall_distance < res)
@@ -281,6 +283,8 @@ class OccupancyMap:
         hot = np.nan_to_num(scan.temperature_c, nan=-np.inf) > c.heat_threshold_c
         if hot.any():
             self._count(self.hot_hits, world[hot, :2])
+            row, col, inside = self.cells_of(world[hot, :2])
+            np.maximum.at(self.hot_peak_c, (row[inside], col[inside]), scan.temperature_c[hot][inside])
         self._cache = None
 
     @property
@@ -328,6 +332,23 @@ class OccupancyMap:
         keep = sizes >= self.config.heat_min_cells
         keep[0] = False
         return keep[labels]
+
+    def heat_sources(self) -> list[tuple[np.ndarray, float]]:
+        """Each 8-connected patch of :attr:`hot` as (xy of its hottest cell, its peak °C).
+
+        The walking scans map heat a capture may never see (a fire behind a wall heats the wall's
+        near face): the report lists these too, so no heat the robot kept away from goes unreported.
+        """
+        hot = self.hot
+        if not hot.any():
+            return []
+        labels, n = ndimage.label(hot, structure=np.ones((3, 3), bool))
+        peaks = np.where(hot, self.hot_peak_c, -np.inf)
+        out = []
+        for index in range(1, n + 1):
+            cell = np.unravel_index(np.argmax(np.where(labels == index, peaks, -np.inf)), self.shape)
+            out.append((self.centre_of((int(cell[0]), int(cell[1]))), float(peaks[cell])))
+        return out
 
     def grids(self) -> dict:
         """``blocked_walls`` (plan only), ``blocked_map`` (+ obstacles), ``heat`` (keep-out),

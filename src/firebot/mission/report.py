@@ -76,6 +76,29 @@ def _what_was_there(position, layout, matched_true: set[str], nearest) -> str:
     return "nothing"
 
 
+FIRE_SAME_M = 1.0
+"""Heat mapped by the walking scans within this of a reported fire is that fire's heated
+surroundings, m: surfaces read above 100 °C up to about 0.8 m from 900 °C flames (FireConfig)."""
+
+
+def fires_found(fire_tracks, nav) -> list[dict]:
+    """The fires captures saw (``seen_by: capture``), then the heat only the walking scans mapped
+    (``seen_by: walking scans``, hottest patch first), one entry per place ``FIRE_SAME_M`` apart.
+
+    A fire behind a wall can keep the robot out of a corridor through the heat of the wall's near
+    face while no capture ever frames it; it is still a fire the firefighters must hear about.
+    """
+    out = [{"position": np.round(t.position, 3).tolist(), "peak_c": round(t.peak_c, 1),
+            "seen_by": "capture"} for t in fire_tracks]  # fmt: skip
+    occupancy = getattr(nav, "occupancy", None)
+    sources = occupancy.heat_sources() if hasattr(occupancy, "heat_sources") else []
+    for xy, peak in sorted(sources, key=lambda source: -source[1]):
+        if all(np.hypot(*(xy - np.asarray(f["position"][:2]))) > FIRE_SAME_M for f in out):
+            out.append({"position": np.round(xy, 3).tolist(), "peak_c": round(peak, 1),
+                        "seen_by": "walking scans"})  # fmt: skip
+    return out
+
+
 def evaluate(state) -> dict:
     """results.json's content from a (finished or interrupted) mission state."""
     config, building, robot, nav, tracker = (state.config, state.building, state.robot,
@@ -123,8 +146,7 @@ def evaluate(state) -> dict:
         "survivor_matches": matches,
         "detector_cue": [_cue(t) for t in survivors],
         "false_reports": false_reports,
-        "fires_found": [{"position": np.round(t.position, 3).tolist(), "peak_c": round(t.peak_c, 1)}
-                        for t in fires],  # fmt: skip
+        "fires_found": fires_found(fires, nav),
         "fires_true": [{"name": f.name, "position": list(f.center), "temperature_c": f.base_temperature_c}
                        for f in (layout.fires if layout is not None else [])],  # fmt: skip
         "rejections": [{"track": t.id, "kind": t.kind, "reason": t.observations[0].reason,
@@ -469,7 +491,8 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
             ["track", "position (m)", "reason"],
             [[x["track"], str(x["position"]), x["reason"]] for x in r["rejected_after_confirmation"]]))
     parts.append("<h2>Fires</h2>" + _table(
-        ["position (m)", "peak °C"], [[str(f["position"]), f["peak_c"]] for f in r["fires_found"]]))
+        ["position (m)", "peak °C", "seen by"],
+        [[str(f["position"]), f["peak_c"], f.get("seen_by", "capture")] for f in r["fires_found"]]))
     parts.append("<h2>Rejected (and why)</h2>" + _table(
         ["kind", "position (m)", "reason"],
         [[x["kind"], str(x["position"]), x["reason"]] for x in r["rejections"]]))
