@@ -474,3 +474,58 @@ def test_a_warm_region_lying_on_a_wall_of_the_plan_is_the_wall():
     assert changes[0][0] == "detection" and changes[0][1].verdict == "person"
     plain = SurvivorTracker(PerceptionConfig())
     assert plain.add([on_wall])[0][0] == "detection"
+
+
+def test_a_lying_bodys_head_is_the_skin_blob_at_an_end_of_its_length():
+    """A body lying across the view 2 m away, 1.7 m long: a small skin blob at one end (the
+    head) and a larger one in the middle (a hand by the hip). The head places it, not the
+    larger hand (seed 5: placed 0.58 m off by such a blob); without the rule the hand does.
+    A sitting body (top above ``lying_max_top_m``) keeps its largest blob."""
+    from firebot.mission.perception import thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 6.5, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    depth[262:345, 124:516], thermal[262:345, 124:516] = 2.0, 30.0  # 0.05-0.41 m up, y ±0.85 m
+    thermal[290:318, 124:150] = 34.5  # the head, at the +y end
+    thermal[296:336, 296:346] = 34.5  # a larger hand, mid-body
+
+    def person(config):
+        found = thermal_regions(thermal, depth, intr, pose, 22.0, config)
+        (ob,) = [o for o in found if o.verdict == "person"]
+        return ob
+
+    body = person(PerceptionConfig())
+    assert body.top_m <= PerceptionConfig().lying_max_top_m and body.extent_m > 1.5
+    assert body.position[1] > 0.6, body.position
+    hand = person(PerceptionConfig(head_end_fraction=None))
+    assert abs(hand.position[1]) < 0.2, hand.position
+    sitting = person(PerceptionConfig(lying_max_top_m=0.3))
+    assert abs(sitting.position[1]) < 0.2, sitting.position
+
+
+def test_a_hand_alone_beside_a_small_warm_region_is_no_survivor():
+    """A CNN box the width of a hand at skin temperature and a 0.46 m partial region (seed 40: a
+    warm pet, confirmed) do not confirm a survivor: the track is left for a second look. A hand
+    with a person-sized region, or hands from two directions, still do."""
+    def partial(xy, viewpoint):
+        ob = _person(xy, viewpoint)
+        ob.kind, ob.extent_m = "partial", 0.46
+        return ob
+
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([partial((1.0, 3.5), 0)])
+    tracker.add([_face((1.05, 3.5), 1, kind="hand")])
+    assert tracker.survivors() == []
+    assert tracker.unconfirmed() and tracker.relook_candidates()
+
+    with_body = SurvivorTracker(PerceptionConfig())
+    with_body.add([_person((1.0, 3.5), 0)])
+    with_body.add([_face((1.05, 3.5), 1, kind="hand")])
+    assert len(with_body.survivors()) == 1
+
+    two_hands = SurvivorTracker(PerceptionConfig())
+    two_hands.add([_face((1.0, 3.5), 0, kind="hand")])
+    two_hands.add([_face((1.05, 3.5), 1, kind="hand")])
+    assert len(two_hands.survivors()) == 1

@@ -211,6 +211,16 @@ class PerceptionConfig:
     the wall, warmed, not a body: a person against a wall shows the camera a front 0.2-0.4 m
     out from it (seed 37: a 1.2 m region on the wall behind a slumped survivor, its top 1.3 m
     up, took her position 1 m onto the wall)."""
+    lying_max_top_m: float = 0.6
+    """A body region no higher than this lies on the floor (a lying survivor's top is 0.3-0.45 m;
+    a sitting one's 0.8-1.0 m), m: its head is at an end of its length (``head_end_fraction``)."""
+    lying_min_extent_m: float = 0.9
+    """… and a region at least this long shows the body's length, so its ends are its ends, m."""
+    head_end_fraction: float | None = 0.3
+    """Of a lying body's length (5-95 % along its main horizontal axis), the share at each end
+    where its head may be: the largest skin blob there is the head, not a larger hand by the hip
+    or an arm stretched out to the side (seed 5: a 1.37 m view of a survivor on her back from
+    her feet, placed by a blob 0.5 m beside her body, 0.58 m off). None: the largest blob."""
 
     def __post_init__(self) -> None:
         lo, hi = self.skin_range_c
@@ -585,7 +595,9 @@ def thermal_regions(
             reason = (f"warm shape with no human form: {extent:.2f} m across "
                       f"(a person spans ≥ {cfg.person_min_extent_m:.1f} m)")  # fmt: skip
         else:
-            head, head_cells = (_head_position(region, temp0, world, near, median_t, cfg)
+            lying = top <= cfg.lying_max_top_m and extent >= cfg.lying_min_extent_m
+            head, head_cells = (_head_position(region, temp0, world, near, median_t, cfg,
+                                               pts if lying else None)
                                 if placement == "depth" else (None, 0))  # fmt: skip
             centre = centre if head is None else head
             where = "" if placement == "depth" else " (no depth: ranged by floor contact)"
@@ -643,9 +655,12 @@ def _floor_contact_points(region: np.ndarray, contact, cfg: PerceptionConfig) ->
     return direction[rr, cc] * depth + origin  # (K, 3)
 
 
-def _head_position(region, temp, world, near, median_t, cfg) -> tuple[np.ndarray | None, int]:
+def _head_position(region, temp, world, near, median_t, cfg,
+                   body_points: np.ndarray | None = None) -> tuple[np.ndarray | None, int]:
     """The median world point of the region's largest bare-skin blob (the head) and the blob's
-    size in grid cells; (None, 0) when there is none."""
+    size in grid cells; (None, 0) when there is none. With ``body_points`` (N, 3) of a lying body,
+    the largest blob within ``head_end_fraction`` of either end of the body's main horizontal
+    axis wins; only when none lies there does the largest blob anywhere."""
     from scipy import ndimage
 
     warm = region & near & (temp >= median_t + cfg.head_contrast_c)
@@ -653,8 +668,29 @@ def _head_position(region, temp, world, near, median_t, cfg) -> tuple[np.ndarray
         return None, 0
     labels, n = ndimage.label(warm, structure=np.ones((3, 3), bool))
     sizes = np.bincount(labels.ravel())[1:]
-    blob = labels == (1 + int(np.argmax(sizes)))
-    return np.median(world[blob], axis=0), int(sizes.max())
+    order = np.argsort(-sizes, kind="stable")
+    chosen = int(order[0])
+    if body_points is not None and cfg.head_end_fraction is not None and n > 1 and len(body_points) >= 2:
+        index = np.arange(1, n + 1)
+        centres = np.stack([ndimage.median(world[..., 0], labels, index),
+                            ndimage.median(world[..., 1], labels, index)], axis=1)  # fmt: skip
+        along, (lo, hi) = _along_main_axis(body_points, centres)
+        end = cfg.head_end_fraction * (hi - lo)
+        at_end = (along <= lo + end) | (along >= hi - end)
+        if at_end.any():
+            chosen = int(order[np.argmax(at_end[order])])
+    blob = labels == chosen + 1
+    return np.median(world[blob], axis=0), int(sizes[chosen])
+
+
+def _along_main_axis(points: np.ndarray, queries: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]:
+    """``queries`` (M, 2) projected on the main horizontal axis of ``points`` (N, 3), and the
+    points' 5-95 % span along that axis."""
+    mean = points[:, :2].mean(axis=0)
+    xy = points[:, :2] - mean
+    _, vectors = np.linalg.eigh(xy.T @ xy / len(xy))
+    along = xy @ vectors[:, -1]
+    return (queries - mean) @ vectors[:, -1], (float(np.quantile(along, 0.05)), float(np.quantile(along, 0.95)))
 
 
 def _extent(points: np.ndarray) -> float:
@@ -1080,8 +1116,19 @@ class Track:
         """A face (or hand) at skin temperature placed by depth is among the evidence. One ranged
         by its size alone does not count: in dense smoke the CNN reads faces into thermal texture
         beyond the depth's reach, and such faces confirmed "survivors" where nothing was (seed 0,
-        three); they get a second look from near instead."""
-        return self._skin_face(("face", "hand"))
+        three); they get a second look from near instead.
+
+        A hand vouches only with more of a person: hands from two directions, or a person-sized
+        skin region (``person_min_extent_m``) in the track. The CNN reads faces into a warm pet's
+        fur too, and one such box the width of a hand beside a 0.46 m partial region confirmed a
+        pet (seed 40, a building not tuned on); the track gets a second look from near instead."""
+        if self._skin_face(("face",)):
+            return True
+        hands = {o.view for o in self.observations if o.cue == "face" and o.verdict == "person"
+                 and o.kind == "hand" and o.placement == "depth"}  # fmt: skip
+        body = any(o.cue == "thermal" and o.verdict == "person" and o.kind == "person"
+                   for o in self.observations)  # fmt: skip
+        return bool(hands) and (len(hands) >= 2 or body)
 
     @property
     def has_skin_head(self) -> bool:
