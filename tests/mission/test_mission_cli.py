@@ -53,16 +53,3 @@ def test_earlier_run_refused_without_overwrite(tmp_path, capsys):
 def test_out_required(capsys):
     assert main(["mission"]) == 2
     assert "--out" in capsys.readouterr().err
-
-
-def test_sweep_workers_get_their_share_of_the_cores(monkeypatch):
-    """Two workers on two cores: one thread each for BLAS, torch and Mesa's renderer, unless the
-    user chose a number."""
-    from firebot.mission.cli import THREAD_VARIABLES, _worker_threads
-
-    for name in THREAD_VARIABLES:
-        monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("LP_NUM_THREADS", "3")
-    env = _worker_threads(1)
-    assert set(env) == {"OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS"}
-    assert env["OMP_NUM_THREADS"] == "1" and env["LP_NUM_THREADS"] == "3"

@@ -92,21 +92,6 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     return 0
 
 
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS")
-"""Thread pools a mission uses: torch and numpy's BLAS (OpenMP, OpenBLAS, MKL) and Mesa's
-software renderer (llvmpipe, ``LP_NUM_THREADS``), which the offscreen EGL renders run on."""
-
-
-def _worker_threads(threads: int) -> dict[str, str]:
-    """The environment a sweep's workers start with: each one's share of the cores for every
-    pool in ``THREAD_VARIABLES``. Each library otherwise starts a thread per core in every
-    worker, and N workers on N cores then run N² threads that evict each other's caches. A
-    variable the user set is kept. Spawned workers read it before they import numpy."""
-    import os
-
-    return {name: os.environ.get(name, str(threads)) for name in THREAD_VARIABLES}
-
-
 def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool,
                oracle_pose: bool = False, variants: bool = False) -> dict:  # fmt: skip
     """One seed of a sweep, in a worker process (module level so spawn can pickle it)."""
@@ -132,29 +117,9 @@ def summary_row(results: dict) -> list:
             results.get("sim_time_s"), results.get("wall_time_s")]  # fmt: skip
 
 
-def _run_sweep(args: argparse.Namespace, seeds: list[int], out: Path, context) -> list[list]:
-    """The missions of a sweep in ``args.workers`` processes; one summary row each."""
-    import concurrent.futures
-
-    rows = []
-    with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
-        futures = {pool.submit(_sweep_one, s, args.sweep_smoke, str(out), args.sweep_faces,
-                               args.sweep_overwrite, args.sweep_oracle_pose,
-                               args.sweep_variants): s for s in seeds}  # fmt: skip
-        for future in concurrent.futures.as_completed(futures):
-            results = future.result()
-            rows.append(summary_row(results))
-            if results.get("error") and results.get("survivors_true") is None:
-                print(f"seed {futures[future]}: failed: {results['error']}", file=sys.stderr)
-            else:
-                print(f"seed {futures[future]}: {results.get('survivors_found')} / "
-                      f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
-    return rows
-
-
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    import concurrent.futures
     import multiprocessing
-    import os
 
     from firebot._io import prepare_out_dir, write_csv
     from firebot.report import html_table, write_report
@@ -171,16 +136,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if (out / f"seed_{seed}").exists():
             check_out_dir(out / f"seed_{seed}", args.sweep_overwrite)
     context = multiprocessing.get_context("spawn")
-    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
-    os.environ.update(_worker_threads(max(1, (os.cpu_count() or 1) // args.workers)))
-    try:
-        rows = _run_sweep(args, seeds, out, context)
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
+    rows = []
+    with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
+        futures = {pool.submit(_sweep_one, s, args.sweep_smoke, str(out), args.sweep_faces,
+                               args.sweep_overwrite, args.sweep_oracle_pose,
+                               args.sweep_variants): s for s in seeds}  # fmt: skip
+        for future in concurrent.futures.as_completed(futures):
+            results = future.result()
+            rows.append(summary_row(results))
+            if results.get("error") and results.get("survivors_true") is None:
+                print(f"seed {futures[future]}: failed: {results['error']}", file=sys.stderr)
             else:
-                os.environ[name] = value
+                print(f"seed {futures[future]}: {results.get('survivors_found')} / "
+                      f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
     rows.sort(key=lambda r: r[0])
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
     links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
