@@ -343,12 +343,8 @@ class OccupancyMap:
         if not hot.any():
             return []
         labels, n = ndimage.label(hot, structure=np.ones((3, 3), bool))
-        peaks = np.where(hot, self.hot_peak_c, -np.inf)
-        out = []
-        for index in range(1, n + 1):
-            cell = np.unravel_index(np.argmax(np.where(labels == index, peaks, -np.inf)), self.shape)
-            out.append((self.centre_of((int(cell[0]), int(cell[1]))), float(peaks[cell])))
-        return out
+        cells = ndimage.maximum_position(self.hot_peak_c, labels, np.arange(1, n + 1))
+        return [(self.centre_of((int(r), int(c))), float(self.hot_peak_c[r, c])) for r, c in cells]
 
     def grids(self) -> dict:
         """``blocked_walls`` (plan only), ``blocked_map`` (+ obstacles), ``heat`` (keep-out),

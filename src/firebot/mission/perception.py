@@ -698,11 +698,8 @@ def _extent(points: np.ndarray) -> float:
     along z, whichever is larger, m."""
     if len(points) < 2:
         return 0.0
-    xy = points[:, :2] - points[:, :2].mean(axis=0)
-    cov = xy.T @ xy / len(xy)
-    _, vectors = np.linalg.eigh(cov)
-    along = xy @ vectors[:, -1]
-    span_xy = float(np.quantile(along, 0.95) - np.quantile(along, 0.05))
+    _, (lo, hi) = _along_main_axis(points, np.zeros((0, 2)))
+    span_xy = hi - lo
     span_z = float(np.quantile(points[:, 2], 0.95) - np.quantile(points[:, 2], 0.05))
     return max(span_xy, span_z)
 
