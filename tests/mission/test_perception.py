@@ -529,3 +529,32 @@ def test_a_hand_alone_beside_a_small_warm_region_is_no_survivor():
     two_hands.add([_face((1.0, 3.5), 0, kind="hand")])
     two_hands.add([_face((1.05, 3.5), 1, kind="hand")])
     assert len(two_hands.survivors()) == 1
+
+
+def test_a_fire_behind_a_body_is_placed_at_its_flames_and_the_body_is_not_its_rim():
+    """Seed 51: flames 7 m away (beyond ``max_depth_m``) beside a survivor 2 m away in the image;
+    the optics' blur lifts her edge to 150 °C. The fire is placed at its flames, not on her, and
+    her region is a person, not the halo of a hot object. The same blurred edge on a 600 °C thing
+    at her own range (a fire she lies against) still makes her region its rim."""
+    from firebot.mission.perception import thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+
+    def view(flames_m):
+        depth = np.full((480, 640), 7.5, np.float32)  # the far wall
+        thermal = np.full((480, 640), 22.0, np.float32)
+        depth[200:300, 220:400] = 2.0  # her body: 0.78 × 0.43 m at 2 m
+        thermal[200:300, 220:400] = 30.0
+        thermal[200:300, 392:400] = 150.0  # her edge beside the flames, blurred
+        depth[180:300, 400:440] = flames_m
+        thermal[180:300, 400:440] = 600.0
+        return thermal_regions(thermal, depth, intr, pose, 22.0)
+
+    out = view(7.0)
+    (fire,) = [o for o in out if o.verdict == "fire"]
+    assert fire.position[0] == pytest.approx(7.0, abs=0.3), fire.position
+    body = [o for o in out if o.cue == "thermal"]
+    assert body and body[0].verdict == "person", [o.reason for o in body]
+    beside = [o for o in view(2.1) if o.cue == "thermal"]
+    assert beside and beside[0].kind == "halo", [o.reason for o in beside]

@@ -32,9 +32,11 @@ from firebot.sim.cameras import SensorHead, viewpoint_poses
 from firebot.sim.physics import HexapodPhysics
 
 
-def _obs(xy, viewpoint, kind="person", cue="thermal", verdict="person", camera=(0.0, 0.0), **kw):
+def _obs(xy, viewpoint, kind="person", cue="thermal", verdict="person", camera=(0.0, 0.0),
+         points=None, **kw):  # fmt: skip
     xy = np.asarray(xy, float)
-    points = np.c_[xy[None, :] + np.linspace(-0.3, 0.3, 7)[:, None] * [1, 0], np.full(7, 0.2)]
+    if points is None:
+        points = np.c_[xy[None, :] + np.linspace(-0.3, 0.3, 7)[:, None] * [1, 0], np.full(7, 0.2)]
     return Observation(cue=cue, verdict=verdict, reason="test", position=np.r_[xy, 0.2],
                        points=points, box=(0, 0, 1, 1), temperature_c=30.0, peak_c=31.0,
                        kind=kind, viewpoint=viewpoint, camera_xy=camera, **kw)  # fmt: skip
@@ -83,6 +85,42 @@ def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     mapped.set_heat_sources([[3.5, 1.0]])
     mapped.add([_obs((2.0, 1.0), 0), _obs((2.0, 1.1), 1000)])
     assert mapped.survivors() == [] and "robot's map" in mapped.vetoed()[0][1]
+
+
+def _region_near_fire(xy, viewpoint, fire_xy, temperature_of_distance):
+    """A 0.8 × 0.4 m body-high region at ``xy``, its points' readings given by their distance
+    to the fire."""
+    gx, gy = np.meshgrid(np.linspace(-0.4, 0.4, 9), np.linspace(-0.2, 0.2, 5))
+    points = np.c_[xy[0] + gx.ravel(), xy[1] + gy.ravel(), np.full(gx.size, 0.25)]
+    distance = np.hypot(*(points[:, :2] - np.asarray(fire_xy)).T)
+    return _obs(xy, viewpoint, points=points, point_temperatures_c=temperature_of_distance(distance))
+
+
+def test_near_a_fire_a_region_that_keeps_its_own_temperature_is_a_body():
+    """2 m from a 600 °C fire: a region reading warmer nearer the fire (a heated sofa: 22 °C +
+    heat × exp(−d / 0.6 m), −13 °C/m there) is vetoed, and the reason gives the slope; one that
+    reads 30 °C all over (a clothed body) is a survivor. Without point readings the radius alone
+    decides, as before."""
+    fire_xy = (4.0, 1.0)
+
+    def tracker_with(temperature_of_distance):
+        tracker = SurvivorTracker()
+        fire = _obs(fire_xy, 0, cue="hot", verdict="fire", kind="fire")
+        fire.peak_c = 600.0
+        tracker.add([fire, _region_near_fire((2.0, 1.0), 0, fire_xy, temperature_of_distance),
+                     _region_near_fire((2.0, 1.05), 1000, fire_xy, temperature_of_distance)])  # fmt: skip
+        return tracker
+
+    heated = tracker_with(lambda d: 22.0 + 0.35 * 578.0 * np.exp(-d / 0.6))
+    assert heated.survivors() == []
+    (track,) = [t for t in heated.tracks if t.verdict == "person"]
+    assert heated.fire_gradient(track) == pytest.approx(-13.0, abs=3.0)
+    ((_, why),) = heated.vetoed()
+    assert "from a fire" in why
+    body = tracker_with(lambda d: np.full_like(d, 30.0))
+    assert len(body.survivors()) == 1 and body.vetoed() == []
+    (track,) = [t for t in body.tracks if t.verdict == "person"]
+    assert abs(body.fire_gradient(track)) < 0.5
 
 
 def test_thermal_alone_needs_a_whole_body_or_two_person_sized_views():

@@ -89,6 +89,12 @@ class PerceptionConfig:
     """Above skin: pets (38.5 °C), radiators (50–70 °C), stove bodies (40 °C), heated walls."""
     fire_min_c: float = 100.0
     """Above this a region is a fire or a hob (issue 13: keep 1 m from anything above 100 °C)."""
+    fire_core_fraction: float = 0.5
+    """A fire is placed at the depth of its cells reading at least this fraction of its peak, °C
+    (the flames themselves, not the blurred rim on things in front of them)."""
+    fire_behind_m: float = 0.5
+    """A region this much nearer the camera than a fire's flames is in front of the fire: the
+    fire's blurred heat on its edge is not the rim of a hot object (``halo_fraction``), m."""
     hob_max_c: float = 340.0
     """A hot region below this peak, lying high and flat (a stove's hob at 0.9 m), is an appliance,
     not a fire (flames are 400–900 °C, ``FireConfig``)."""
@@ -108,6 +114,8 @@ class PerceptionConfig:
     warm floor near a fire is flat)."""
     person_max_top_m: float = 1.6
     """...and at most this, m (survivors are lying or sitting; a heated wall reaches 2.5 m)."""
+    floor_height_m: float = 0.04
+    """Points lower than this above the floor lie on it, m (depth noise is ~1 cm at 2 m)."""
     floor_flat_fraction: float = 0.6
     """Regions with more than this fraction of points within 4 cm of the floor are warm floor."""
     person_min_contrast_c: float = 1.5
@@ -182,6 +190,14 @@ class PerceptionConfig:
     """Surfaces within this of a fire are heated into the skin band (``FireConfig``: a surface
     1.5–2.4 m from 600–900 °C flames reads 27–37 °C): a thermal-only person there is rejected,
     only a face at skin temperature confirms one, m."""
+    heated_min_gradient_c_per_m: float = 6.0
+    """Within ``fire_heated_radius_m``, a thermal-only region whose reading falls by less than
+    this per metre away from the heat is a body, not a heated surface, °C/m
+    (:meth:`SurvivorTracker.fire_gradient`). Measured on re-rendered views: the heated furniture
+    the radius vetoed (seeds 6, 8, 52, 1.7–2.2 m from flames) fell 10–17 °C/m; the survivor it
+    vetoed (seed 55, 2.3 m) read +1.8 to +2.7 °C/m, and bodies far from fires −3.6 to +3.3."""
+    gradient_min_span_m: float = 0.3
+    """The region's points must span this much distance to the heat to measure the slope, m."""
     look_up_tilt_rad: float = -0.1
     """When a person region touches the top of the view, the head looks again at the same pan
     tilted this much (rad, negative = up): from 0.42 m with the D435's 42° vertical view it then
@@ -316,6 +332,8 @@ class Observation:
     cut_top: bool = False
     """The region touches the top of the thermal view: a sitting or slumped body whose head is
     above the view (the viewpoints' tilt looks down at the floor); the mission looks up."""
+    point_temperatures_c: np.ndarray | None = None
+    """(K,) °C: each of ``points``' thermal reading (thermal regions placed by depth; else None)."""
     head_cells: int = 0
     """Grid cells of the region's largest bare-skin blob (its head, or a hand), 0 for none: one
     body seen as two regions in one view (cooler clothing between) has its head in the one with
@@ -451,6 +469,8 @@ def thermal_regions(
 
     # Hot regions (pets, radiators, stoves, fires): one observation each, never a person.
     hot_labels, n_hot = ndimage.label(hot, structure=structure)
+    camera_xyz = np.asarray(pose.position, float)
+    fire_parts = []  # (hot region of a fire, its flames' range from the camera: inf beyond depth)
     for k in range(1, n_hot + 1):
         region = hot_labels == k
         if region.sum() < 2:
@@ -477,8 +497,13 @@ def thermal_regions(
         top = float(np.quantile(pts[:, 2], 0.95))
         height = float(np.median(pts[:, 2]))
         if peak > cfg.fire_min_c:
-            core = fire & region
-            core_pts = world[core & near]
+            # The flames are the cells near the peak, at any range the depth reaches: the optics'
+            # blur lifts a nearer body or sofa beside them past 100 °C too, and a fire 6.3 m away
+            # (beyond ``max_depth_m``) was placed at the survivor in front of it (seed 51).
+            core = fire & region & (temp0 >= cfg.fire_core_fraction * peak)
+            core_pts = world[core & np.isfinite(z)]
+            fire_parts.append((region, float(np.median(np.linalg.norm(core_pts - camera_xyz, axis=1)))
+                               if len(core_pts) else np.inf))  # fmt: skip
             if len(core_pts) and placement == "depth":
                 centre = np.median(core_pts, axis=0)
                 height = float(np.median(core_pts[:, 2]))
@@ -517,6 +542,7 @@ def thermal_regions(
             continue
         placement = "depth"
         pts = region_geometry(region)
+        pts_c = temp0[region & near]  # each point's reading, °C
         others = []
         if len(pts) >= cfg.contact_min_depth_fraction * cells:
             # the largest range group measures the region; the others, when solid (not a
@@ -526,7 +552,7 @@ def thermal_regions(
             rr, cc = np.nonzero(region & near)  # the order of ``pts``
             groups = _range_groups(z[rr, cc], cfg.region_depth_gap_m) if len(pts) >= 2 else []
             if groups:
-                pts = pts[groups[0]]
+                pts, pts_c = pts[groups[0]], pts_c[groups[0]]
             for group in groups[1:]:
                 other = np.zeros(region.shape, bool)
                 other[rr[group], cc[group]] = True
@@ -536,7 +562,7 @@ def thermal_regions(
                 other_pts = world[other]
                 enclosed = ndimage.binary_fill_holes(other) & hot & ~other
                 enclosed &= _within(world, enclosed, other_pts, cfg.halo_depth_gap_m)
-                others.append((other, other_pts, "depth", bool(enclosed.sum() >= 2)))
+                others.append((other, other_pts, temp0[other], "depth", enclosed))
         if len(pts) < cfg.contact_min_depth_fraction * cells:
             # Dense smoke: no depth on most of the region. Range it where it meets the floor,
             # which must be in view: a region cut by the bottom of the view has its lowest
@@ -548,19 +574,32 @@ def thermal_regions(
             placed = _floor_contact_points(region, contact, cfg)
             if placed is None:
                 continue
-            pts, placement = placed, "floor_contact"
+            pts, pts_c, placement = placed, None, "floor_contact"
         if len(pts) < cfg.min_region_cells // 2:
             continue
-        encloses_hot = bool((ndimage.binary_fill_holes(closed & (labels == k)) & hot).sum() >= 2)
-        pieces += [(region, pts, placement, encloses_hot), *others]
-    for region, pts, placement, encloses_hot in pieces:
+        enclosed = ndimage.binary_fill_holes(closed & (labels == k)) & hot
+        pieces += [(region, pts, pts_c, placement, enclosed), *others]
+    for region, pts, pts_c, placement, enclosed in pieces:
         rr, cc = np.nonzero(region)
         box = (float(cols[cc.min()] - s / 2), float(rows[rr.min()] - s / 2),
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
         border = _dilate(region) & ~region
         hot_rim = border & hot
-        if placement == "depth" and hot_rim.any():
+        if placement == "depth":
+            # A fire whose flames stand farther than this region lifts the region's edge past
+            # 38 °C through the optics' blur; the region is in front of it, not its rim (seeds 51
+            # and 53: survivors 2 m in front of flames, rejected as their halo).
+            region_range = float(np.median(np.linalg.norm(pts - camera_xyz, axis=1)))
+            for part, flames_range in fire_parts:
+                if flames_range > region_range + cfg.fire_behind_m:
+                    hot_rim &= ~part
+                    enclosed = enclosed & ~part
             hot_rim &= _within(world, hot_rim, pts, cfg.halo_depth_gap_m)
+            # Hot floor is heated by a fire, not a hot thing's body: a survivor 2 m from flames
+            # lies on floor that reads 40 °C on the fire's side (seed 51). A pet's or a
+            # radiator's hot cells stand above the floor.
+            hot_rim &= ~(world[..., 2] < cfg.floor_height_m)
+        encloses_hot = bool(enclosed.sum() >= 2)
         hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
         median_t = float(np.median(temp0[region]))
         cool_border = border & valid_t & ~hot
@@ -569,7 +608,7 @@ def thermal_regions(
         centre = np.median(pts, axis=0)
         extent = _extent(pts)
         top = float(np.quantile(pts[:, 2], 0.95))
-        flat = float(np.mean(pts[:, 2] < 0.04)) if placement == "depth" else 0.0
+        flat = float(np.mean(pts[:, 2] < cfg.floor_height_m)) if placement == "depth" else 0.0
         hot_cells = int(hot_rim.sum())
         head_cells = 0
         if hot_border > cfg.halo_fraction or encloses_hot or hot_cells >= cfg.halo_min_cells:
@@ -617,6 +656,7 @@ def thermal_regions(
             extent_m=extent, top_m=top, kind=kind, placement=placement, contrast_c=float(contrast),
             cut_off=bool((region & view_edge).any()), cut_top=bool((region & top_edge).any()),
             head_cells=head_cells,
+            point_temperatures_c=None if pts_c is None else _subsample(pts_c, cfg.kept_points),
         ))  # fmt: skip
     del ambient_c  # the skin band is absolute; ambient is used by the face check
     return out
@@ -1313,26 +1353,62 @@ class SurvivorTracker:
         if track.verdict != "person" or track.has_skin_face:
             return None
         cfg, xy = self.config, track.position[:2]
-        near = []  # (gap m, limit m, what)
+        near = []  # (gap m, limit m, what, heated by a fire)
         for f in self.fires():
             near.append((float(np.linalg.norm(f.position[:2] - xy)), cfg.fire_heated_radius_m,
-                         f"a fire ({f.peak_c:.0f} °C)"))  # fmt: skip
+                         f"a fire ({f.peak_c:.0f} °C)", True))  # fmt: skip
         if len(self.heat_sources):
             near.append((float(np.hypot(*(self.heat_sources - xy).T).min()), cfg.fire_heated_radius_m,
-                         f"heat above {cfg.fire_min_c:.0f} °C on the robot's map"))  # fmt: skip
+                         f"heat above {cfg.fire_min_c:.0f} °C on the robot's map", True))  # fmt: skip
         for t in self.rejects():
             if t.kind in ("appliance", "radiator"):
                 near.append((float(np.linalg.norm(t.position[:2] - xy)), cfg.appliance_rim_m,
-                             f"a {t.kind} ({t.peak_c:.0f} °C)"))  # fmt: skip
+                             f"a {t.kind} ({t.peak_c:.0f} °C)", False))  # fmt: skip
             elif t.kind == "pet":  # a small warm shape: a pet, or a stove's hottest part
                 near.append((float(np.linalg.norm(t.position[:2] - xy)), cfg.animal_veto_m,
-                             f"a small warm shape ({t.peak_c:.0f} °C)"))  # fmt: skip
+                             f"a small warm shape ({t.peak_c:.0f} °C)", False))  # fmt: skip
         near = [n for n in near if n[0] <= n[1]]
         if not near:
             return None
-        gap, _, what = min(near, key=lambda n: n[0] / n[1])
+        if all(n[3] for n in near):
+            # only a fire's heat is near: a body keeps its own temperature there, a heated
+            # surface reads warmer nearer the fire
+            slope = self.fire_gradient(track)
+            if slope is not None and slope > -cfg.heated_min_gradient_c_per_m:
+                return None
+        gap, _, what, _ = min(near, key=lambda n: n[0] / n[1])
         return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
                 "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
+
+    def fire_gradient(self, track: Track) -> float | None:
+        """°C per metre of a thermal-only track's reading against the distance to the nearest
+        heat the robot knows (its fires and the map's heat above 100 °C): the least-squares slope
+        over the points of its depth-placed person regions that stand off the floor.
+
+        A surface heated by a fire reads warmer the nearer it is to the fire (``FireConfig``'s
+        exponential fall-off: ≈ −(T − T_amb)/0.6 m, −12 °C/m at 29 °C); a body keeps its own
+        temperature wherever it lies. None when the points span under ``gradient_min_span_m`` of
+        distance to the heat, or there are too few."""
+        cfg = self.config
+        heat = [f.position[:2] for f in self.fires()]
+        if len(self.heat_sources):
+            heat += list(np.asarray(self.heat_sources)[:, :2])
+        obs = [o for o in track.observations if o.cue == "thermal" and o.verdict == "person"
+               and o.placement == "depth" and o.point_temperatures_c is not None]  # fmt: skip
+        if not heat or not obs:
+            return None
+        pts = np.concatenate([o.points for o in obs])
+        temps = np.concatenate([o.point_temperatures_c for o in obs])
+        keep = (pts[:, 2] >= cfg.floor_height_m) & np.isfinite(temps)
+        if keep.sum() < cfg.min_region_cells:
+            return None
+        pts, temps = pts[keep], temps[keep]
+        heat_xy = np.asarray(heat, float)
+        distance = np.min(np.linalg.norm(pts[:, None, :2] - heat_xy[None], axis=2), axis=1)
+        lo, hi = np.quantile(distance, [0.1, 0.9])
+        if hi - lo < cfg.gradient_min_span_m:
+            return None
+        return float(np.polyfit(distance, temps, 1)[0])
 
     def an_animal(self, track: Track) -> str | None:
         """Why a person track seen only as faces is an animal: a face rejected as too warm for
