@@ -503,7 +503,8 @@ def thermal_regions(
             core = fire & region & (temp0 >= cfg.fire_core_fraction * peak)
             core_pts = world[core & np.isfinite(z)]
             fire_parts.append((region, float(np.median(np.linalg.norm(core_pts - camera_xyz, axis=1)))
-                               if len(core_pts) else np.inf))  # fmt: skip
+                               if len(core_pts) else np.inf,
+                               np.median(core_pts[:, :2], axis=0) if len(core_pts) else None))  # fmt: skip
             if len(core_pts) and placement == "depth":
                 centre = np.median(core_pts, axis=0)
                 height = float(np.median(core_pts[:, 2]))
@@ -585,15 +586,19 @@ def thermal_regions(
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
         border = _dilate(region) & ~region
         hot_rim = border & hot
+        behind = np.zeros(region.shape, bool)  # the blur of flames farther than the region
         if placement == "depth":
             # A fire whose flames stand farther than this region lifts the region's edge past
             # 38 °C through the optics' blur; the region is in front of it, not its rim (seeds 51
             # and 53: survivors 2 m in front of flames, rejected as their halo).
             region_range = float(np.median(np.linalg.norm(pts - camera_xyz, axis=1)))
-            for part, flames_range in fire_parts:
+            for part, flames_range, _ in fire_parts:
                 if flames_range > region_range + cfg.fire_behind_m:
                     hot_rim &= ~part
                     enclosed = enclosed & ~part
+                    # nor is the blur's skin-warm tail her surroundings (seed 53: +0.2 °C over
+                    # a border half of which was the flames' blur)
+                    behind |= ndimage.binary_dilation(part, structure=structure, iterations=2)
             hot_rim &= _within(world, hot_rim, pts, cfg.halo_depth_gap_m)
             # Hot floor is heated by a fire, not a hot thing's body: a survivor 2 m from flames
             # lies on floor that reads 40 °C on the fire's side (seed 51). A pet's or a
@@ -602,7 +607,7 @@ def thermal_regions(
         encloses_hot = bool(enclosed.sum() >= 2)
         hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
         median_t = float(np.median(temp0[region]))
-        cool_border = border & valid_t & ~hot
+        cool_border = border & valid_t & ~hot & ~behind
         contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan
         peak = float(temp0[region].max())
         centre = np.median(pts, axis=0)
@@ -616,7 +621,8 @@ def thermal_regions(
             reason = (f"rim of a hot object: {hot_border:.0%} of its border is above "
                       f"{cfg.hot_min_c:.0f} °C ({hot_cells} cells)"
                       + (", and it surrounds hotter cells" if encloses_hot else ""))  # fmt: skip
-        elif contrast < cfg.person_min_contrast_c:
+        elif contrast < cfg.person_min_contrast_c and not _keeps_own_temperature(
+                pts, pts_c, [xy for _, _, xy in fire_parts if xy is not None], cfg):  # fmt: skip
             verdict, kind = "reject", "warm_surface"
             reason = (f"no warmer than its surroundings ({contrast:+.1f} °C over its border): a "
                       "heated surface or the cooler rim of something warmer, not a body")  # fmt: skip
@@ -640,6 +646,9 @@ def thermal_regions(
                                 if placement == "depth" else (None, 0))  # fmt: skip
             centre = centre if head is None else head
             where = "" if placement == "depth" else " (no depth: ranged by floor contact)"
+            if contrast < cfg.person_min_contrast_c:
+                where += ("; no warmer than its surroundings, but a fire in view heats those and"
+                          " its reading does not fall off away from the fire")  # fmt: skip
             if extent < cfg.person_min_extent_m:
                 verdict, kind = "person", "partial"
                 reason = (f"part of a person? skin-temperature region {extent:.2f} m across "
@@ -660,6 +669,36 @@ def thermal_regions(
         ))  # fmt: skip
     del ambient_c  # the skin band is absolute; ambient is used by the face check
     return out
+
+
+def fire_gradient_c_per_m(points: np.ndarray, temperatures_c: np.ndarray, heat_xy, cfg) -> float | None:
+    """°C per metre of ``points``' (N, 3) readings against their distance to the nearest of
+    ``heat_xy`` (M, 2): the least-squares slope over the points off the floor. A surface heated
+    by a fire reads warmer the nearer it is (``FireConfig``'s exponential fall-off,
+    ≈ −(T − T_amb) / 0.6 m: −12 °C/m at 29 °C); a body keeps its own temperature. None when the
+    points span under ``gradient_min_span_m`` of distance, or are too few."""
+    heat_xy = np.asarray(heat_xy, float).reshape(-1, 2)
+    if temperatures_c is None or not len(heat_xy):
+        return None
+    keep = (points[:, 2] >= cfg.floor_height_m) & np.isfinite(temperatures_c)
+    if keep.sum() < cfg.min_region_cells:
+        return None
+    pts, temps = points[keep], temperatures_c[keep]
+    distance = np.min(np.linalg.norm(pts[:, None, :2] - heat_xy[None], axis=2), axis=1)
+    lo, hi = np.quantile(distance, [0.1, 0.9])
+    if hi - lo < cfg.gradient_min_span_m:
+        return None
+    return float(np.polyfit(distance, temps, 1)[0])
+
+
+def _keeps_own_temperature(points, temperatures_c, fires_xy, cfg) -> bool:
+    """A region within ``fire_heated_radius_m`` of a fire in the same view whose reading does
+    not fall off away from it: a body among the fire's heated surroundings, which read as warm as
+    it (seed 53: a survivor sitting against a wall 2 m from flames, +1.0 °C over her border)."""
+    near = [xy for xy in fires_xy
+            if np.linalg.norm(np.median(points[:, :2], axis=0) - xy) <= cfg.fire_heated_radius_m]  # fmt: skip
+    slope = fire_gradient_c_per_m(points, temperatures_c, near, cfg) if near else None
+    return slope is not None and slope > -cfg.heated_min_gradient_c_per_m
 
 
 def _contact_grid(rows, cols, intrinsics, pose: CameraPose):
@@ -1389,7 +1428,6 @@ class SurvivorTracker:
         exponential fall-off: ≈ −(T − T_amb)/0.6 m, −12 °C/m at 29 °C); a body keeps its own
         temperature wherever it lies. None when the points span under ``gradient_min_span_m`` of
         distance to the heat, or there are too few."""
-        cfg = self.config
         heat = [f.position[:2] for f in self.fires()]
         if len(self.heat_sources):
             heat += list(np.asarray(self.heat_sources)[:, :2])
@@ -1397,18 +1435,9 @@ class SurvivorTracker:
                and o.placement == "depth" and o.point_temperatures_c is not None]  # fmt: skip
         if not heat or not obs:
             return None
-        pts = np.concatenate([o.points for o in obs])
-        temps = np.concatenate([o.point_temperatures_c for o in obs])
-        keep = (pts[:, 2] >= cfg.floor_height_m) & np.isfinite(temps)
-        if keep.sum() < cfg.min_region_cells:
-            return None
-        pts, temps = pts[keep], temps[keep]
-        heat_xy = np.asarray(heat, float)
-        distance = np.min(np.linalg.norm(pts[:, None, :2] - heat_xy[None], axis=2), axis=1)
-        lo, hi = np.quantile(distance, [0.1, 0.9])
-        if hi - lo < cfg.gradient_min_span_m:
-            return None
-        return float(np.polyfit(distance, temps, 1)[0])
+        return fire_gradient_c_per_m(np.concatenate([o.points for o in obs]),
+                                     np.concatenate([o.point_temperatures_c for o in obs]),
+                                     heat, self.config)  # fmt: skip
 
     def an_animal(self, track: Track) -> str | None:
         """Why a person track seen only as faces is an animal: a face rejected as too warm for
