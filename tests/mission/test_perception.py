@@ -558,3 +558,43 @@ def test_a_fire_behind_a_body_is_placed_at_its_flames_and_the_body_is_not_its_ri
     assert body and body[0].verdict == "person", [o.reason for o in body]
     beside = [o for o in view(2.1) if o.cue == "thermal"]
     assert beside and beside[0].kind == "halo", [o.reason for o in beside]
+
+
+def test_a_body_as_warm_as_the_fires_heated_surroundings_keeps_its_own_temperature():
+    """Seed 53: a survivor 0.4 m in front of a wall that flames 2 m away heat to her clothing's
+    30 °C. Her region is no warmer than its border, but its reading does not fall off away from
+    the fire in view, so it is a person; the heated wall's reading does (−16 °C/m). Without the
+    fire in view the same body is a warm surface, as before."""
+    from firebot.mission.perception import _grid_points, thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+
+    def view(fire_in_view):
+        depth = np.full((480, 640), 2.4, np.float32)  # the wall
+        world, _, _, _ = _grid_points(depth, intr, pose, 1)
+        fire_xy = np.array([2.4, 1.6])  # flames at the wall, left of the view's middle
+        d = np.hypot(world[..., 0] - fire_xy[0], world[..., 1] - fire_xy[1])
+        thermal = (22.0 + 800.0 * np.exp(-d / 0.6)).astype(np.float32)
+        flames = (d < 0.3) & (world[..., 2] < 0.8)
+        thermal[flames] = 600.0
+        if not fire_in_view:  # the flames and the wall hotter than skin out of the view
+            thermal = np.minimum(thermal, 37.0)
+        body = (slice(220, 330), slice(380, 560))  # 0.8 × 0.5 m, 2.0-2.8 m from the flames
+        depth[body] = 2.0
+        thermal[body] = 30.0
+        return thermal_regions(thermal, depth, intr, pose, 22.0)
+
+    regions = [o for o in view(True) if o.cue == "thermal"]
+    people = [o for o in regions if o.verdict == "person"]
+    assert len(people) == 1 and "does not fall off" in people[0].reason, [o.reason for o in regions]
+    assert people[0].position[0] == pytest.approx(2.0, abs=0.1)
+    from firebot.mission.perception import fire_gradient_c_per_m
+
+    cfg = PerceptionConfig()
+    wall = np.c_[np.full(50, 2.4), np.linspace(-0.5, 0.3, 50), np.full(50, 0.5)]
+    wall_c = 22.0 + 800.0 * np.exp(-np.hypot(wall[:, 0] - 2.4, wall[:, 1] - 1.6) / 0.6)
+    assert fire_gradient_c_per_m(wall, wall_c, [[2.4, 1.6]], cfg) < -cfg.heated_min_gradient_c_per_m
+    assert abs(fire_gradient_c_per_m(wall, np.full(50, 30.0), [[2.4, 1.6]], cfg)) < 0.1
+    alone = [o for o in view(False) if o.cue == "thermal" and abs(o.position[0] - 2.0) < 0.1]
+    assert alone and all(o.verdict == "reject" for o in alone), [o.reason for o in alone]
