@@ -531,11 +531,13 @@ def test_a_hand_alone_beside_a_small_warm_region_is_no_survivor():
     assert len(two_hands.survivors()) == 1
 
 
-def test_a_fire_behind_a_body_is_placed_at_its_flames_and_the_body_is_not_its_rim():
+@pytest.mark.parametrize("hot_c, edge_c", [(600.0, 150.0), (78.0, 45.0)])
+def test_a_fire_behind_a_body_is_placed_at_its_flames_and_the_body_is_not_its_rim(hot_c, edge_c):
     """Seed 51: flames 7 m away (beyond ``max_depth_m``) beside a survivor 2 m away in the image;
     the optics' blur lifts her edge to 150 °C. The fire is placed at its flames, not on her, and
-    her region is a person, not the halo of a hot object. The same blurred edge on a 600 °C thing
-    at her own range (a fire she lies against) still makes her region its rim."""
+    her region is a person, not the halo of a hot object. So too beside a 78 °C heated wall far
+    behind her (seed 42). The same blurred edge on a hot thing at her own range (a fire or a
+    radiator she lies against) still makes her region its rim."""
     from firebot.mission.perception import thermal_regions
 
     intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
@@ -546,14 +548,15 @@ def test_a_fire_behind_a_body_is_placed_at_its_flames_and_the_body_is_not_its_ri
         thermal = np.full((480, 640), 22.0, np.float32)
         depth[200:300, 220:400] = 2.0  # her body: 0.78 × 0.43 m at 2 m
         thermal[200:300, 220:400] = 30.0
-        thermal[200:300, 392:400] = 150.0  # her edge beside the flames, blurred
+        thermal[200:300, 392:400] = edge_c  # her edge beside the hot thing, blurred
         depth[180:300, 400:440] = flames_m
-        thermal[180:300, 400:440] = 600.0
+        thermal[180:300, 400:440] = hot_c
         return thermal_regions(thermal, depth, intr, pose, 22.0)
 
-    out = view(7.0)
-    (fire,) = [o for o in out if o.verdict == "fire"]
-    assert fire.position[0] == pytest.approx(7.0, abs=0.3), fire.position
+    out = view(7.0 if hot_c > 100 else 5.0)
+    if hot_c > 100:
+        (fire,) = [o for o in out if o.verdict == "fire"]
+        assert fire.position[0] == pytest.approx(7.0, abs=0.3), fire.position
     body = [o for o in out if o.cue == "thermal"]
     assert body and body[0].verdict == "person", [o.reason for o in body]
     beside = [o for o in view(2.1) if o.cue == "thermal"]
@@ -598,3 +601,33 @@ def test_a_body_as_warm_as_the_fires_heated_surroundings_keeps_its_own_temperatu
     assert abs(fire_gradient_c_per_m(wall, np.full(50, 30.0), [[2.4, 1.6]], cfg)) < 0.1
     alone = [o for o in view(False) if o.cue == "thermal" and abs(o.position[0] - 2.0) < 0.1]
     assert alone and all(o.verdict == "reject" for o in alone), [o.reason for o in alone]
+
+
+def test_a_pet_in_front_of_a_far_fire_is_still_a_hot_thing_whose_rim_is_no_body():
+    """Seed 42: a 38.5 °C pet 1.5 m away overlaps a 740 °C fire 5 m behind it in the image, so
+    the two are one hot region. The pet's hot body reaches beyond the blur of the flames, so its
+    skin-warm rim is still the rim of a hot thing, not a body in front of a fire."""
+    from firebot.mission.perception import _only_blur_here, thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 7.0, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    depth[120:200, 200:440] = 6.5  # the flames
+    thermal[120:200, 200:440] = 740.0
+    depth[180:300, 240:400] = 1.5  # the pet, in front of the flames' lower edge
+    thermal[180:300, 240:400] = 38.6
+    thermal[300:316, 240:400] = 33.0  # its blurred rim on the floor-level band below it
+    depth[300:316, 240:400] = 1.5
+    out = thermal_regions(thermal, depth, intr, pose, 22.0)
+    rims = [o for o in out if o.cue == "thermal"]
+    assert rims and all(o.verdict == "reject" and o.kind == "halo" for o in rims), [o.reason for o in rims]
+    # the test itself: a hot region whose near cells reach past the blur is not blur alone
+    part = np.zeros((10, 10), bool)
+    part[0:5, :] = True
+    cell_range = np.full((10, 10), 6.5)
+    cell_range[3:5, :] = 1.5  # two rows of blur at the near range
+    assert _only_blur_here(part, cell_range, 2.0, np.ones((3, 3), bool))
+    part[0:9, :] = True
+    cell_range[3:9, :] = 1.5  # six rows: a hot thing of its own
+    assert not _only_blur_here(part, cell_range, 2.0, np.ones((3, 3), bool))

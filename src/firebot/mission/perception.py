@@ -93,8 +93,9 @@ class PerceptionConfig:
     """A fire is placed at the depth of its cells reading at least this fraction of its peak, °C
     (the flames themselves, not the blurred rim on things in front of them)."""
     fire_behind_m: float = 0.5
-    """A region this much nearer the camera than a fire's flames is in front of the fire: the
-    fire's blurred heat on its edge is not the rim of a hot object (``halo_fraction``), m."""
+    """A region this much nearer the camera than a hot thing's hottest cells (a fire's flames,
+    a heated wall) is in front of it: its blurred heat on the region's edge is not the rim of a
+    hot object (``halo_fraction``), m."""
     hob_max_c: float = 340.0
     """A hot region below this peak, lying high and flat (a stove's hob at 0.9 m), is an appliance,
     not a fire (flames are 400–900 °C, ``FireConfig``)."""
@@ -470,7 +471,9 @@ def thermal_regions(
     # Hot regions (pets, radiators, stoves, fires): one observation each, never a person.
     hot_labels, n_hot = ndimage.label(hot, structure=structure)
     camera_xyz = np.asarray(pose.position, float)
-    fire_parts = []  # (hot region of a fire, its flames' range from the camera: inf beyond depth)
+    cell_range = np.linalg.norm(world - camera_xyz, axis=-1)  # m, NaN without depth
+    hot_parts = []  # (hot region, its hottest cells' range from the camera (inf: beyond the
+    # depth's reach), a fire's flames' (x, y) or None)
     for k in range(1, n_hot + 1):
         region = hot_labels == k
         if region.sum() < 2:
@@ -502,9 +505,9 @@ def thermal_regions(
             # (beyond ``max_depth_m``) was placed at the survivor in front of it (seed 51).
             core = fire & region & (temp0 >= cfg.fire_core_fraction * peak)
             core_pts = world[core & np.isfinite(z)]
-            fire_parts.append((region, float(np.median(np.linalg.norm(core_pts - camera_xyz, axis=1)))
-                               if len(core_pts) else np.inf,
-                               np.median(core_pts[:, :2], axis=0) if len(core_pts) else None))  # fmt: skip
+            hot_parts.append((region, float(np.median(np.linalg.norm(core_pts - camera_xyz, axis=1)))
+                              if len(core_pts) else np.inf,
+                              np.median(core_pts[:, :2], axis=0) if len(core_pts) else None))  # fmt: skip
             if len(core_pts) and placement == "depth":
                 centre = np.median(core_pts, axis=0)
                 height = float(np.median(core_pts[:, 2]))
@@ -515,14 +518,21 @@ def thermal_regions(
             else:
                 verdict, kind = "fire", "fire"
                 reason = f"fire: peak {peak:.0f} °C (> {cfg.fire_min_c:.0f} °C)"
-        elif extent < cfg.person_min_extent_m and median_t < 45.0:
-            verdict, kind = "reject", "pet"
-            reason = (f"warm shape with no human form: {median_t:.1f} °C (above skin), "
-                      f"only {extent:.2f} m across, {top:.2f} m tall: an animal")  # fmt: skip
         else:
-            verdict, kind = "reject", "radiator"
-            reason = (f"too hot for a person: {median_t:.0f} °C (peak {peak:.0f} °C), "
-                      f"{extent:.2f} m across: a radiator, stove or heated surface")  # fmt: skip
+            # its hottest cells place it: a 78 °C wall 3.7 m behind a survivor, seen between her
+            # legs and blurred onto them, is not her rim (seed 42)
+            core = region & (temp0 >= (cfg.hot_min_c + peak) / 2) & np.isfinite(z)
+            if core.any():
+                core_range = np.linalg.norm(world[core] - camera_xyz, axis=1)
+                hot_parts.append((region, float(np.median(core_range)), None))
+            if extent < cfg.person_min_extent_m and median_t < 45.0:
+                verdict, kind = "reject", "pet"
+                reason = (f"warm shape with no human form: {median_t:.1f} °C (above skin), "
+                          f"only {extent:.2f} m across, {top:.2f} m tall: an animal")  # fmt: skip
+            else:
+                verdict, kind = "reject", "radiator"
+                reason = (f"too hot for a person: {median_t:.0f} °C (peak {peak:.0f} °C), "
+                          f"{extent:.2f} m across: a radiator, stove or heated surface")  # fmt: skip
         if placement != "depth":
             reason += " (no depth: ranged by floor contact)"
         out.append(Observation(
@@ -588,12 +598,15 @@ def thermal_regions(
         hot_rim = border & hot
         behind = np.zeros(region.shape, bool)  # the blur of flames farther than the region
         if placement == "depth":
-            # A fire whose flames stand farther than this region lifts the region's edge past
-            # 38 °C through the optics' blur; the region is in front of it, not its rim (seeds 51
-            # and 53: survivors 2 m in front of flames, rejected as their halo).
-            region_range = float(np.median(np.linalg.norm(pts - camera_xyz, axis=1)))
-            for part, flames_range, _ in fire_parts:
-                if flames_range > region_range + cfg.fire_behind_m:
+            # A hot thing (flames, a heated wall) whose hottest cells stand farther than this
+            # region lifts the region's edge past 38 °C through the optics' blur; the region is
+            # in front of it, not its rim (seeds 51 and 53: survivors 2 m in front of flames,
+            # rejected as their halo).
+            # behind the whole region: a region reaching back to a radiator is its rim (seed 42)
+            region_range = float(np.quantile(np.linalg.norm(pts - camera_xyz, axis=1), 0.9))
+            for part, core_range, _ in hot_parts:
+                if core_range > region_range + cfg.fire_behind_m and _only_blur_here(
+                        part, cell_range, region_range + cfg.fire_behind_m, structure):  # fmt: skip
                     hot_rim &= ~part
                     enclosed = enclosed & ~part
                     # nor is the blur's skin-warm tail her surroundings (seed 53: +0.2 °C over
@@ -622,7 +635,7 @@ def thermal_regions(
                       f"{cfg.hot_min_c:.0f} °C ({hot_cells} cells)"
                       + (", and it surrounds hotter cells" if encloses_hot else ""))  # fmt: skip
         elif contrast < cfg.person_min_contrast_c and not _keeps_own_temperature(
-                pts, pts_c, [xy for _, _, xy in fire_parts if xy is not None], cfg):  # fmt: skip
+                pts, pts_c, [xy for _, _, xy in hot_parts if xy is not None], cfg):  # fmt: skip
             verdict, kind = "reject", "warm_surface"
             reason = (f"no warmer than its surroundings ({contrast:+.1f} °C over its border): a "
                       "heated surface or the cooler rim of something warmer, not a body")  # fmt: skip
@@ -689,6 +702,23 @@ def fire_gradient_c_per_m(points: np.ndarray, temperatures_c: np.ndarray, heat_x
     if hi - lo < cfg.gradient_min_span_m:
         return None
     return float(np.polyfit(distance, temps, 1)[0])
+
+
+BLUR_REACH_CELLS = 3
+"""Grid cells (thermal pixels) the optics' blur can push a hot thing's heat past a threshold:
+``firebot.mission.robot.HEAT_BLUR_HALO_PX``, on the thermal cue's grid."""
+
+
+def _only_blur_here(part: np.ndarray, cell_range: np.ndarray, far_m: float, structure) -> bool:
+    """True when every cell of the hot region ``part`` nearer than ``far_m`` lies within the
+    optics' blur reach (``BLUR_REACH_CELLS``) of its cells beyond it: the heat a far thing's blur
+    spread onto nearer things. A pet in front of a far fire joins the fire's region in the
+    image, but its hot body reaches beyond the blur: a hot thing of its own (seed 42)."""
+    from scipy import ndimage
+
+    far = part & ~(cell_range <= far_m)  # NaN (no depth) counts as far
+    reach = ndimage.binary_dilation(far, structure=structure, iterations=BLUR_REACH_CELLS)
+    return int((part & ~far & ~reach).sum()) < 2
 
 
 def _keeps_own_temperature(points, temperatures_c, fires_xy, cfg) -> bool:
