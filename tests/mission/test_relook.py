@@ -113,6 +113,9 @@ def test_near_a_fire_a_region_that_keeps_its_own_temperature_is_a_body():
 
     heated = tracker_with(lambda d: 22.0 + 0.35 * 578.0 * np.exp(-d / 0.6))
     assert heated.survivors() == []
+    # a few points of another view 1.8 m farther, at the same reading, leave the slope alone
+    stray = np.c_[np.full(12, 0.2), np.linspace(0.8, 1.2, 12), np.full(12, 0.3)]
+    heated.add([_obs((2.0, 1.0), 1001, points=stray, point_temperatures_c=np.full(12, 29.0))])
     (track,) = [t for t in heated.tracks if t.verdict == "person"]
     assert heated.fire_gradient(track) == pytest.approx(-13.0, abs=3.0)
     ((_, why),) = heated.vetoed()

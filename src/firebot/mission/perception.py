@@ -686,7 +686,7 @@ def thermal_regions(
 
 def fire_gradient_c_per_m(points: np.ndarray, temperatures_c: np.ndarray, heat_xy, cfg) -> float | None:
     """°C per metre of ``points``' (N, 3) readings against their distance to the nearest of
-    ``heat_xy`` (M, 2): the least-squares slope over the points off the floor. A surface heated
+    ``heat_xy`` (M, 2): the Theil-Sen slope over the points off the floor. A surface heated
     by a fire reads warmer the nearer it is (``FireConfig``'s exponential fall-off,
     ≈ −(T − T_amb) / 0.6 m: −12 °C/m at 29 °C); a body keeps its own temperature. None when the
     points span under ``gradient_min_span_m`` of distance, or are too few."""
@@ -696,12 +696,18 @@ def fire_gradient_c_per_m(points: np.ndarray, temperatures_c: np.ndarray, heat_x
     keep = (points[:, 2] >= cfg.floor_height_m) & np.isfinite(temperatures_c)
     if keep.sum() < cfg.min_region_cells:
         return None
-    pts, temps = points[keep], temperatures_c[keep]
+    pts, temps = _subsample(points[keep], 300), _subsample(temperatures_c[keep], 300)
     distance = np.min(np.linalg.norm(pts[:, None, :2] - heat_xy[None], axis=2), axis=1)
     lo, hi = np.quantile(distance, [0.1, 0.9])
     if hi - lo < cfg.gradient_min_span_m:
         return None
-    return float(np.polyfit(distance, temps, 1)[0])
+    # Theil-Sen, not least squares: a few points of a track 2 m off the rest (another view's
+    # region) set a least-squares slope on their own (seed 8: −4.5 °C/m for a sofa that falls
+    # 14 °C/m over its own points)
+    i, j = np.triu_indices(len(distance), k=1)
+    run = distance[j] - distance[i]
+    apart = np.abs(run) > 1e-3
+    return float(np.median((temps[j] - temps[i])[apart] / run[apart]))
 
 
 BLUR_REACH_CELLS = 3
@@ -1451,16 +1457,21 @@ class SurvivorTracker:
 
     def fire_gradient(self, track: Track) -> float | None:
         """°C per metre of a thermal-only track's reading against the distance to the nearest
-        heat the robot knows (its fires and the map's heat above 100 °C): the least-squares slope
-        over the points of its depth-placed person regions that stand off the floor.
+        fire it has seen within ``fire_heated_radius_m`` (or, with none, the map's heat above
+        100 °C): the robust slope over the points of its depth-placed person regions that stand
+        off the floor.
 
         A surface heated by a fire reads warmer the nearer it is to the fire (``FireConfig``'s
         exponential fall-off: ≈ −(T − T_amb)/0.6 m, −12 °C/m at 29 °C); a body keeps its own
         temperature wherever it lies. None when the points span under ``gradient_min_span_m`` of
         distance to the heat, or there are too few."""
-        heat = [f.position[:2] for f in self.fires()]
-        if len(self.heat_sources):
-            heat += list(np.asarray(self.heat_sources)[:, :2])
+        # the flames heat the surroundings, so distances run from them; the map's hot cells
+        # (surfaces above 100 °C beside the flames) stand in only when no fire was seen near
+        xy = track.position[:2]
+        heat = [f.position[:2] for f in self.fires()
+                if np.linalg.norm(f.position[:2] - xy) <= self.config.fire_heated_radius_m]  # fmt: skip
+        if not heat and len(self.heat_sources):
+            heat = list(np.asarray(self.heat_sources)[:, :2])
         obs = [o for o in track.observations if o.cue == "thermal" and o.verdict == "person"
                and o.placement == "depth" and o.point_temperatures_c is not None]  # fmt: skip
         if not heat or not obs:
