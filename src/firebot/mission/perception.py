@@ -596,7 +596,7 @@ def thermal_regions(
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
         border = _dilate(region) & ~region
         hot_rim = border & hot
-        behind = np.zeros(region.shape, bool)  # the blur of flames farther than the region
+        behind = np.zeros(region.shape, bool)  # the blur of hot things farther than the region
         if placement == "depth":
             # A hot thing (flames, a heated wall) whose hottest cells stand farther than this
             # region lifts the region's edge past 38 °C through the optics' blur; the region is
