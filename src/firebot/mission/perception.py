@@ -223,6 +223,12 @@ class PerceptionConfig:
     """A small warm shape this close to a person track is taken as that person's part, m."""
     wall_surface_m: float = 0.1
     """Region points this near a wall of the floor plan lie on the wall, m."""
+    face_wall_surface_m: float = 0.02
+    """A face whose points (``wall_surface_fraction`` of them) lie this near a wall of the plan,
+    by the pose estimate, is on the wall: a head is round, so even one touching a wall holds its
+    face 0.1 m or more out from it (the nearest of the survivors' faces seen in sweeps so far:
+    0.04 m, with a 0.2 m pose error; a CNN 0.53 "face" on a wall heated to 32 °C behind a fire
+    was a false report, seed 61)."""
     wall_surface_fraction: float = 0.6
     """A skin-temperature region with at least this share of its points on a wall of the plan is
     the wall, warmed, not a body: a person against a wall shows the camera a front 0.2-0.4 m
@@ -390,6 +396,52 @@ def _range_groups(ranges: np.ndarray, gap_m: float) -> list[np.ndarray]:
     order = np.argsort(ranges)
     breaks = np.flatnonzero(np.diff(ranges[order]) > gap_m) + 1
     return sorted(np.split(order, breaks), key=len, reverse=True)
+
+
+STRAY_FRACTION = 0.02
+"""Standing points of a region with fewer than this share of its standing points within half
+``region_depth_gap_m`` of their range are strays (depth-edge pixels), not a bridge in range."""
+
+
+def _standing_groups(points: np.ndarray, ranges: np.ndarray, cfg) -> list[np.ndarray]:
+    """:func:`_range_groups` of a region's points (N, 3) by their ``ranges`` (N,), with the floor
+    kept from bridging them: warm floor runs on in range from a body to the heated wall behind
+    it, and joined a survivor lying 1.4 m away to a wall 3 m away into one region 2.1 m across
+    placed on the wall (seed 61). When what stands above ``floor_height_m`` falls into range
+    groups of its own, each floor point joins the group of the nearest standing point within
+    ``region_depth_gap_m``, and the rest of the floor is a group (or groups) of its own."""
+    from scipy.spatial import cKDTree
+
+    gap = cfg.region_depth_gap_m
+    whole = _range_groups(ranges, gap)
+    standing = points[:, 2] >= cfg.floor_height_m
+    if standing.sum() < cfg.min_region_cells:
+        return whole
+    # nor may a few stray points at the depth edges between them (6 points over 0.5 m there,
+    # against hundreds on each side): standing points with few others near their range are
+    # placed like the floor's
+    sorted_ranges = np.sort(ranges[standing])
+    around = (np.searchsorted(sorted_ranges, ranges + gap / 2, side="right")
+              - np.searchsorted(sorted_ranges, ranges - gap / 2, side="left"))  # fmt: skip
+    standing &= around >= max(3, STRAY_FRACTION * len(sorted_ranges))
+    if standing.sum() < cfg.min_region_cells or standing.all():
+        return whole
+    up = np.flatnonzero(standing)
+    groups = [up[g] for g in _range_groups(ranges[up], gap)]
+    if len(groups) < 2:
+        return whole
+    owner = np.empty(len(points), int)
+    for k, g in enumerate(groups):
+        owner[g] = k
+    floor = np.flatnonzero(~standing)
+    d, nearest = cKDTree(points[up]).query(points[floor], distance_upper_bound=gap)
+    joined = np.isfinite(d)
+    owner[floor[joined]] = owner[up[nearest[joined]]]
+    out = [np.sort(np.r_[g, floor[joined][owner[floor[joined]] == k]]) for k, g in enumerate(groups)]
+    rest = floor[~joined]
+    if len(rest):
+        out += [rest[g] for g in _range_groups(ranges[rest], gap)]
+    return sorted(out, key=len, reverse=True)
 
 
 def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) -> np.ndarray:
@@ -561,7 +613,7 @@ def thermal_regions(
             # image: a survivor slumped on furniture 1.7 m behind a warm cabinet (seed 33) was
             # lost inside the cabinet's region, and rejected with it
             rr, cc = np.nonzero(region & near)  # the order of ``pts``
-            groups = _range_groups(z[rr, cc], cfg.region_depth_gap_m) if len(pts) >= 2 else []
+            groups = _standing_groups(pts, z[rr, cc], cfg) if len(pts) >= 2 else []
             if groups:
                 pts, pts_c = pts[groups[0]], pts_c[groups[0]]
             for group in groups[1:]:
@@ -1295,11 +1347,22 @@ class SurvivorTracker:
 
     def _on_a_wall(self, ob: Observation) -> Observation:
         """``ob``, or a ``warm_wall`` rejection of it when a depth-placed thermal person region
-        lies on a wall of the plan (``wall_surface_fraction``)."""
-        if (self.walls is None or ob.cue != "thermal" or ob.verdict != "person"
+        lies on a wall of the plan (``wall_surface_fraction``), or a ``wall_face`` one when a
+        face does (``face_wall_surface_m``)."""
+        if (self.walls is None or ob.cue not in ("thermal", "face") or ob.verdict != "person"
                 or ob.placement != "depth" or not len(ob.points)):  # fmt: skip
             return ob
         cfg = self.config
+        if ob.cue == "face":
+            if ob.kind != "face":
+                return ob  # a hand may rest against a wall
+            share = float(np.mean(self.walls.lookup(ob.points[:, :2]) <= cfg.face_wall_surface_m))
+            if share < cfg.wall_surface_fraction:
+                return ob
+            return replace(ob, verdict="reject", kind="wall_face", reason=(
+                f"a face-like pattern on a wall of the floor plan ({share:.0%} of it within "
+                f"{cfg.face_wall_surface_m:g} m, CNN {ob.score:.2f}, {ob.temperature_c:.1f} °C): "
+                "a picture or the warmed wall, not a person's face"))
         share = float(np.mean(self.walls.lookup(ob.points[:, :2]) <= cfg.wall_surface_m))
         if share < cfg.wall_surface_fraction:
             return ob
