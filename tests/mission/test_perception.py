@@ -645,7 +645,7 @@ def _floor_wall_body_view(stray: bool):
     across, down = (u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy  # world -y and -z per unit x
     t_floor = np.where(down > 0, 0.5 / np.maximum(down, 1e-9), np.inf)
     depth = np.minimum(t_floor, 3.0)
-    y_at, z_at = -across * depth, 0.5 - down * depth
+    y_at = -across * depth
     thermal = np.full(depth.shape, 22.0)
     warm = (np.abs(y_at) < 0.9) & (depth > 1.5)  # heated floor and wall, to the view's top
     thermal[warm] = 30.0
