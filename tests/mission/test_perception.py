@@ -699,3 +699,23 @@ def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):
     assert on_wall.verdict == "reject" and on_wall.kind == "wall_face", on_wall.reason
     out_from_it = tracker._on_a_wall(face_at(0.15))
     assert out_from_it.verdict == "person", out_from_it.reason
+
+
+def test_a_region_split_by_range_is_still_placed_by_its_depth():
+    """A region with depth on most of its cells is placed by depth even when its range groups
+    split it so that none holds half of it (seed 64: a survivor's region, split from the warm
+    floor beside her, fell to floor-contact ranging and her track moved 0.7 m)."""
+    from firebot.mission.perception import thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 6.0, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    rows = slice(200, 300)
+    depth[rows, 200:300], thermal[rows, 200:300] = 2.0, 32.0  # a body, 42 % of the region
+    depth[rows, 300:380], thermal[rows, 300:380] = 3.0, 30.0  # a warm cabinet behind, 33 %
+    depth[rows, 380:440], thermal[rows, 380:440] = 0.0, 30.0  # no depth (a dark surface), 25 %
+    regions = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
+    assert regions and all(o.placement == "depth" for o in regions), [(o.placement, o.reason) for o in regions]
+    nearest = min(regions, key=lambda o: o.position[0])
+    assert nearest.position[0] == pytest.approx(2.0, abs=0.15)

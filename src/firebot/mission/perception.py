@@ -607,7 +607,8 @@ def thermal_regions(
         pts = region_geometry(region)
         pts_c = temp0[region & near]  # each point's reading, °C
         others = []
-        if len(pts) >= cfg.contact_min_depth_fraction * cells:
+        has_depth = len(pts) >= cfg.contact_min_depth_fraction * cells
+        if has_depth:
             # the largest range group measures the region; the others, when solid (not a
             # blurred rim on the wall behind), are things of their own that touch it in the
             # image: a survivor slumped on furniture 1.7 m behind a warm cabinet (seed 33) was
@@ -626,7 +627,7 @@ def thermal_regions(
                 enclosed = ndimage.binary_fill_holes(other) & hot & ~other
                 enclosed &= _within(world, enclosed, other_pts, cfg.halo_depth_gap_m)
                 others.append((other, other_pts, temp0[other], "depth", enclosed))
-        if len(pts) < cfg.contact_min_depth_fraction * cells:
+        if not has_depth:  # (counted before the range groups split it)
             # Dense smoke: no depth on most of the region. Range it where it meets the floor,
             # which must be in view: a region cut by the bottom of the view has its lowest
             # pixels on the body, whose rays meet the floor far behind it.
