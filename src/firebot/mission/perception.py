@@ -408,8 +408,7 @@ def _standing_groups(points: np.ndarray, ranges: np.ndarray, cfg) -> list[np.nda
     kept from bridging them: warm floor runs on in range from a body to the heated wall behind
     it, and joined a survivor lying 1.4 m away to a wall 3 m away into one region 2.1 m across
     placed on the wall (seed 61). When what stands above ``floor_height_m`` falls into range
-    groups of its own, each floor point joins the group of the nearest standing point within
-    ``region_depth_gap_m``, and the rest of the floor is a group (or groups) of its own."""
+    groups of its own, each floor point joins the group of the nearest standing point."""
     from scipy.spatial import cKDTree
 
     gap = cfg.region_depth_gap_m
@@ -433,15 +432,13 @@ def _standing_groups(points: np.ndarray, ranges: np.ndarray, cfg) -> list[np.nda
     owner = np.empty(len(points), int)
     for k, g in enumerate(groups):
         owner[g] = k
+    # each floor point (and stray) goes with the standing group nearest to it, so that a body
+    # keeps the floor around it as before (the extents the tracker's thresholds were set on)
     floor = np.flatnonzero(~standing)
-    d, nearest = cKDTree(points[up]).query(points[floor], distance_upper_bound=gap)
-    joined = np.isfinite(d)
-    owner[floor[joined]] = owner[up[nearest[joined]]]
-    out = [np.sort(np.r_[g, floor[joined][owner[floor[joined]] == k]]) for k, g in enumerate(groups)]
-    rest = floor[~joined]
-    if len(rest):
-        out += [rest[g] for g in _range_groups(ranges[rest], gap)]
-    return sorted(out, key=len, reverse=True)
+    _, nearest = cKDTree(points[up]).query(points[floor])
+    owner[floor] = owner[up[nearest]]
+    return sorted([np.sort(np.r_[g, floor[owner[floor] == k]]) for k, g in enumerate(groups)],
+                  key=len, reverse=True)  # fmt: skip
 
 
 def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) -> np.ndarray:
