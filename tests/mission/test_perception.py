@@ -675,9 +675,9 @@ def test_warm_floor_does_not_join_a_body_to_the_heated_wall_behind_it(stray):
     assert all(o.position[0] < 2.0 for o in people), [(o.position, o.reason) for o in people]
     assert people[0].position[0] == pytest.approx(1.5, abs=0.2)
     assert all(o.points[:, 0].max() < 2.2 for o in people), "a person region reaches the wall"
-    # she keeps the warm floor nearer her than the wall, as a region did before the split
+    # she keeps the warm floor beside her (at her range), as a region did before the split
     # (seed 64: a survivor's extent fell from 1.14 to 0.82 m, under ``Track.whole_body_m``)
-    assert people[0].points[:, 0].max() > 1.9, "the floor beside her went to no one"
+    assert np.abs(people[0].points[:, 1]).max() > 0.75, "the floor beside her went to no one"
 
 
 def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):

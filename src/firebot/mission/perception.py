@@ -398,6 +398,8 @@ def _range_groups(ranges: np.ndarray, gap_m: float) -> list[np.ndarray]:
     return sorted(np.split(order, breaks), key=len, reverse=True)
 
 
+FLOOR_NEIGHBOURS = 16
+"""Nearest standing points searched for one at a floor point's range."""
 STRAY_FRACTION = 0.02
 """Standing points of a region with fewer than this share of its standing points within half
 ``region_depth_gap_m`` of their range are strays (depth-edge pixels), not a bridge in range."""
@@ -408,7 +410,8 @@ def _standing_groups(points: np.ndarray, ranges: np.ndarray, cfg) -> list[np.nda
     kept from bridging them: warm floor runs on in range from a body to the heated wall behind
     it, and joined a survivor lying 1.4 m away to a wall 3 m away into one region 2.1 m across
     placed on the wall (seed 61). When what stands above ``floor_height_m`` falls into range
-    groups of its own, each floor point joins the group of the nearest standing point."""
+    groups of its own, each floor point joins the group of the nearest standing point within
+    ``region_depth_gap_m`` of its range."""
     from scipy.spatial import cKDTree
 
     gap = cfg.region_depth_gap_m
@@ -432,13 +435,22 @@ def _standing_groups(points: np.ndarray, ranges: np.ndarray, cfg) -> list[np.nda
     owner = np.empty(len(points), int)
     for k, g in enumerate(groups):
         owner[g] = k
-    # each floor point (and stray) goes with the standing group nearest to it, so that a body
-    # keeps the floor around it as before (the extents the tracker's thresholds were set on)
+    # each floor point (and stray) goes with the standing group nearest to it among those at
+    # its range, so that a body keeps the floor around it as before (the extents the tracker's
+    # thresholds were set on); floor at no standing group's range is a group of its own
     floor = np.flatnonzero(~standing)
-    _, nearest = cKDTree(points[up]).query(points[floor])
-    owner[floor] = owner[up[nearest]]
-    return sorted([np.sort(np.r_[g, floor[owner[floor] == k]]) for k, g in enumerate(groups)],
-                  key=len, reverse=True)  # fmt: skip
+    k = min(FLOOR_NEIGHBOURS, len(up))
+    _, nearest = cKDTree(points[up]).query(points[floor], k=k)
+    nearest = nearest.reshape(len(floor), k)
+    at_range = np.abs(ranges[up][nearest] - ranges[floor][:, None]) <= gap  # (F, k)
+    first = np.argmax(at_range, axis=1)
+    joined = at_range[np.arange(len(floor)), first]
+    owner[floor[joined]] = owner[up[nearest[joined, first[joined]]]]
+    out = [np.sort(np.r_[g, floor[joined][owner[floor[joined]] == k]]) for k, g in enumerate(groups)]
+    rest = floor[~joined]
+    if len(rest):
+        out += [rest[g] for g in _range_groups(ranges[rest], gap)]
+    return sorted(out, key=len, reverse=True)
 
 
 def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) -> np.ndarray:
