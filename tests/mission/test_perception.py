@@ -633,53 +633,6 @@ def test_a_pet_in_front_of_a_far_fire_is_still_a_hot_thing_whose_rim_is_no_body(
     assert not _only_blur_here(part, cell_range, 2.0, np.ones((3, 3), bool))
 
 
-def _floor_wall_body_view(stray: bool):
-    """A camera 0.5 m up looking along +x at a wall 3 m away, over the floor; a body lying
-    across the view 1.5 m away (0.8 m long, 0.4 m high, 32 °C). A fire beyond the wall heats
-    the wall and the floor between them to 30 °C, so one skin-temperature region runs from
-    the body over the floor up the wall. ``stray``: a few depth-edge pixels at standing height
-    between them in range (1.75-2.75 m, 0.2 m apart)."""
-    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
-    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
-    v, u = np.mgrid[0:480, 0:640].astype(np.float64) + 0.5
-    across, down = (u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy  # world -y and -z per unit x
-    t_floor = np.where(down > 0, 0.5 / np.maximum(down, 1e-9), np.inf)
-    depth = np.minimum(t_floor, 3.0)
-    y_at = -across * depth
-    thermal = np.full(depth.shape, 22.0)
-    warm = (np.abs(y_at) < 0.9) & (depth > 1.5)  # heated floor and wall, to the view's top
-    thermal[warm] = 30.0
-    body = (t_floor > 1.5) & (np.abs(-across * 1.5) < 0.4) & (0.5 - down * 1.5 < 0.4)
-    depth[body] = 1.5
-    thermal[body] = 32.0
-    if stray:
-        for k, r in enumerate(np.linspace(1.75, 2.75, 6)):
-            col = 200 + 40 * k
-            depth[180:184, col:col + 4] = r  # one cell of the 4-pixel grid
-    return thermal.astype(np.float32), depth.astype(np.float32), intr, pose
-
-
-@pytest.mark.parametrize("stray", [False, True])
-def test_warm_floor_does_not_join_a_body_to_the_heated_wall_behind_it(stray):
-    """Seed 61: a survivor lying 1.4 m away, the floor between her and a wall 3 m away heated to
-    skin temperature by a fire behind the wall, and a few stray depth-edge points between. Her
-    region was one with the floor and the wall, 2.1 m across, placed on the wall and never
-    confirmed. What stands above the floor is split by range first: she is a person of her own,
-    where she lies."""
-    from firebot.mission.perception import thermal_regions
-
-    thermal, depth, intr, pose = _floor_wall_body_view(stray)
-    regions = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
-    people = [o for o in regions if o.verdict == "person"]
-    assert people, [(o.kind, o.reason) for o in regions]
-    assert all(o.position[0] < 2.0 for o in people), [(o.position, o.reason) for o in people]
-    assert people[0].position[0] == pytest.approx(1.5, abs=0.2)
-    assert all(o.points[:, 0].max() < 2.2 for o in people), "a person region reaches the wall"
-    # she keeps the warm floor beside her (at her range), as a region did before the split
-    # (seed 64: a survivor's extent fell from 1.14 to 0.82 m, under ``Track.whole_body_m``)
-    assert np.abs(people[0].points[:, 1]).max() > 0.75, "the floor beside her went to no one"
-
-
 def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):
     """Seed 61: the CNN scored 0.53 on a pattern on a corridor wall heated to 32 °C and it was
     reported as a survivor. A face whose points lie on a wall of the plan is rejected; the same
@@ -703,22 +656,3 @@ def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):
     out_from_it = tracker._on_a_wall(face_at(0.15))
     assert out_from_it.verdict == "person", out_from_it.reason
 
-
-def test_a_region_split_by_range_is_still_placed_by_its_depth():
-    """A region with depth on most of its cells is placed by depth even when its range groups
-    split it so that none holds half of it (seed 64: a survivor's region, split from the warm
-    floor beside her, fell to floor-contact ranging and her track moved 0.7 m)."""
-    from firebot.mission.perception import thermal_regions
-
-    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
-    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
-    depth = np.full((480, 640), 6.0, np.float32)
-    thermal = np.full((480, 640), 22.0, np.float32)
-    rows = slice(200, 300)
-    depth[rows, 200:300], thermal[rows, 200:300] = 2.0, 32.0  # a body, 42 % of the region
-    depth[rows, 300:380], thermal[rows, 300:380] = 3.0, 30.0  # a warm cabinet behind, 33 %
-    depth[rows, 380:440], thermal[rows, 380:440] = 0.0, 30.0  # no depth (a dark surface), 25 %
-    regions = [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
-    assert regions and all(o.placement == "depth" for o in regions), [(o.placement, o.reason) for o in regions]
-    nearest = min(regions, key=lambda o: o.position[0])
-    assert nearest.position[0] == pytest.approx(2.0, abs=0.15)

@@ -398,61 +398,6 @@ def _range_groups(ranges: np.ndarray, gap_m: float) -> list[np.ndarray]:
     return sorted(np.split(order, breaks), key=len, reverse=True)
 
 
-FLOOR_NEIGHBOURS = 16
-"""Nearest standing points searched for one at a floor point's range."""
-STRAY_FRACTION = 0.02
-"""Standing points of a region with fewer than this share of its standing points within half
-``region_depth_gap_m`` of their range are strays (depth-edge pixels), not a bridge in range."""
-
-
-def _standing_groups(points: np.ndarray, ranges: np.ndarray, cfg) -> list[np.ndarray]:
-    """:func:`_range_groups` of a region's points (N, 3) by their ``ranges`` (N,), with the floor
-    kept from bridging them: warm floor runs on in range from a body to the heated wall behind
-    it, and joined a survivor lying 1.4 m away to a wall 3 m away into one region 2.1 m across
-    placed on the wall (seed 61). When what stands above ``floor_height_m`` falls into range
-    groups of its own, each floor point joins the group of the nearest standing point within
-    ``region_depth_gap_m`` of its range."""
-    from scipy.spatial import cKDTree
-
-    gap = cfg.region_depth_gap_m
-    whole = _range_groups(ranges, gap)
-    standing = points[:, 2] >= cfg.floor_height_m
-    if standing.sum() < cfg.min_region_cells:
-        return whole
-    # nor may a few stray points at the depth edges between them (6 points over 0.5 m there,
-    # against hundreds on each side): standing points with few others near their range are
-    # placed like the floor's
-    sorted_ranges = np.sort(ranges[standing])
-    around = (np.searchsorted(sorted_ranges, ranges + gap / 2, side="right")
-              - np.searchsorted(sorted_ranges, ranges - gap / 2, side="left"))  # fmt: skip
-    standing &= around >= max(3, STRAY_FRACTION * len(sorted_ranges))
-    if standing.sum() < cfg.min_region_cells or standing.all():
-        return whole
-    up = np.flatnonzero(standing)
-    groups = [up[g] for g in _range_groups(ranges[up], gap)]
-    if len(groups) < 2:
-        return whole
-    owner = np.empty(len(points), int)
-    for k, g in enumerate(groups):
-        owner[g] = k
-    # each floor point (and stray) goes with the standing group nearest to it among those at
-    # its range, so that a body keeps the floor around it as before (the extents the tracker's
-    # thresholds were set on); floor at no standing group's range is a group of its own
-    floor = np.flatnonzero(~standing)
-    k = min(FLOOR_NEIGHBOURS, len(up))
-    _, nearest = cKDTree(points[up]).query(points[floor], k=k)
-    nearest = nearest.reshape(len(floor), k)
-    at_range = np.abs(ranges[up][nearest] - ranges[floor][:, None]) <= gap  # (F, k)
-    first = np.argmax(at_range, axis=1)
-    joined = at_range[np.arange(len(floor)), first]
-    owner[floor[joined]] = owner[up[nearest[joined, first[joined]]]]
-    out = [np.sort(np.r_[g, floor[joined][owner[floor[joined]] == k]]) for k, g in enumerate(groups)]
-    rest = floor[~joined]
-    if len(rest):
-        out += [rest[g] for g in _range_groups(ranges[rest], gap)]
-    return sorted(out, key=len, reverse=True)
-
-
 def _main_depth_cluster(points: np.ndarray, ranges: np.ndarray, gap_m: float) -> np.ndarray:
     """The points (N, 3) of the largest group of ``ranges`` (N,) with no gap over ``gap_m``
     between neighbours: what the region shows, without the blurred rim pixels that landed on
@@ -616,14 +561,13 @@ def thermal_regions(
         pts = region_geometry(region)
         pts_c = temp0[region & near]  # each point's reading, °C
         others = []
-        has_depth = len(pts) >= cfg.contact_min_depth_fraction * cells
-        if has_depth:
+        if len(pts) >= cfg.contact_min_depth_fraction * cells:
             # the largest range group measures the region; the others, when solid (not a
             # blurred rim on the wall behind), are things of their own that touch it in the
             # image: a survivor slumped on furniture 1.7 m behind a warm cabinet (seed 33) was
             # lost inside the cabinet's region, and rejected with it
             rr, cc = np.nonzero(region & near)  # the order of ``pts``
-            groups = _standing_groups(pts, z[rr, cc], cfg) if len(pts) >= 2 else []
+            groups = _range_groups(z[rr, cc], cfg.region_depth_gap_m) if len(pts) >= 2 else []
             if groups:
                 pts, pts_c = pts[groups[0]], pts_c[groups[0]]
             for group in groups[1:]:
@@ -636,7 +580,7 @@ def thermal_regions(
                 enclosed = ndimage.binary_fill_holes(other) & hot & ~other
                 enclosed &= _within(world, enclosed, other_pts, cfg.halo_depth_gap_m)
                 others.append((other, other_pts, temp0[other], "depth", enclosed))
-        if not has_depth:  # (counted before the range groups split it)
+        if len(pts) < cfg.contact_min_depth_fraction * cells:
             # Dense smoke: no depth on most of the region. Range it where it meets the floor,
             # which must be in view: a region cut by the bottom of the view has its lowest
             # pixels on the body, whose rays meet the floor far behind it.
