@@ -227,8 +227,8 @@ class PerceptionConfig:
     """A face whose points (``wall_surface_fraction`` of them) lie this near a wall of the plan,
     by the pose estimate, is on the wall: a head is round, so even one touching a wall holds its
     face 0.1 m or more out from it (the nearest of the survivors' faces seen in sweeps so far:
-    0.04 m, with a 0.2 m pose error; a CNN 0.53 "face" on a wall heated to 32 °C behind a fire
-    was a false report, seed 61)."""
+    0.04 m, seed 1; a CNN 0.53 "face" on a wall heated to 32 °C behind a fire was a false
+    report, seed 61)."""
     wall_surface_fraction: float = 0.6
     """A skin-temperature region with at least this share of its points on a wall of the plan is
     the wall, warmed, not a body: a person against a wall shows the camera a front 0.2-0.4 m
