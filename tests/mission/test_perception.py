@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -647,9 +648,7 @@ def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):
         ob = _face((wall.center[0], surface_y + offset), viewpoint=0)
         points = np.array([[wall.center[0] + dx, surface_y + offset, 0.4 + dz]
                            for dx in (-0.05, 0.0, 0.05) for dz in (-0.05, 0.0, 0.05)])
-        from dataclasses import replace
-
-        return replace(ob, points=points, position=points.mean(axis=0))
+        return dataclasses.replace(ob, points=points, position=points.mean(axis=0))
 
     on_wall = tracker._on_a_wall(face_at(0.005))
     assert on_wall.verdict == "reject" and on_wall.kind == "wall_face", on_wall.reason

@@ -1307,19 +1307,18 @@ class SurvivorTracker:
                 or ob.placement != "depth" or not len(ob.points)):  # fmt: skip
             return ob
         cfg = self.config
-        if ob.cue == "face":
-            if ob.kind != "face":
-                return ob  # a hand may rest against a wall
-            share = float(np.mean(self.walls.lookup(ob.points[:, :2]) <= cfg.face_wall_surface_m))
-            if share < cfg.wall_surface_fraction:
-                return ob
-            return replace(ob, verdict="reject", kind="wall_face", reason=(
-                f"a face-like pattern on a wall of the floor plan ({share:.0%} of it within "
-                f"{cfg.face_wall_surface_m:g} m, CNN {ob.score:.2f}, {ob.temperature_c:.1f} °C): "
-                "a picture or the warmed wall, not a person's face"))
-        share = float(np.mean(self.walls.lookup(ob.points[:, :2]) <= cfg.wall_surface_m))
+        face = ob.cue == "face"
+        if face and ob.kind != "face":
+            return ob  # a hand may rest against a wall
+        near_m = cfg.face_wall_surface_m if face else cfg.wall_surface_m
+        share = float(np.mean(self.walls.lookup(ob.points[:, :2]) <= near_m))
         if share < cfg.wall_surface_fraction:
             return ob
+        if face:
+            return replace(ob, verdict="reject", kind="wall_face", reason=(
+                f"a face-like pattern on a wall of the floor plan ({share:.0%} of it within "
+                f"{near_m:g} m, CNN {ob.score:.2f}, {ob.temperature_c:.1f} °C): "
+                "a picture or the warmed wall, not a person's face"))
         return replace(ob, verdict="reject", kind="warm_wall", reason=(
             f"skin-temperature surface {ob.extent_m:.2f} m across, {share:.0%} of it within "
             f"{cfg.wall_surface_m:g} m of a wall on the floor plan: the wall, warmed, not a body"))
