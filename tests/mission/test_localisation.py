@@ -11,7 +11,12 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from firebot.mission.localisation import LocalisationConfig, match_scan, wall_map  # noqa: E402
+from firebot.mission.localisation import (  # noqa: E402
+    LocalisationConfig,
+    PoseEstimator,
+    match_scan,
+    wall_map,
+)
 from firebot.mission.robot import Robot, RobotConfig  # noqa: E402
 from firebot.sim.building import BuildingConfig, build_building  # noqa: E402
 from firebot.sim.head import robot_spec_with_head  # noqa: E402
@@ -55,6 +60,27 @@ def test_match_scan_recovers_a_known_offset():
     assert abs(match.pose[2] - truth[2]) < 0.02
     assert match.inlier_fraction > 0.9
     assert match_scan(points[:5], prior, np.eye(3) * 0.01, walls) is None
+
+
+def test_standing_before_one_wall_the_estimate_does_not_slide_into_it():
+    """Seed 1's stranding, reduced: the robot stands 0.6 m from one wall and sees only it (a
+    near-only scan). With a field that is 0 all through the wall, each match let the estimate
+    slide a little into the wall's thickness; scored by the distance to the wall's face, it stays."""
+    rng = np.random.default_rng(3)
+    truth = np.array([5.34, 2.0, 0.0])
+    angles = np.linspace(-0.3, 0.3, 200)
+    finals = {}
+    for faces in (True, False):
+        estimator = PoseEstimator(_room_plan(), tuple(truth), LocalisationConfig(match_wall_faces=faces))
+        estimator.covariance = np.diag([0.05**2, 0.05**2, 0.03**2])
+        for _ in range(30):
+            r = (5.94 - truth[0]) / np.cos(angles) + rng.normal(0.0, 0.01, angles.size)
+            points = np.stack([r * np.cos(angles), r * np.sin(angles)], axis=1)
+            estimator.predict(0.0, 0.0, 0.0, 0.8)
+            assert estimator.correct(points, horizon_m=float(r.max())) is not None
+        finals[faces] = estimator.pose[0] - truth[0]
+    assert abs(finals[True]) < 0.02, finals  # measured 0.010 (faces) and 0.053 (old field)
+    assert finals[False] > 0.04, finals  # the old field: into the wall
 
 
 @pytest.fixture(scope="module")

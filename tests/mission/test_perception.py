@@ -506,6 +506,26 @@ def test_a_lying_bodys_head_is_the_skin_blob_at_an_end_of_its_length():
     assert abs(sitting.position[1]) < 0.2, sitting.position
 
 
+def test_a_bodys_head_is_sought_only_at_the_bodys_own_range():
+    """Seed 1: a relook from a survivor's feet sees her legs 1.2 m away and, beyond them, a
+    radiator 2.5 m away whose blur lifts the cells between them to 33 °C. In the image those
+    cells are part of her skin region; her legs measure it. The warmest blob, taken as her head,
+    was that blur, and placed her on the radiator. Only the cells at her range may hold it."""
+    from firebot.mission.perception import thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 6.0, np.float32)
+    thermal = np.full((480, 640), 22.0, np.float32)
+    depth[200:330, 60:330], thermal[200:330, 60:330] = 1.2, 29.0  # her legs
+    depth[200:330, 330:350], thermal[200:330, 330:350] = 2.5, 33.0  # the radiator's blur
+    depth[200:330, 350:450], thermal[200:330, 350:450] = 2.5, 40.0  # the radiator
+    found = thermal_regions(thermal, depth, intr, pose, 22.0)
+    people = [o for o in found if o.verdict == "person"]
+    assert len(people) == 1, [o.reason for o in found]
+    assert people[0].position[0] == pytest.approx(1.2, abs=0.1), people[0].position
+
+
 def test_a_hand_alone_beside_a_small_warm_region_is_no_survivor():
     """A CNN box the width of a hand at skin temperature and a 0.46 m partial region (seed 40: a
     warm pet, confirmed) do not confirm a survivor: the track is left for a second look. A hand

@@ -108,6 +108,12 @@ class LocalisationConfig:
     initial_std_yaw_rad: float = 0.02
     correct_with_scans: bool = True
     """False: odometry and gyro alone (for comparison)."""
+    match_wall_faces: bool = True
+    """Score a depth point by its distance to the nearest wall *face*, inside a wall as outside
+    it. With 0 everywhere inside a wall, the field is flat across the wall's 0.12 m: a scan that
+    sees one wall alone let the estimate slide into it, 6 mm a scan. Standing 0.5-0.9 m from one
+    wall for 27 s while re-learning its gait (seed 1), the estimate crept 0.25 m off (the pose
+    error's maximum, 0.44 m). False: the old field (for comparison)."""
     vertical_surfaces_only: bool = False
     """Match only depth points on vertical surfaces (:func:`vertical_surface_mask`): furniture
     tops in front of a wall would drag the pose by their distance to it. Off by default: on
@@ -166,6 +172,9 @@ class WallMap:
     """(rows, cols) float32 m; rows along +y (``grid[row, col]`` convention of sim.building)."""
     origin: tuple[float, float]
     resolution: float
+    solid: np.ndarray | None = field(default=None, compare=False, repr=False)
+    """(rows, cols) bool wall cells when ``distance`` is to the walls' faces from inside them
+    too (:func:`wall_map` with ``faces=True``); None: ``distance`` is 0 inside a wall."""
     _fields: dict = field(default_factory=dict, compare=False, repr=False)
     """Per-cell functions of the distance, computed once (``point_log_likelihood``)."""
 
@@ -213,11 +222,13 @@ class WallMap:
         origin = (self.origin[0] + c0 * res, self.origin[1] + r0 * res)
         xs = origin[0] + (np.arange(window.shape[1]) + 0.5) * res - centre[0]
         ys = origin[1] + (np.arange(window.shape[0]) + 0.5) * res - centre[1]
-        walls = (window == 0) & (np.hypot(xs[None, :], ys[:, None]) <= radius)
+        solid = (window == 0) if self.solid is None else self.solid[r0:min(r0 + n, rows), c0:min(c0 + n, cols)]
+        walls = solid & (np.hypot(xs[None, :], ys[:, None]) <= radius)
         if not walls.any():
             return None
-        distance = ndimage.distance_transform_edt(~walls) * res
-        return WallMap(distance.astype(np.float32), origin, res)
+        if self.solid is None:
+            return WallMap((ndimage.distance_transform_edt(~walls) * res).astype(np.float32), origin, res)
+        return WallMap(_face_distance(walls, res), origin, res, solid=walls)
 
 
 def rasterise_boxes(boxes, origin, resolution: float, shape: tuple[int, int], grow: float = 0.0):
@@ -257,10 +268,24 @@ def plan_grid_frame(floor_plan: dict, resolution: float, margin: float = 0.5):
     return origin, (rows, cols)
 
 
-def wall_map(floor_plan: dict, resolution: float = 0.025) -> WallMap:
-    """The likelihood field of the plan's walls (only what firefighters know: walls, doorways)."""
+def _face_distance(solid: np.ndarray, resolution: float) -> np.ndarray:
+    """(rows, cols) float32 distance to the nearest face of the ``solid`` cells, from outside
+    and from inside them alike, m."""
+    outside = ndimage.distance_transform_edt(~solid)
+    inside = ndimage.distance_transform_edt(solid)
+    return (np.where(solid, inside, outside) * resolution).astype(np.float32)
+
+
+def wall_map(floor_plan: dict, resolution: float = 0.025, faces: bool = False) -> WallMap:
+    """The likelihood field of the plan's walls (only what firefighters know: walls, doorways).
+
+    ``faces``: the distance is to the walls' faces, from inside a wall as from outside it (the
+    scan matcher's field: depth returns from a wall's face, never from inside it); otherwise
+    it is 0 inside a wall."""
     origin, shape = plan_grid_frame(floor_plan, resolution)
     walls = rasterise_boxes(floor_plan["walls"], origin, resolution, shape)
+    if faces:
+        return WallMap(_face_distance(walls, resolution), origin, resolution, solid=walls)
     distance = ndimage.distance_transform_edt(~walls) * resolution
     return WallMap(distance.astype(np.float32), origin, resolution)
 
@@ -509,7 +534,7 @@ class PoseEstimator:
     def __init__(self, floor_plan: dict, start: tuple[float, float, float],
                  config: LocalisationConfig | None = None):  # fmt: skip
         self.config = config = config or LocalisationConfig()
-        self.walls = wall_map(floor_plan, config.wall_map_resolution_m)
+        self.walls = wall_map(floor_plan, config.wall_map_resolution_m, faces=config.match_wall_faces)
         self.pose = np.array(start, float)  # (3,) x, y, yaw
         self.covariance = np.diag(
             [config.initial_std_xy_m**2, config.initial_std_xy_m**2, config.initial_std_yaw_rad**2]

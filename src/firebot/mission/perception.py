@@ -551,7 +551,7 @@ def thermal_regions(
     # A closing first, so a body whose limbs' blurred gaps dip below the band stays one region.
     closed = ndimage.binary_closing(skin, structure=structure) | skin
     labels, n = ndimage.label(closed, structure=structure)
-    pieces = []  # (region mask, its points, placement, encloses hot cells)
+    pieces = []  # (region mask, its points, their °C, placement, encloses hot cells, the points' cells)
     for k in range(1, n + 1):
         region = (labels == k) & skin
         cells = int(region.sum())
@@ -560,6 +560,7 @@ def thermal_regions(
         placement = "depth"
         pts = region_geometry(region)
         pts_c = temp0[region & near]  # each point's reading, °C
+        measured = region & near  # the cells whose depth points are ``pts``
         others = []
         if len(pts) >= cfg.contact_min_depth_fraction * cells:
             # the largest range group measures the region; the others, when solid (not a
@@ -570,6 +571,8 @@ def thermal_regions(
             groups = _range_groups(z[rr, cc], cfg.region_depth_gap_m) if len(pts) >= 2 else []
             if groups:
                 pts, pts_c = pts[groups[0]], pts_c[groups[0]]
+                measured = np.zeros(region.shape, bool)
+                measured[rr[groups[0]], cc[groups[0]]] = True
             for group in groups[1:]:
                 other = np.zeros(region.shape, bool)
                 other[rr[group], cc[group]] = True
@@ -579,7 +582,7 @@ def thermal_regions(
                 other_pts = world[other]
                 enclosed = ndimage.binary_fill_holes(other) & hot & ~other
                 enclosed &= _within(world, enclosed, other_pts, cfg.halo_depth_gap_m)
-                others.append((other, other_pts, temp0[other], "depth", enclosed))
+                others.append((other, other_pts, temp0[other], "depth", enclosed, other))
         if len(pts) < cfg.contact_min_depth_fraction * cells:
             # Dense smoke: no depth on most of the region. Range it where it meets the floor,
             # which must be in view: a region cut by the bottom of the view has its lowest
@@ -595,8 +598,8 @@ def thermal_regions(
         if len(pts) < cfg.min_region_cells // 2:
             continue
         enclosed = ndimage.binary_fill_holes(closed & (labels == k)) & hot
-        pieces += [(region, pts, pts_c, placement, enclosed), *others]
-    for region, pts, pts_c, placement, enclosed in pieces:
+        pieces += [(region, pts, pts_c, placement, enclosed, measured), *others]
+    for region, pts, pts_c, placement, enclosed, measured in pieces:
         rr, cc = np.nonzero(region)
         box = (float(cols[cc.min()] - s / 2), float(rows[rr.min()] - s / 2),
                float(cols[cc.max()] + s / 2), float(rows[rr.max()] + s / 2))  # fmt: skip
@@ -660,7 +663,10 @@ def thermal_regions(
                       f"(a person spans ≥ {cfg.person_min_extent_m:.1f} m)")  # fmt: skip
         else:
             lying = top <= cfg.lying_max_top_m and extent >= cfg.lying_min_extent_m
-            head, head_cells = (_head_position(region, temp0, world, near, median_t, cfg,
+            # the head is sought among the cells that measured the region: a hot thing's blur
+            # lifts the region's cells at its own, farther range (seed 1: a radiator 1.9 m away,
+            # beyond a survivor's legs, placed her on the radiator)
+            head, head_cells = (_head_position(region, temp0, world, measured, median_t, cfg,
                                                pts if lying else None)
                                 if placement == "depth" else (None, 0))  # fmt: skip
             centre = centre if head is None else head
