@@ -526,6 +526,30 @@ def test_a_bodys_head_is_sought_only_at_the_bodys_own_range():
     assert people[0].position[0] == pytest.approx(1.2, abs=0.1), people[0].position
 
 
+def test_a_skin_region_warmer_than_skin_is_an_animals_body():
+    """Seed 3: a dog (38.5 °C) 2.5 m away blurs below the 38 °C of hot things into a 0.6 m
+    region at 33-37 °C, and a hand beside it confirmed it as a survivor. A region that warm is
+    no clothed body (29-30 °C, its bare skin at most 34 °C): it is rejected as an animal. A body
+    of the same size and shape at clothing temperature, with a skin-warm head, is a person."""
+    from firebot.mission.perception import thermal_regions
+
+    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((480, 640), 6.0, np.float32)
+    depth[260:335, 210:330] = 2.5  # 0.64 m across, 0.05-0.4 m above the floor
+
+    def found(rim_c, core_c):
+        thermal = np.full((480, 640), 22.0, np.float32)
+        thermal[260:335, 210:330] = rim_c
+        thermal[275:320, 240:300] = core_c
+        return [o for o in thermal_regions(thermal, depth, intr, pose, 22.0) if o.cue == "thermal"]
+
+    (pet,) = found(33.0, 37.2)
+    assert pet.verdict == "reject" and pet.kind == "pet" and "animal" in pet.reason, pet.reason
+    (body,) = found(29.2, 33.8)
+    assert body.verdict == "person", body.reason
+
+
 def test_a_hand_alone_beside_a_small_warm_region_is_no_survivor():
     """A CNN box the width of a hand at skin temperature and a 0.46 m partial region (seed 40: a
     warm pet, confirmed) do not confirm a survivor: the track is left for a second look. A hand

@@ -61,6 +61,13 @@ class PerceptionConfig:
     (0.75) quantile: a pet's face seen from 3 m, blurred into the room behind it, read 35.6 °C
     there (peak 37.9 °C) and passed as skin (seed 12); over 131 human face readings in seeds
     0–19 the 0.75 quantile stayed ≤ 34.0 °C and the peak ≤ 34.5 °C."""
+    animal_body_median_c: float = 31.5
+    """A skin region whose median reads above this and whose ``face_animal_quantile`` reads above
+    ``face_max_c`` is an animal's body, °C: a pet (38.5 °C) seen from 2-3 m blurs below the 38 °C
+    of hot things into a 0.6 m region at 33-35 °C (seed 3: confirmed by a hand beside it). A
+    clothed body reads 29-30 °C, and its bare skin no more than its 34 °C: over 1,051 person
+    regions of real survivors in this project's light-smoke sweeps the median stayed ≤ 33.3 °C
+    and, in the views re-rendered, the 0.95 quantile ≤ 33.8 °C; the pet's read 37.1-37.2 °C."""
     animal_veto_m: float = 0.6
     """A survivor seen only as a face, within this of a face rejected as an animal's or of a
     pet-sized warm shape, is that animal (its face reads cooler from farther, and its blurred
@@ -657,6 +664,12 @@ def thermal_regions(
         elif top < cfg.person_min_top_m:
             verdict, kind = "reject", "warm_floor"
             reason = f"warm patch only {top:.2f} m above the floor: no human form"
+        elif (median_t > cfg.animal_body_median_c and float(
+                np.quantile(temp0[region], cfg.face_animal_quantile)) > cfg.face_max_c):
+            verdict, kind = "reject", "pet"
+            reason = (f"warm shape above human skin temperature: {median_t:.1f} °C, its warmest "
+                      f"{1 - cfg.face_animal_quantile:.0%} above {cfg.face_max_c:.0f} °C "
+                      f"(skin reads ≤ 34 °C), {extent:.2f} m across: an animal")  # fmt: skip
         elif extent < cfg.partial_min_extent_m:
             verdict, kind = "reject", "small_warm"
             reason = (f"warm shape with no human form: {extent:.2f} m across "
