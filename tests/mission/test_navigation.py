@@ -275,12 +275,14 @@ def test_a_passage_narrower_than_the_full_clearance_is_squeezed_through():
 
 
 def test_a_walk_that_stalls_just_short_of_its_goal_ends_there():
-    """A 4.5 cm bar just before the goal stops the body about 0.3 m short, where the robot has
-    slowed for the goal and the stuck monitor sleeps: the goal watch ends the walk as arrived
-    within ``goal_stall_s`` + a scan, not at the walk's time limit (seed 14 stood 270 s so)."""
+    """A 4.5 cm bar at the goal catches the front feet and stops the body about 0.3 m short,
+    where the robot has slowed for the goal and the stuck monitor sleeps: the goal watch ends the
+    walk as arrived within ``goal_stall_s`` + a scan, not at the walk's time limit (seed 14 stood
+    270 s so). (The bar stood at 0.95 m until the scan matcher stopped sliding into walls: the
+    body stalls 0.38 m short there, and only the old estimate, 0.14 m ahead, was in the slow zone.)"""
     from firebot.sim.building.shapes import Box
 
-    bar = Box("debris_test_bar", "debris_low", (0.95, 0.0), (0.03, 0.6), 0.045)
+    bar = Box("debris_test_bar", "debris_low", (1.04, 0.0), (0.03, 0.6), 0.045)
     building = _with(0, debris=(bar,))
     robot = Robot(building, seed=0)
     result = robot.walk_to((1.05, 0.0), max_time_s=60.0)

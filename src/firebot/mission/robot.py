@@ -125,10 +125,12 @@ class RobotConfig:
     goal: seed 14's robot stood 0.3 m short of a viewpoint, feet against low debris, for 270 s."""
     goal_stall_min_m: float = 0.05
     stall_s: float = 20.0
-    stall_move_m: float = 0.1
+    stall_move_m: float = 0.25
     """A walk whose position estimate stays within ``stall_move_m`` for ``stall_s`` s of sim
     time ends with ``no progress`` wherever it is (the navigator blocks the way ahead and
-    re-plans): the stuck monitor only watches while the robot walks straight on."""
+    re-plans): the stuck monitor only watches while the robot walks straight on. Wide enough for
+    the estimate's creep while the feet slip against an obstacle and the scans see no wall
+    across the heading (~1 cm/s: seed 68 pushed 70 s against a wall with 0.1 m here), m."""
     goal_watch_m: float = 1.0
     """The stall watch runs within this of the goal, where the path runs straight to it, m."""
     close_enough_m: float = 0.35
