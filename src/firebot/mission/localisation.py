@@ -111,7 +111,7 @@ class LocalisationConfig:
     match_wall_faces: bool = True
     """Score a depth point by its distance to the nearest wall *face*, inside a wall as outside
     it. With 0 everywhere inside a wall, the field is flat across the wall's 0.12 m: a scan that
-    sees one wall alone let the estimate slide into it, 6 mm a scan. Standing 0.5-0.9 m from one
+    sees one wall alone let the estimate slide into it, a few mm a scan. Standing 0.5-0.9 m from one
     wall for 27 s while re-learning its gait (seed 1), the estimate crept 0.25 m off (the pose
     error's maximum, 0.44 m). False: the old field (for comparison)."""
     vertical_surfaces_only: bool = False
