@@ -221,6 +221,33 @@ def test_a_body_cut_by_the_views_edge_does_not_outrank_a_higher_skin_blob():
     assert np.allclose(track.position, whole.position)
 
 
+def test_a_slumped_body_is_placed_by_its_highest_view_even_a_cut_one():
+    """A survivor slumped over furniture, no face, no whole body in view: four uncut partial
+    views of her legs below the table at 0.33-0.40 m and one 0.62 m region, cut by the view's
+    edge, 0.72 m up (seed 0's survivor_2, measured). The highest view places her: the uncut
+    leg views put her 0.73 m from her torso."""
+    tracker = SurvivorTracker()
+    views = [((5.968, -1.605, 0.334), 8, -1.0, (6.9, -0.2)), ((5.968, -1.585, 0.343), 8, -0.5,
+             (6.9, -0.2)), ((5.835, -1.344, 0.401), 2008, 0.0, (7.2, -0.1)),
+             ((5.965, -1.500, 0.357), 1002, 0.06, (7.17, -0.08))]  # fmt: skip
+    legs = []
+    for position, viewpoint, pan, camera in views:
+        ob = _obs(position[:2], viewpoint, kind="partial", camera=camera, pan=pan, extent_m=0.4)
+        ob.position = np.array(position)
+        legs.append(ob)
+    body = _obs((6.106, -0.99), 2008, extent_m=0.62, cut_off=True, camera=(7.2, -0.1))
+    body.position = np.array([6.106, -0.99, 0.72])
+    tracker.add([*legs, body])
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    torso = np.array([5.737, -1.051, 0.929])
+    assert np.allclose(track.position, body.position)
+    assert np.linalg.norm(track.position - torso) < 0.5
+    uncut_only = SurvivorTracker()
+    uncut_only.add(legs)
+    (legs_track,) = uncut_only.tracks
+    assert np.linalg.norm(legs_track.position - torso) > 0.5  # the legs alone are not enough
+
+
 @pytest.fixture(scope="module")
 def floor():
     building = build_building(BuildingConfig(seed=0, smoke="light"))

@@ -49,6 +49,17 @@ def test_results_files_and_events(mission_run):
     assert len(survivor_ids(events)) == on_disk["survivors_found"]
     assert any(e["kind"] == "capture" for e in events) and any(e["kind"] == "pose" for e in events)
     assert all("reason" in e for e in events if e["kind"] == "reject")
+    # tracks.json: every track with every observation; a survivor's position is its track's
+    tracks = json.loads((out / "tracks.json").read_text())
+    confirmed = [t for t in tracks if t["survivor"]]
+    assert all(t["verdict"] == "person" and t["confirmed"] for t in confirmed)
+    assert len(confirmed) == on_disk["survivors_found"]
+    found = {tuple(p) for p in on_disk["survivor_positions_found"]}
+    assert {tuple(t["position"]) for t in confirmed} == found
+    for track in tracks:
+        assert track["observations"], track["id"]
+        for ob in track["observations"]:
+            assert {"cut_off", "camera_xy", "head_cells", "extent_m", "viewpoint"} <= set(ob)
 
 
 def test_same_seed_same_results(mission_run, tmp_path, detector):

@@ -340,7 +340,7 @@ class Observation:
     floor stands out; a surface heated by a fire fades into its surroundings."""
     cut_off: bool = False
     """The region touches the edge of the thermal view: part of the body (often the head) may be
-    outside, so its head blob is not trusted for the position while an uncut view exists."""
+    outside, so a cut whole-body view does not place the head as an uncut one does."""
     camera_xy: tuple[float, float] = (float("nan"), float("nan"))
     """Where the (estimated) camera stood, m: a second look comes from another direction."""
     cut_top: bool = False
@@ -375,6 +375,13 @@ class Observation:
             "placement": self.placement, "cut_off": self.cut_off,
             "contrast_c": None if not np.isfinite(self.contrast_c) else round(float(self.contrast_c), 2),
         }  # fmt: skip
+
+    def record(self) -> dict:
+        """:meth:`summary` plus what placing and merging read (tracks.json: a track's placement
+        can be re-derived from its record)."""
+        camera = [None if not np.isfinite(v) else round(float(v), 3) for v in self.camera_xy]
+        return {**self.summary(), "cut_top": self.cut_top, "head_cells": int(self.head_cells),
+                "camera_xy": camera}  # fmt: skip
 
 
 def _subsample(points: np.ndarray, k: int) -> np.ndarray:
@@ -1114,14 +1121,20 @@ class Track:
     merged_ids: list[int] = field(default_factory=list)
     """Ids of the tracks folded into this one (the same person seen as two things at first)."""
 
+    def record(self) -> dict:
+        """The track and every observation of it, as JSON-ready data (tracks.json)."""
+        return {"id": self.id, "verdict": self.verdict, "kind": self.kind,
+                "confirmed": self.confirmed, "merged_ids": list(self.merged_ids),
+                "position": np.round(self.position, 3).tolist(),
+                "observations": [o.record() for o in self.observations]}  # fmt: skip
+
     @property
     def position(self) -> np.ndarray:
         """Survivors: the median of the best placed evidence, the head. Best first: faces at skin
         temperature with the head blobs of whole-body views (person regions ``whole_body_m``
         across or more, not cut by the view's edge; a view's other region of the same body
         with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
-        depth-placed sighting (partial regions, hands and cut-off bodies too, uncut ones
-        first), of which the evidence within ``head_band_m`` of the highest, nearest views
+        depth-placed sighting (partial regions, hands and cut-off bodies too), of which the evidence within ``head_band_m`` of the highest, nearest views
         first (within ``near_m`` of the nearest range), then floor-contact ones. Of the chosen,
         the evidence within ``head_band_m`` of the highest. Fires and rejects: the median of
         their observations."""
@@ -1144,9 +1157,12 @@ class Track:
             # largest skin blob may be a hand, its head out of view: seed 32, a sitting
             # survivor placed 0.55 m off by such a view, her head seen as a "hand" 0.77 m up),
             # the highest first, then the nearest views of it: a near view of the legs must not
-            # outvote a farther one of the head (seed 25: 0.92 m off)
+            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut views are not
+            # preferred: the body's highest part is nearer its head than any lower part, and
+            # uncut views of a slumped body are often of its legs below the furniture alone
+            # (seed 0: 0.73 m off at uncut 0.34-0.40 m views, the cut one 0.72 m up)
             placed = [o for o in person if o.placement == "depth"]
-            chosen = [o for o in placed if not o.cut_off] or placed or person
+            chosen = placed or person
             chosen = self._head_band(chosen)
             ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
             if ranges:

@@ -1,4 +1,5 @@
-"""The firefighters' report of one mission: results.json, report.html (+ PNGs), view.gif.
+"""The firefighters' report of one mission: results.json, tracks.json, report.html (+ PNGs),
+view.gif.
 
 :func:`evaluate` compares what the robot reported with the building's ground truth *after* the
 mission (the robot never sees it): each found survivor to the nearest true head or torso (a hit
@@ -507,15 +508,21 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
         parts.append(f"<h2>Gait and localisation</h2><p><img src='{files['gait']}' alt='gait'></p>")
     if "gif" in files:
         parts.append(f"<h2>The robot's view</h2><p><img src='{files['gif']}' alt='view'></p>")
-    parts.append("<p><a href='results.json'>results.json</a> · <a href='events.jsonl'>events.jsonl</a></p>")
+    parts.append("<p><a href='results.json'>results.json</a> · <a href='tracks.json'>tracks.json</a> · "
+                 "<a href='events.jsonl'>events.jsonl</a></p>")
     parts.append(_CHECK_SCRIPT + "</body></html>")
     return atomic_write_text(out / "report.html", "\n".join(parts))
 
 
 def write_outputs(state, out: Path) -> dict:
-    """results.json, the pictures, view.gif and report.html; returns the results."""
+    """results.json, tracks.json (every track and its observations), the pictures, view.gif
+    and report.html; returns the results."""
     results = evaluate(state)
     write_json(out / "results.json", results)
+    if state.tracker is not None:
+        reported = {t.id for t in state.tracker.survivors()}
+        write_json(out / "tracks.json", [{**t.record(), "survivor": t.id in reported}
+                                         for t in state.tracker.tracks])  # fmt: skip
     files: dict[str, str] = {}
     if state.building is not None:
         try:
