@@ -248,6 +248,35 @@ def test_a_slumped_body_is_placed_by_its_highest_view_even_a_cut_one():
     assert np.linalg.norm(legs_track.position - torso) > 0.5  # the legs alone are not enough
 
 
+def test_a_body_lying_on_its_side_is_placed_by_its_skin_blobs_in_full_view():
+    """Seed 8's survivor lying on her side, no face, no whole body in full view (her track's
+    views, measured): two hands in full view, one held as high as her head (0.64 m), and
+    regions all cut by the view's edge, one of them 1.47 m across with a skin blob at 0.65 m.
+    Cut regions first did not lose her, but the median of the highest views put her 0.61 m
+    from her torso; the hands in full view place her within 0.5 m."""
+    tracker = SurvivorTracker()
+    rows = [  # position, kind, cue, extent m, head cells, viewpoint, pan, camera
+        ((0.232, -1.950, 0.306), "person", "thermal", 0.65, 0, 0, 0.0, (0.231, -1.395)),
+        ((0.233, -1.928, 0.423), "person", "thermal", 0.60, 0, 0, 0.0, (0.228, -1.402)),
+        ((-0.279, -2.094, 0.130), "hand", "face", 0.07, 0, 0, -1.0, (0.209, -1.396)),
+        ((-0.752, -2.096, 0.382), "partial", "thermal", 0.59, 148, 0, -1.0, (0.209, -1.396)),
+        ((-0.284, -2.116, 0.644), "hand", "face", 0.06, 0, 0, -1.0, (0.208, -1.397)),
+        ((-0.121, -2.068, 0.381), "person", "thermal", 0.75, 3, 1, -1.0, (1.011, -2.077)),
+        ((-0.275, -2.128, 0.648), "person", "thermal", 1.47, 38, 1, -1.0, (1.009, -2.077)),
+    ]
+    observations = []
+    for position, kind, cue, extent, cells, viewpoint, pan, camera in rows:
+        ob = _obs(position[:2], viewpoint, kind=kind, cue=cue, camera=camera, pan=pan,
+                  extent_m=extent, head_cells=cells, cut_off=cue == "thermal")  # fmt: skip
+        ob.position = np.array(position)
+        observations.append(ob)
+    tracker.add(observations)
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    torso = np.array([-0.608, -2.118, 0.366])
+    assert np.allclose(track.position, observations[4].position)  # the higher hand
+    assert np.linalg.norm(track.position - torso) < 0.5
+
+
 @pytest.fixture(scope="module")
 def floor():
     building = build_building(BuildingConfig(seed=0, smoke="light"))

@@ -1134,8 +1134,10 @@ class Track:
         temperature with the head blobs of whole-body views (person regions ``whole_body_m``
         across or more, not cut by the view's edge; a view's other region of the same body
         with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
-        depth-placed sighting (partial regions, hands and cut-off bodies too), of which the evidence within ``head_band_m`` of the highest, nearest views
-        first (within ``near_m`` of the nearest range), then floor-contact ones. Of the chosen,
+        depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
+        first, partial regions not among them), of which the evidence within ``head_band_m``
+        of the highest, nearest views first (within ``near_m`` of the nearest range), then
+        floor-contact ones. Of the chosen,
         the evidence within ``head_band_m`` of the highest. Fires and rejects: the median of
         their observations."""
         if self.verdict != "person":
@@ -1157,13 +1159,14 @@ class Track:
             # largest skin blob may be a hand, its head out of view: seed 32, a sitting
             # survivor placed 0.55 m off by such a view, her head seen as a "hand" 0.77 m up),
             # the highest first, then the nearest views of it: a near view of the legs must not
-            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut views are not
-            # preferred: the body's highest part is nearer its head than any lower part, and
-            # uncut views of a slumped body are often of its legs below the furniture alone
-            # (seed 0: 0.73 m off at uncut 0.34-0.40 m views, the cut one 0.72 m up)
+            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut sightings come
+            # first, skin blobs and person-sized regions, not partial ones: a partial region in
+            # full view is a piece of the body, often its legs below furniture (seed 0: a
+            # slumped survivor placed 0.73 m off on four such views of her legs, the one view
+            # high on her body cut by the view's edge)
             placed = [o for o in person if o.placement == "depth"]
-            chosen = placed or person
-            chosen = self._head_band(chosen)
+            uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
+            chosen = self._head_band(uncut or placed or person)
             ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
             if ranges:
                 chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
