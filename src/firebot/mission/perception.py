@@ -1137,9 +1137,8 @@ class Track:
         depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
         first, partial regions not among them), of which the evidence within ``head_band_m``
         of the highest, nearest views first (within ``near_m`` of the nearest range), then
-        floor-contact ones. Of the chosen,
-        the evidence within ``head_band_m`` of the highest. Fires and rejects: the median of
-        their observations."""
+        floor-contact ones. Of the chosen, the evidence within ``head_band_m`` of the highest.
+        Fires and rejects: the median of their observations."""
         if self.verdict != "person":
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
