@@ -277,6 +277,36 @@ def test_a_body_lying_on_its_side_is_placed_by_its_skin_blobs_in_full_view():
     assert np.linalg.norm(track.position - torso) < 0.5
 
 
+def test_a_body_seen_only_in_cut_views_is_placed_by_its_largest_skin_blob():
+    """Seed 69's survivor lying on her back, every view of her cut by the view's edge (her
+    track's views, measured): the nearest views, 0.4 m away, are of her feet, with no skin blob;
+    the views with large skin blobs show her head end. The nearest views put her 0.99 m from her
+    torso; the largest skin blob places her within 0.5 m."""
+    rows = [  # position, kind, extent m, head cells, viewpoint, pan, camera
+        ((4.423, -1.861, 0.303), "partial", 0.55, 187, 6, 1.0, (4.111, -1.456)),
+        ((4.398, -1.896, 0.294), "person", 0.684, 192, 6, 0.0, (4.1, -1.469)),
+        ((4.394, -1.916, 0.305), "partial", 0.564, 77, 6, 0.0, (4.099, -1.478)),
+        ((3.663, -2.057, 0.312), "partial", 0.409, 0, 6, -1.0, (4.085, -1.474)),
+        ((4.439, -1.872, 0.303), "person", 1.761, 32, 1003, -0.0184, (4.396, -0.368)),
+        ((4.405, -1.895, 0.299), "person", 0.784, 306, 7, 1.0, (3.827, -1.672)),
+        ((3.767, -2.05, 0.319), "partial", 0.446, 0, 7, 0.0, (3.814, -1.677)),
+        ((3.718, -2.075, 0.337), "partial", 0.471, 0, 7, 0.0, (3.812, -1.681)),
+        ((3.761, -2.054, 0.319), "partial", 0.447, 0, 2007, 0.0, (3.808, -1.681)),
+    ]
+    observations = []
+    for position, kind, extent, cells, viewpoint, pan, camera in rows:
+        ob = _obs(position[:2], viewpoint, kind=kind, camera=camera, pan=pan, extent_m=extent,
+                  head_cells=cells, cut_off=True)  # fmt: skip
+        ob.position = np.array(position)
+        observations.append(ob)
+    tracker = SurvivorTracker()
+    tracker.add(observations)
+    (track,) = [t for t in tracker.tracks if t.verdict == "person"]
+    torso = np.array([4.75, -2.17, 0.299])
+    assert np.allclose(track.position, observations[5].position)
+    assert np.linalg.norm(track.position - torso) < 0.5
+
+
 @pytest.fixture(scope="module")
 def floor():
     building = build_building(BuildingConfig(seed=0, smoke="light"))

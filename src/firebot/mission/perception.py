@@ -1136,9 +1136,10 @@ class Track:
         with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
         depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
         first, partial regions not among them), of which the evidence within ``head_band_m``
-        of the highest, nearest views first (within ``near_m`` of the nearest range), then
-        floor-contact ones. Of the chosen, the evidence within ``head_band_m`` of the highest.
-        Fires and rejects: the median of their observations."""
+        of the highest: with none uncut, the region with the largest skin blob; else the nearest
+        views first (within ``near_m`` of the nearest range), then floor-contact ones. Of the
+        chosen, the evidence within ``head_band_m`` of the highest. Fires and rejects: the median
+        of their observations."""
         if self.verdict != "person":
             return np.median(np.stack([o.position for o in self.observations]), axis=0)
         person = [o for o in self.observations if o.verdict == "person"]
@@ -1166,6 +1167,12 @@ class Track:
             placed = [o for o in person if o.placement == "depth"]
             uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
             chosen = self._head_band(uncut or placed or person)
+            # nothing in full view: the region with the largest skin blob shows the head; the
+            # nearest views may be of the feet, bare of skin (seed 69: a survivor on her back
+            # placed 0.99 m off on them, the views with her head 0.44 m)
+            blobs = [o for o in chosen if not uncut and o.cue == "thermal" and o.head_cells > 0]
+            if blobs:
+                return max(blobs, key=lambda o: o.head_cells).position.copy()
             ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
             if ranges:
                 chosen = [o for o in chosen if not o.range_m > min(ranges) + self.near_m]
