@@ -161,3 +161,35 @@ def test_points_are_matched_only_to_walls_the_depth_could_have_reached():
     points = points[np.hypot(points[:, 0], points[:, 1]) < 1.2]
     match = match_scan(points, near_wall + [-0.08, 0.0, 0.0], prior_covariance, walls, horizon_m=1.2)
     assert abs(match.pose[0] - near_wall[0]) < 0.04  # from 0.08 off
+
+
+def _stranded_under_the_table(slip_check_when_stranded: bool):
+    """Seed 7's trap: the robot walks from under north_2's table towards the door, catches a leg
+    on the table's leg, re-learns its gait for 25 s and backs off. (truth, estimate) after it."""
+    from firebot.sim.building import generate_layout
+
+    layout = replace(generate_layout(BuildingConfig(seed=7, smoke="light")), start=(4.73, 2.13, -1.75))
+    trap = build_building(BuildingConfig(seed=7, smoke="light"), robot_spec=robot_spec_with_head(),
+                          layout=layout)  # fmt: skip
+    config = RobotConfig(localisation=LocalisationConfig(slip_check_when_stranded=slip_check_when_stranded))
+    robot = Robot(trap, config, seed=7)
+    try:
+        result = robot.walk_to((4.75, 0.9), max_time_s=60.0)
+        assert result.reason == "stranded" and robot.relearn_outcomes, result
+        assert not robot.estimator.stranded  # the flag is the stranded episode's only
+        return robot.true_pose(), robot.pose()
+    finally:
+        robot.close()
+
+
+@pytest.mark.slow
+def test_while_stranded_the_depth_scene_checks_the_slipping_legs():
+    """Stranded, the robot's feet slip: re-learning its gait against a table's leg, the leg
+    odometry ran the estimate into the wall beside it, 0.9 m from the body, which had moved
+    0.35 m. With the scan-to-scan slip check while stranded (``slip_check_when_stranded``), the
+    estimate stays within 0.4 m, and less than half the error without it."""
+    truth, estimate = _stranded_under_the_table(True)
+    error = float(np.hypot(*(truth.xy - estimate.xy)))
+    truth_off, estimate_off = _stranded_under_the_table(False)
+    error_off = float(np.hypot(*(truth_off.xy - estimate_off.xy)))
+    assert error < 0.4 and error < 0.5 * error_off, (error, error_off)

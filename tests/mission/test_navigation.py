@@ -412,3 +412,47 @@ def test_heat_only_the_walking_scans_mapped_is_reported_as_a_fire():
     assert [f["seen_by"] for f in fires] == ["capture", "walking scans"]
     assert fires[1]["peak_c"] == pytest.approx(140.0) and abs(fires[1]["position"][1] - 3.9) < 0.15
     assert fires_found([], SimpleNamespace(occupancy=OccupancyMap(open_plan, NavigationConfig()))) == []
+
+
+class _TurnedWhileStranded:
+    """Walks once, is stranded facing +x at (1.5, 2.0), and ends the stranded episode facing +y
+    (re-learning and backing off turn a robot); then stands where it is."""
+
+    def __init__(self):
+        from firebot.mission.robot import WalkResult
+
+        self.scan_listeners, self.events, self.path, self.sim_time = [], None, [], 0.0
+        self.stranded_count, self._pose = 0, Pose2D(1.0, 2.0, 0.0)
+        self._stranded = WalkResult(False, "stranded", 5.0, (1.5, 2.0), "backed off", 0.0)
+
+    def pose(self) -> Pose2D:
+        return self._pose
+
+    def follow_path(self, path, stop_within_m, max_time_s, abort=None):
+        from firebot.mission.robot import WalkResult
+
+        self.sim_time += 5.0
+        if self.stranded_count == 0:
+            self.stranded_count, self._pose = 1, Pose2D(1.4, 2.0, math.pi / 2)
+            return self._stranded
+        return WalkResult(False, "timeout", 5.0)
+
+    def turn_to(self, yaw, tolerance_rad=0.08, max_time_s=20.0):
+        return None
+
+
+def test_the_obstacle_that_stranded_the_robot_is_blocked_ahead_of_where_it_faced_then():
+    """The stranding's obstacle lies ahead along the heading the robot had when the stuck monitor
+    fired, not along the one it has after re-learning and backing off (seed 7: turned 1.3 rad
+    by then, it marked a free spot and walked into the same table leg six times)."""
+    from firebot.mission.navigation import Viewpoint
+
+    robot = _TurnedWhileStranded()
+    navigator = Navigator(robot, _two_room_plan(), NavigationConfig(max_replans=1))
+    navigator.go_to(Viewpoint(4.5, 2.0, 0.0, "east", (0.0,), 0.35))
+    occupancy = navigator.occupancy
+    assert occupancy.virtual.any()
+    rows, cols = np.nonzero(occupancy.virtual)
+    xs, ys = occupancy.cell_centres()
+    centre = np.array([xs[cols].mean(), ys[rows].mean()])
+    assert np.hypot(*(centre - (1.8, 2.0))) < 0.05, centre  # 0.3 m ahead along +x

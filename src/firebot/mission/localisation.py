@@ -124,6 +124,11 @@ class LocalisationConfig:
     debris, the body pushing against a jamb) look like walking to the leg kinematics, but the
     depth scene does not move. Off by default: on seed 0 it did not lower the error (the leg
     odometry's advance was within 2 cm of the scene's during the stall)."""
+    slip_check_when_stranded: bool = True
+    """Run the slip check while the robot is stranded (re-learning its gait, then backing off),
+    whatever ``slip_check`` says: its feet are known to slip then. Seed 7, stuck on a table's leg
+    for 25 s of re-learning: the leg odometry ran the estimate 0.9 m into the wall beside it,
+    the body having moved 0.35 m; with the check, 0.31 m."""
     slip_min_advance_m: float = 0.03
     """Below this odometry advance since the previous scan the check is skipped, m."""
     slip_grid_m: float = 0.02
@@ -548,6 +553,8 @@ class PoseEstimator:
         """Scans at which the depth scene overruled the odometry's advance."""
         self.refused_scans = 0
         """Scans refused for a posterior too far from the prediction (``max_correction_sigma``)."""
+        self.stranded = False
+        """Set by the robot while it is stranded: the slip check runs (``slip_check_when_stranded``)."""
 
     def predict(self, forward_m: float, sideways_m: float, yaw_change_rad: float, dt: float) -> None:
         """Move by a body-frame displacement (at the mid-step heading) and a yaw change."""
@@ -606,7 +613,8 @@ class PoseEstimator:
         points = np.asarray(points_xy, np.float32).reshape(-1, 2)
         near = points[np.hypot(points[:, 0], points[:, 1]) <= c.slip_max_range_m]
         advance = self.advance_since_scan.copy()
-        if (c.slip_check and self._previous_field is not None and len(near) >= c.min_scan_points
+        checking = c.slip_check or (self.stranded and c.slip_check_when_stranded)
+        if (checking and self._previous_field is not None and len(near) >= c.min_scan_points
                 and np.hypot(*advance) >= c.slip_min_advance_m):  # fmt: skip
             seen, gain = scan_to_scan_advance(near, self._previous_field, self._previous_pose,
                                               advance, float(self.pose[2]), c)  # fmt: skip

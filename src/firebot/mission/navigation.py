@@ -712,7 +712,7 @@ class Navigator:
             stuck = walk.reason == "no progress" or (walk.reason == "stranded" and walk.recovered_by != "re-learned")
             if stuck and walk.stuck_at is not None:
                 # an obstacle the depth camera missed (low, dark or thin): block it and go round
-                yaw = robot.pose().yaw
+                yaw = robot.pose().yaw if walk.stuck_heading is None else walk.stuck_heading
                 ahead = np.asarray(walk.stuck_at) + 0.3 * np.array([math.cos(yaw), math.sin(yaw)])
                 self.occupancy.mark_blocked(ahead, c.stuck_obstacle_radius_m)
             self.replans += 1

@@ -97,6 +97,9 @@ class WalkResult:
     recovered_by: str | None = None
     """After a stranding: ``re-learned`` (the robot walks again where it was stuck: re-plan
     from here) or ``backed off`` (re-plan around the spot)."""
+    stuck_heading: float | None = None
+    """Estimated heading when the stuck monitor fired, rad (the obstacle lies ahead along it;
+    re-learning and backing off may have turned the robot since)."""
 
 
 @dataclass(frozen=True)
@@ -670,6 +673,15 @@ class Robot:
         self._emit("stranded", pose=stuck.as_dict(), truth=self.true_pose().as_dict(),
                    windowed_speed_m_s=monitor.windowed_speed(config.stuck.window_s),
                    action="re-learn online" if config.relearn_when_stranded else "back off")  # fmt: skip
+        self.estimator.stranded = True  # the feet slip now: let the depth scene check the legs
+        try:
+            return self._free_itself(stuck, t0)
+        finally:
+            self.estimator.stranded = False
+
+    def _free_itself(self, stuck: Pose2D, t0: float) -> WalkResult:
+        """Re-learn where stuck (budgeted); if that does not free the robot, back off."""
+        config = self.config
         if config.relearn_when_stranded:
             outcome = relearn_where_stranded(self, config.relearn, self.rng)
             self.relearn_outcomes.append(outcome)
@@ -681,7 +693,8 @@ class Robot:
                 self.scan()
                 self._emit("recovered", pose=self.pose().as_dict(), how="re-learned",
                            relearn=relearned)  # fmt: skip
-                return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y), "re-learned")
+                return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y), "re-learned",
+                                  stuck.yaw)  # fmt: skip
         for _ in range(int(round(config.back_off_s / self.control_dt))):
             self._command(-0.5 * config.walk_speed_m_s, 0.0)
         self.stop()
@@ -689,7 +702,8 @@ class Robot:
         self._emit("recovered", pose=self.pose().as_dict(), how="backed off",
                    backed_off_m=round(float(np.hypot(*(self.pose().xy - stuck.xy))), 3),
                    relearn=relearned if config.relearn_when_stranded else None)  # fmt: skip
-        return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y), "backed off")
+        return WalkResult(False, "stranded", self.sim_time - t0, (stuck.x, stuck.y), "backed off",
+                          stuck.yaw)  # fmt: skip
 
     def walk_to(self, xy, stop_within_m: float = 0.15, max_time_s: float = 120.0,
                 abort: Callable[[Robot], str | None] | None = None) -> WalkResult:  # fmt: skip
