@@ -91,3 +91,31 @@ def test_ctrl_c_writes_partial_report(tmp_path, detector):
     assert results["views"] == 1
     assert (out / "report.html").exists()
     assert any(u["reason"] == "mission stopped before it" for u in results["rooms_unsearched"])
+
+
+def test_placement_replay_reproduces_the_reported_positions(mission_run, tmp_path, capsys):
+    """benchmarks/replay_placement.py rebuilds each reported survivor's track from tracks.json
+    and places it again: under the same code every position is the one the mission reported,
+    and the CSV holds one row per reported survivor. A folder with no sweep in it is refused."""
+    import csv
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "replay_placement.py"
+    spec = importlib.util.spec_from_file_location("replay_placement", path)
+    replay = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(replay)
+    out, results = mission_run
+    sweep = tmp_path / "sweep"
+    shutil.copytree(out, sweep / "seed_0")
+    rows = replay.replay_mission(sweep / "seed_0")
+    assert len(rows) == results["survivors_found"] >= 1
+    assert all(r["moved_m"] == 0.0 for r in rows), rows
+    assert [r["replayed"] for r in rows] == results["survivor_positions_found"]
+    assert replay.main([str(sweep), "--csv", str(tmp_path / "replay.csv")]) == 0
+    with open(tmp_path / "replay.csv") as f:
+        assert len(list(csv.DictReader(f))) == len(rows)
+    with pytest.raises(SystemExit):
+        replay.main([str(tmp_path / "empty_does_not_exist")])
+    assert "not a folder" in capsys.readouterr().err
