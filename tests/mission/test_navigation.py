@@ -456,3 +456,48 @@ def test_the_obstacle_that_stranded_the_robot_is_blocked_ahead_of_where_it_faced
     xs, ys = occupancy.cell_centres()
     centre = np.array([xs[cols].mean(), ys[rows].mean()])
     assert np.hypot(*(centre - (1.8, 2.0))) < 0.05, centre  # 0.3 m ahead along +x
+
+
+class _RelearnedTwiceThenArrives:
+    """Stranded twice at (1.5, 2.0) facing +x, freed by re-learning each time (turned to +y by
+    then); the third walk arrives. Records the headings it is asked to face."""
+
+    def __init__(self):
+        self.scan_listeners, self.events, self.path, self.sim_time = [], None, [], 0.0
+        self.stranded_count, self._pose, self.turned_to, self.marked_after = 0, Pose2D(1.0, 2.0, 0.0), [], []
+
+    def pose(self) -> Pose2D:
+        return self._pose
+
+    def follow_path(self, path, stop_within_m, max_time_s, abort=None):
+        from firebot.mission.robot import WalkResult
+
+        self.sim_time += 5.0
+        if self.stranded_count < 2:
+            self.stranded_count += 1
+            self._pose = Pose2D(1.4, 2.0, math.pi / 2)
+            return WalkResult(False, "stranded", 5.0, (1.5, 2.0), "re-learned", 0.0)
+        self._pose = Pose2D(*path[-1], 0.3)
+        return WalkResult(True)
+
+    def turn_to(self, yaw, tolerance_rad=0.08, max_time_s=20.0):
+        self.turned_to.append(yaw)
+
+
+def test_stranded_twice_in_one_place_blocks_it_even_when_relearning_freed_the_robot():
+    """Freed by re-learning, the robot walks the tripod again and may stick at the same spot
+    (seed 7 with the packaged faces: eight times in one gap). The first stranding there leaves
+    the map alone; a second within ``stuck_repeat_m`` blocks the obstacle ahead. Arrived, the
+    robot faces the viewpoint's heading, not the heading it had when stranded."""
+    from firebot.mission.navigation import Viewpoint
+
+    robot = _RelearnedTwiceThenArrives()
+    navigator = Navigator(robot, _two_room_plan(), NavigationConfig(max_replans=3))
+    marks = []
+    original = navigator.occupancy.mark_blocked
+    navigator.occupancy.mark_blocked = lambda xy, r: (marks.append((robot.stranded_count, tuple(xy))), original(xy, r))
+    result = navigator.go_to(Viewpoint(4.5, 2.0, 1.2, "east", (0.0,), 0.35))
+    assert result.reached
+    assert [count for count, _ in marks] == [2]  # the second stranding, not the first
+    assert np.allclose(marks[0][1], (1.8, 2.0))
+    assert robot.turned_to == [1.2]

@@ -99,6 +99,11 @@ class NavigationConfig:
     """If a viewpoint's cell is blocked (furniture), the nearest free cell within this is used."""
     stuck_obstacle_radius_m: float = 0.15
     """Where the robot got stranded, a disc this size ahead of it is marked blocked, m."""
+    stuck_repeat_m: float = 0.3
+    """A stranding this close to an earlier one marks its obstacle blocked even when re-learning
+    freed the robot: the path follower walks the tripod again, which sticks there again (seed 7
+    with the packaged faces: stranded eight times in one 0.41 m gap between a wall and a table,
+    each time freed by re-learning and led back into it), m."""
     coverage_target: float = 0.8
     """A room whose floor is seen less than this after its viewpoints gets a follow-up one (at
     0.6, a survivor sitting against the wall beside the doorway, behind the first viewpoint's
@@ -396,6 +401,8 @@ class Navigator:
         self.timing = {"planning": 0.0, "mapping": 0.0}
         self.room_status: dict[str, str] = {}
         self.replans = 0
+        self.stranded_at: list[np.ndarray] = []
+        """Where the robot got stranded so far (estimated x, y), m."""
         self.last_plan_retraced = False
         """The last plan went back along the walked way through heat or obstacles mapped since."""
         self._walked: tuple[np.ndarray | None, int] = (None, -1)
@@ -709,11 +716,18 @@ class Navigator:
                 break
             if walk.reason == "stranded":
                 reason = f"stranded ({robot.stranded_count}x) on the way"
-            stuck = walk.reason == "no progress" or (walk.reason == "stranded" and walk.recovered_by != "re-learned")
+            again = False
+            if walk.reason == "stranded" and walk.stuck_at is not None:
+                spot = np.asarray(walk.stuck_at, float)
+                again = any(np.hypot(*(spot - earlier)) < c.stuck_repeat_m for earlier in self.stranded_at)
+                self.stranded_at.append(spot)
+            stuck = walk.reason == "no progress" or (
+                walk.reason == "stranded" and (walk.recovered_by != "re-learned" or again))
             if stuck and walk.stuck_at is not None:
                 # an obstacle the depth camera missed (low, dark or thin): block it and go round
-                yaw = robot.pose().yaw if walk.stuck_heading is None else walk.stuck_heading
-                ahead = np.asarray(walk.stuck_at) + 0.3 * np.array([math.cos(yaw), math.sin(yaw)])
+                # (its own name: ``yaw`` is the heading to face at the goal)
+                facing = robot.pose().yaw if walk.stuck_heading is None else walk.stuck_heading
+                ahead = np.asarray(walk.stuck_at) + 0.3 * np.array([math.cos(facing), math.sin(facing)])
                 self.occupancy.mark_blocked(ahead, c.stuck_obstacle_radius_m)
             self.replans += 1
             self._emit("replan", room=viewpoint.room, reason=walk.reason, attempt=attempt + 1,
