@@ -24,29 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from firebot.mission.perception import Observation, Track
+from firebot.mission.perception import Track
 from firebot.mission.report import HIT_RADIUS_M, match_survivors
-
-
-def observation_from_record(data: dict) -> Observation:
-    """An :class:`Observation` from its ``tracks.json`` record (points are not stored: empty)."""
-    camera = tuple(np.nan if v is None else float(v) for v in data.get("camera_xy", (None, None)))
-    contrast = data.get("contrast_c")
-    return Observation(
-        cue=data["cue"], verdict=data["verdict"], reason=data["reason"],
-        position=np.asarray(data["position"], float), points=np.zeros((0, 3)),
-        box=tuple(data["box"]), temperature_c=data["temperature_c"], peak_c=data["peak_c"],
-        score=data["score"], extent_m=data["extent_m"], top_m=data["top_m"], kind=data["kind"],
-        viewpoint=data["viewpoint"], pan=data["pan"], placement=data["placement"],
-        contrast_c=np.nan if contrast is None else float(contrast), cut_off=data["cut_off"],
-        camera_xy=camera, cut_top=data.get("cut_top", False), head_cells=data.get("head_cells", 0),
-    )  # fmt: skip
-
-
-def track_from_record(data: dict) -> Track:
-    track = Track(data["id"], data["verdict"], data["kind"], confirmed=data["confirmed"])
-    track.observations = [observation_from_record(o) for o in data["observations"]]
-    return track
 
 
 def replay_mission(folder: Path) -> list[dict]:
@@ -56,7 +35,7 @@ def replay_mission(folder: Path) -> list[dict]:
     records = [t for t in json.loads((folder / "tracks.json").read_text()) if t.get("survivor")]
     truth = results["survivor_positions_true"]
     recorded = [np.asarray(t["position"], float) for t in records]
-    replayed = [track_from_record(t).position for t in records]
+    replayed = [Track.from_record(t).position for t in records]
     rows = []
     for t, old, new, m_old, m_new in zip(records, recorded, replayed, match_survivors(recorded, truth),
                                          match_survivors(replayed, truth), strict=True):  # fmt: skip

@@ -414,16 +414,16 @@ def test_heat_only_the_walking_scans_mapped_is_reported_as_a_fire():
     assert fires_found([], SimpleNamespace(occupancy=OccupancyMap(open_plan, NavigationConfig()))) == []
 
 
-class _TurnedWhileStranded:
-    """Walks once, is stranded facing +x at (1.5, 2.0), and ends the stranded episode facing +y
-    (re-learning and backing off turn a robot); then stands where it is."""
+class _StrandedThen:
+    """A stand-in robot for ``Navigator.go_to``: stranded at (1.5, 2.0) facing +x, ending each
+    stranded episode facing +y (re-learning and backing off turn a robot), ``times`` times,
+    each recovered ``how``; then its walks arrive (``arrives``) or time out. Records the
+    headings it is asked to face."""
 
-    def __init__(self):
-        from firebot.mission.robot import WalkResult
-
+    def __init__(self, how: str, times: int = 1, arrives: bool = False):
         self.scan_listeners, self.events, self.path, self.sim_time = [], None, [], 0.0
-        self.stranded_count, self._pose = 0, Pose2D(1.0, 2.0, 0.0)
-        self._stranded = WalkResult(False, "stranded", 5.0, (1.5, 2.0), "backed off", 0.0)
+        self.stranded_count, self._pose, self.turned_to = 0, Pose2D(1.0, 2.0, 0.0), []
+        self.how, self.times, self.arrives = how, times, arrives
 
     def pose(self) -> Pose2D:
         return self._pose
@@ -432,13 +432,17 @@ class _TurnedWhileStranded:
         from firebot.mission.robot import WalkResult
 
         self.sim_time += 5.0
-        if self.stranded_count == 0:
-            self.stranded_count, self._pose = 1, Pose2D(1.4, 2.0, math.pi / 2)
-            return self._stranded
-        return WalkResult(False, "timeout", 5.0)
+        if self.stranded_count < self.times:
+            self.stranded_count += 1
+            self._pose = Pose2D(1.4, 2.0, math.pi / 2)
+            return WalkResult(False, "stranded", 5.0, (1.5, 2.0), self.how, 0.0)
+        if not self.arrives:
+            return WalkResult(False, "timeout", 5.0)
+        self._pose = Pose2D(*path[-1], 0.3)
+        return WalkResult(True)
 
     def turn_to(self, yaw, tolerance_rad=0.08, max_time_s=20.0):
-        return None
+        self.turned_to.append(yaw)
 
 
 def test_the_obstacle_that_stranded_the_robot_is_blocked_ahead_of_where_it_faced_then():
@@ -447,7 +451,7 @@ def test_the_obstacle_that_stranded_the_robot_is_blocked_ahead_of_where_it_faced
     by then, it marked a free spot and walked into the same table leg six times)."""
     from firebot.mission.navigation import Viewpoint
 
-    robot = _TurnedWhileStranded()
+    robot = _StrandedThen("backed off")
     navigator = Navigator(robot, _two_room_plan(), NavigationConfig(max_replans=1))
     navigator.go_to(Viewpoint(4.5, 2.0, 0.0, "east", (0.0,), 0.35))
     occupancy = navigator.occupancy
@@ -458,32 +462,6 @@ def test_the_obstacle_that_stranded_the_robot_is_blocked_ahead_of_where_it_faced
     assert np.hypot(*(centre - (1.8, 2.0))) < 0.05, centre  # 0.3 m ahead along +x
 
 
-class _RelearnedTwiceThenArrives:
-    """Stranded twice at (1.5, 2.0) facing +x, freed by re-learning each time (turned to +y by
-    then); the third walk arrives. Records the headings it is asked to face."""
-
-    def __init__(self):
-        self.scan_listeners, self.events, self.path, self.sim_time = [], None, [], 0.0
-        self.stranded_count, self._pose, self.turned_to, self.marked_after = 0, Pose2D(1.0, 2.0, 0.0), [], []
-
-    def pose(self) -> Pose2D:
-        return self._pose
-
-    def follow_path(self, path, stop_within_m, max_time_s, abort=None):
-        from firebot.mission.robot import WalkResult
-
-        self.sim_time += 5.0
-        if self.stranded_count < 2:
-            self.stranded_count += 1
-            self._pose = Pose2D(1.4, 2.0, math.pi / 2)
-            return WalkResult(False, "stranded", 5.0, (1.5, 2.0), "re-learned", 0.0)
-        self._pose = Pose2D(*path[-1], 0.3)
-        return WalkResult(True)
-
-    def turn_to(self, yaw, tolerance_rad=0.08, max_time_s=20.0):
-        self.turned_to.append(yaw)
-
-
 def test_stranded_twice_in_one_place_blocks_it_even_when_relearning_freed_the_robot():
     """Freed by re-learning, the robot walks the tripod again and may stick at the same spot
     (seed 7 with the packaged faces: eight times in one gap). The first stranding there leaves
@@ -491,7 +469,7 @@ def test_stranded_twice_in_one_place_blocks_it_even_when_relearning_freed_the_ro
     robot faces the viewpoint's heading, not the heading it had when stranded."""
     from firebot.mission.navigation import Viewpoint
 
-    robot = _RelearnedTwiceThenArrives()
+    robot = _StrandedThen("re-learned", times=2, arrives=True)
     navigator = Navigator(robot, _two_room_plan(), NavigationConfig(max_replans=3))
     marks = []
     original = navigator.occupancy.mark_blocked

@@ -383,6 +383,21 @@ class Observation:
         return {**self.summary(), "cut_top": self.cut_top, "head_cells": int(self.head_cells),
                 "camera_xy": camera}  # fmt: skip
 
+    @classmethod
+    def from_record(cls, data: dict) -> Observation:
+        """The observation back from its :meth:`record` (points are not recorded: empty)."""
+        camera = tuple(np.nan if v is None else float(v) for v in data.get("camera_xy", (None, None)))
+        contrast = data.get("contrast_c")
+        return cls(
+            cue=data["cue"], verdict=data["verdict"], reason=data["reason"],
+            position=np.asarray(data["position"], float), points=np.zeros((0, 3)),
+            box=tuple(data["box"]), temperature_c=data["temperature_c"], peak_c=data["peak_c"],
+            score=data["score"], extent_m=data["extent_m"], top_m=data["top_m"], kind=data["kind"],
+            viewpoint=data["viewpoint"], pan=data["pan"], placement=data["placement"],
+            contrast_c=np.nan if contrast is None else float(contrast), cut_off=data["cut_off"],
+            camera_xy=camera, cut_top=data.get("cut_top", False), head_cells=data.get("head_cells", 0),
+        )  # fmt: skip
+
 
 def _subsample(points: np.ndarray, k: int) -> np.ndarray:
     if len(points) <= k:
@@ -1128,6 +1143,12 @@ class Track:
                 "position": np.round(self.position, 3).tolist(),
                 "observations": [o.record() for o in self.observations]}  # fmt: skip
 
+    @classmethod
+    def from_record(cls, data: dict) -> Track:
+        """The track back from its :meth:`record` (tracks.json): enough to place it again."""
+        return cls(data["id"], data["verdict"], data["kind"], confirmed=data["confirmed"],
+                   observations=[Observation.from_record(o) for o in data["observations"]])  # fmt: skip
+
     @property
     def position(self) -> np.ndarray:
         """Survivors: the median of the best placed evidence, the head. Best first: faces at skin
@@ -1170,7 +1191,7 @@ class Track:
             # nothing in full view: the region with the largest skin blob shows the head; the
             # nearest views may be of the feet, bare of skin (seed 69: a survivor on her back
             # placed 0.99 m off on them, the views with her head 0.44 m)
-            blobs = [o for o in chosen if not uncut and o.cue == "thermal" and o.head_cells > 0]
+            blobs = [] if uncut else [o for o in chosen if o.cue == "thermal" and o.head_cells > 0]
             if blobs:
                 return max(blobs, key=lambda o: o.head_cells).position.copy()
             ranges = [o.range_m for o in chosen if np.isfinite(o.range_m)]
