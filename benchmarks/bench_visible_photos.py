@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     from firebot.detection.detector import Detector
     from firebot.detection.evaluation.datasets import load_dlib_scenes
     from firebot.detection.evaluation.methods import HaarCascadeConfig, haar_method
-    from firebot.detection.evaluation.metrics import evaluate_detections
+    from firebot.detection.evaluation.metrics import evaluate_detections, operating_points
     from firebot.detection.singleshot import VISIBLE_CENTRE_WEIGHTS, SingleShotDetector
 
     torch.set_num_threads(1)
@@ -58,6 +58,18 @@ def main(argv=None) -> int:
         lambda s: window.detect(visible=s.visible, score_threshold=0.05),
         window.threshold,
     )
+    from firebot.detection.paired import PairedConfig, PairedDetector
+
+    alone = PairedConfig()
+    passes = alone.visible_alone_refine_passes
+    methods[f"cnn, {passes} refiner passes"] = (
+        lambda s: window.detect(visible=s.visible, score_threshold=0.05, refine_passes=passes),
+        alone.visible_alone_threshold,
+    )
+    shipped = PairedDetector(window, alone, thermal_detector=None, single_shot=None)
+    # What `firebot detect --visible` reports (spanning boxes dropped): precision and recall
+    # at the operating point only, from a run at it (its AP would rank a truncated list).
+    operating = {"visible alone, as shipped": lambda s: shipped.detect(visible=s.visible)}
     try:
         centre = SingleShotDetector.load(weights)
     except FileNotFoundError:
@@ -75,14 +87,23 @@ def main(argv=None) -> int:
         for name, (run, threshold) in methods.items():
             start = time.perf_counter()
             preds = []
-            for scene in scenes:
-                found = run(scene)
-                preds.append(
-                    (np.array([d.box for d in found]).reshape(-1, 4),
-                     np.array([d.score for d in found]))
-                )  # fmt: skip
+            preds = [_as_arrays(run(scene)) for scene in scenes]
             ms = 1000 * (time.perf_counter() - start) / len(scenes)
             rows.append(_row(set_name, name, preds, truth, threshold, ms, evaluate_detections))
+            if set_name == "lfw_val" and name.endswith("refiner passes"):
+                # The visible-alone threshold is chosen here, on validation scenes.
+                chosen = operating_points(preds, truth)["best_f1"]
+                print(f"visible alone, {name}: best-F1 threshold on lfw_val "
+                      f"{chosen['threshold']:.3f} (P {chosen['precision']:.3f}, "
+                      f"R {chosen['recall']:.3f}); shipped {threshold}")  # fmt: skip
+        for name, run in operating.items():
+            start = time.perf_counter()
+            preds = [_as_arrays(run(scene)) for scene in scenes]
+            ms = 1000 * (time.perf_counter() - start) / len(scenes)
+            row = _row(set_name, name, preds, truth, -np.inf, ms, evaluate_detections)
+            row.update({"threshold": alone.visible_alone_threshold, "ap_iou_0.5": float("nan"),
+                        "ap_iou_0.3": float("nan")})  # fmt: skip
+            rows.append(row)
         for name, method in haar.items():
             start = time.perf_counter()
             preds = [method(s) for s in scenes]
@@ -101,6 +122,11 @@ def main(argv=None) -> int:
             f"{r['reported']} | {r['ms_per_image']:.0f} |"
         )
     return 0
+
+
+def _as_arrays(found) -> tuple[np.ndarray, np.ndarray]:
+    boxes = np.array([d.box for d in found], dtype=np.float64).reshape(-1, 4)
+    return boxes, np.array([d.score for d in found], dtype=np.float64)
 
 
 def _row(set_name, name, preds, truth, threshold, ms, evaluate_detections) -> dict:

@@ -240,3 +240,27 @@ def test_paired_iou_is_the_diagonal_of_box_iou():
     a = _random_boxes(rng, 100, 50, (1, 40))
     b = _random_boxes(rng, 100, 50, (1, 40))
     np.testing.assert_allclose(br._paired_iou(a, b), np.diag(box_iou(a, b)), atol=1e-12)
+
+
+@pytest.mark.shared_data
+def test_more_refiner_passes_place_validation_faces_better(shared_data):
+    """On the visible validation scenes (validation faces_lfw photos in held-out scenes, never
+    trained on) a second and further refiner pass moves boxes onto faces the first left off:
+    AP@0.5 0.852 with one pass, 0.907 with four over all 200 (measured); the same windows and
+    scores, so only the boxes change. A pass count below one is refused."""
+    from firebot.detection.evaluation.metrics import evaluate_detections
+    from firebot.detection.training.singleshot import visible_validation_scenes
+
+    scenes = visible_validation_scenes(shared_data)[:60]
+    det = Detector.load()
+    ap = {}
+    for passes in (1, 4):
+        preds = []
+        for scene in scenes:
+            found = det.detect(visible=scene.visible, score_threshold=0.3, refine_passes=passes)
+            preds.append((np.array([d.box for d in found]).reshape(-1, 4),
+                          np.array([d.score for d in found])))  # fmt: skip
+        ap[passes] = evaluate_detections(preds, [s.boxes for s in scenes]).ap
+    assert ap[4] >= ap[1] + 0.02, ap
+    with pytest.raises(ValueError, match="refine_passes must be >= 1"):
+        det.detect(visible=scenes[0].visible, refine_passes=0)

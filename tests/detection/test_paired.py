@@ -170,8 +170,34 @@ def test_paired_bad_input_and_single_camera(paired, clutter_scenes):
     with pytest.raises(TypeError, match="unknown paired option"):
         paired.detect(scene.visible, scene.thermal, bogus=1)
     alone = paired.detect(visible=scene.visible)
-    plain = paired.detector.detect(visible=scene.visible)
+    cfg = paired.config
+    plain = paired.detector.detect(
+        visible=scene.visible,
+        refine_passes=cfg.visible_alone_refine_passes,
+        score_threshold=cfg.visible_alone_threshold,
+    )
     assert alone and set(alone) <= set(plain)  # the plain detector's, less spanning boxes
+    thermal_alone = paired.detect(thermal=scene.thermal)
+    assert thermal_alone  # the thermal camera keeps its own model and threshold
+
+
+def test_the_visible_alone_operating_point_is_for_the_shipped_model_only(tmp_path):
+    """A visible image alone runs the window detector at ``visible_alone_*``; other weights
+    keep their own threshold, and a bad pass count is refused."""
+    from skimage import data as skdata
+
+    from firebot.detection.detector import DEFAULT_WEIGHTS
+
+    shipped = PairedDetector.load()
+    image = skdata.astronaut()
+    got = shipped.detect(visible=image)
+    want = shipped.detector.detect(visible=image, refine_passes=4, score_threshold=0.71)
+    assert got and set(got) <= set(want)
+    assert all(d.score >= 0.71 for d in got)
+    other = PairedDetector.load(DEFAULT_WEIGHTS)  # any path: not known to be the shipped one
+    assert other.config.visible_alone_threshold is None
+    with pytest.raises(ValueError, match="visible_alone_refine_passes must be >= 1"):
+        PairedConfig(visible_alone_refine_passes=0)
 
 
 @pytest.mark.shared_data

@@ -336,6 +336,8 @@ def run_detect(args: argparse.Namespace) -> int:
     )
     detector = Detector.load(args.weights, config)  # loaded once for every image
     paired_overrides = {"min_face": args.min_face}
+    if args.weights is not None:  # the visible-alone threshold was chosen for the shipped model
+        paired_overrides["visible_alone_threshold"] = None
     if args.threshold is not None:
         paired_overrides["score_threshold"] = args.threshold
         paired_overrides["single_threshold"] = args.threshold

@@ -105,6 +105,12 @@ class DetectConfig:
     refine_boxes: bool = True
     """Move each window that passes the threshold onto its face with the box refiner (when
     the detector has one) before non-maximum suppression."""
+    refine_passes: int = 1
+    """Times the refiner is run, each pass on the box the last one gave (cascaded regression,
+    as MTCNN's stages or iterative bounding-box regression). The refiner learnt from windows
+    up to 1.6× the face and ±30 % off; a window far off lands nearer in one pass and on the
+    face in the next. 1: the pipeline every threshold and mission rule was chosen with; a
+    visible image alone uses ``PairedConfig.visible_alone_refine_passes``."""
     box_scale: float | None = None
     """Scale each returned box about its centre. 1 = the box as found: the refined box (the
     facial region, brow to chin, of the refiner's LFW training faces) or, without refinement,
@@ -580,24 +586,36 @@ class Detector:
         all their windows (one batch instead of one per frame; the same offsets)."""
         thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
         kept = [(b[s >= thr], s[s >= thr], frame) for b, s, frame in scored]
+        if cfg.refine_passes < 1:
+            raise ValueError(f"refine_passes must be >= 1, got {cfg.refine_passes}")
         if self.box_refiner is not None and cfg.refine_boxes and any(len(b) for b, _, _ in kept):
-            from firebot.detection.boxes import apply_offsets, as_positive_boxes
-            from firebot.detection.refine import crop_region, predict_offsets
-
-            positive = [as_positive_boxes(b) for b, _, _ in kept]
-            pairs = zip(positive, kept, strict=True)
-            crops = [crop_region(f, box) for b, (_, _, f) in pairs for box in b]
-            with _torch_threads(cfg.torch_threads):
-                offsets = predict_offsets(self.box_refiner, np.stack(crops))
-            refined, start = [], 0
-            for b, (_, s, frame) in zip(positive, kept, strict=True):
-                moved = apply_offsets(b, offsets[start : start + len(b)])
-                start += len(b)
-                # A face at the border may be predicted to run past it: keep boxes inside.
-                rows, cols = frame.shape
-                refined.append((np.clip(moved, 0.0, [cols, rows, cols, rows]), s, frame))
-            kept = refined
+            for _ in range(cfg.refine_passes):
+                kept = self._refine_once(kept, cfg)
         return [self._suppress(b, s, cfg) for b, s, _ in kept]
+
+    def _refine_once(self, kept, cfg: DetectConfig):
+        """One box-refiner pass over every frame's (boxes, scores, frame), in one batch."""
+        from firebot.detection.boxes import apply_offsets, as_positive_boxes
+        from firebot.detection.refine import crop_region, predict_offsets
+
+        # A box clipped to a sliver at the frame's edge by the last pass is left where it is.
+        sized = [(b[:, 2] - b[:, 0] >= 1) & (b[:, 3] - b[:, 1] >= 1) for b, _, _ in kept]
+        crops = [
+            crop_region(f, box) for (b, _, f), ok in zip(kept, sized, strict=True) for box in b[ok]
+        ]
+        if not crops:
+            return kept
+        with _torch_threads(cfg.torch_threads):
+            offsets = predict_offsets(self.box_refiner, np.stack(crops))
+        refined, start = [], 0
+        for (b, s, frame), ok in zip(kept, sized, strict=True):
+            moved = np.array(b, dtype=np.float64, copy=True)
+            moved[ok] = apply_offsets(as_positive_boxes(b[ok]), offsets[start : start + ok.sum()])
+            start += int(ok.sum())
+            # A face at the border may be predicted to run past it: keep boxes inside.
+            rows, cols = frame.shape
+            refined.append((np.clip(moved, 0.0, [cols, rows, cols, rows]), s, frame))
+        return refined
 
     def _suppress(self, boxes: np.ndarray, scores: np.ndarray, cfg: DetectConfig):
         """Non-maximum suppression and box scaling of refined, thresholded windows."""

@@ -32,7 +32,9 @@ visible face nor a thermal one, and the fused frame scores below the better came
 3. a box containing two or more confident boxes (one spanning two people) is dropped, then
    ordinary NMS removes overlaps between clusters.
 
-With one image only, ``detect`` is the plain detector on that image. All settings, the box
+With one image only, ``detect`` is the plain detector on that image; a visible image alone
+runs the window detector at its own operating point (``PairedConfig.visible_alone_*``: four
+box-refiner passes and the best-F1 threshold of the visible validation scenes). All settings, the box
 maps and the default threshold were chosen on the tuning draw of the cluttered set
 (``evaluation.clutter.TUNING_SEED``, faces and backgrounds held out of training), never on the
 benchmark draw.
@@ -144,7 +146,19 @@ class PairedConfig:
     min_face: float | None = None
     """Smallest face width searched in each camera (None: the detector's default)."""
     single_threshold: float | None = None
-    """Threshold for one image alone (the plain detector); None: the model's own."""
+    """Threshold for one image alone (the plain detector); None: the model's own, or for a
+    visible image alone ``visible_alone_threshold``."""
+    visible_alone_threshold: float | None = 0.71
+    """Threshold of the shipped window detector for a visible image alone, with
+    ``visible_alone_refine_passes``: the best-F1 threshold on the visible validation scenes
+    (``training.singleshot.visible_validation_scenes``, validation faces_lfw photos in held-out
+    scenes, 0.707: P 0.923, R 0.818 there; ``benchmarks/bench_visible_photos.py`` prints it).
+    The model's own 0.5 is its window-classification threshold, not a frame's operating point
+    (precision 0.52 on real group photos). None: the model's own (for other weights)."""
+    visible_alone_refine_passes: int = 4
+    """Box-refiner passes for a visible image alone (``DetectConfig.refine_passes``). On the
+    visible validation scenes AP@0.5 is 0.852 with one pass, 0.880 / 0.896 / 0.907 / 0.890
+    with 2 / 3 / 4 / 6."""
 
     def __post_init__(self):
         for name in (
@@ -157,6 +171,10 @@ class PairedConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.visible_weight + self.thermal_weight <= 0:
             raise ValueError("at least one camera score weight must be positive")
+        if self.visible_alone_refine_passes < 1:
+            raise ValueError(
+                f"visible_alone_refine_passes must be >= 1, got {self.visible_alone_refine_passes}"
+            )
         if self.method not in ("single-shot", "windows"):
             raise ValueError(f"method must be 'single-shot' or 'windows', got {self.method!r}")
         if not 0.0 <= self.lone_weight <= 1.0:
@@ -309,6 +327,8 @@ class PairedDetector:
         if path is None:
             single_shot = pair_single_shot()
             visible = visible_alone_detector()
+        elif config is None:  # the visible-alone threshold was chosen for the shipped model
+            config = PairedConfig(visible_alone_threshold=None)
         return cls(detector, config, thermal, single_shot, visible)
 
     def uses_single_shot(self, config: PairedConfig | None = None) -> bool:
@@ -400,6 +420,10 @@ class PairedDetector:
                 detector = self.thermal_detector
             elif thermal is None and self.visible_detector is not None:
                 detector = self.visible_detector
+            elif thermal is None:  # the window detector, at its visible-alone operating point
+                single["refine_passes"] = cfg.visible_alone_refine_passes
+                if cfg.single_threshold is None and cfg.visible_alone_threshold is not None:
+                    single["score_threshold"] = cfg.visible_alone_threshold
             found = detector.detect(visible, thermal, **single)
             if len(found) <= cfg.containment_count:
                 return found
