@@ -464,3 +464,33 @@ def test_mission_second_look_confirms_a_one_view_survivor(tmp_path, detector):
     assert any(e["kind"] == "relook" for e in events)
     coverage = results["floor_coverage"]
     assert 0 < coverage["mean"] <= 1 and set(coverage["rooms"]) >= set(results["rooms_searched"])
+
+
+def test_in_dense_smoke_whole_bodies_ranged_on_the_floor_outrank_a_part_in_depth_reach():
+    """Seed 9 in dense smoke (her track's views, measured): a sitting survivor seen whole from two
+    viewpoints, two pans each, beyond the depth's reach and so ranged where she meets the floor,
+    all four within 0.2 m of her torso; the only sighting with depth is a 0.38 m part 1 m
+    beside her, cut by the view's edge, which placed her there. Whole bodies from two
+    directions place her; from one direction they do not outrank the part."""
+    from firebot.mission.perception import Track
+
+    rows = [  # position, kind, placement, extent m, viewpoint, pan, cut by the view's edge
+        ((7.60, -3.35, 0.11), "person", "floor_contact", 1.159, 10, -1.0, True),
+        ((7.52, -3.14, 0.15), "person", "floor_contact", 1.110, 10, -1.0, False),
+        ((7.61, -3.28, 0.12), "person", "floor_contact", 1.158, 2010, 0.0, True),
+        ((7.52, -3.11, 0.17), "person", "floor_contact", 1.081, 2010, 0.0, False),
+        ((8.59, -3.00, 0.14), "partial", "depth", 0.375, 11, 0.0, True),
+        ((7.85, -3.18, 0.14), "partial", "floor_contact", 0.369, 11, -1.0, True),
+    ]
+    observations = []
+    for position, kind, placement, extent, viewpoint, pan, cut in rows:
+        ob = _obs(position[:2], viewpoint, kind=kind, pan=pan, extent_m=extent, cut_off=cut,
+                  placement=placement)  # fmt: skip
+        ob.position = np.array(position)
+        observations.append(ob)
+    torso = np.array([7.58, -3.18, 0.58])
+    track = Track(0, "person", "person", observations=observations)
+    assert np.linalg.norm(track.position[:2] - torso[:2]) < 0.1
+    assert np.linalg.norm(track.position - torso) < 0.5
+    one_view = Track(1, "person", "person", observations=[observations[i] for i in (0, 1, 4, 5)])
+    assert np.allclose(one_view.position, observations[4].position)

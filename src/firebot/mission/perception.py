@@ -1157,7 +1157,9 @@ class Track:
         with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
         depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
         first, partial regions not among them), of which the evidence within ``head_band_m``
-        of the highest: with none uncut, the region with the largest skin blob; else the nearest
+        of the highest: with only parts of the body placed by depth, whole bodies ranged by
+        floor contact from two directions or more (dense smoke); with none uncut, the region
+        with the largest skin blob; else the nearest
         views first (within ``near_m`` of the nearest range), then floor-contact ones. Of the
         chosen, the evidence within ``head_band_m`` of the highest. Fires and rejects: the median
         of their observations."""
@@ -1187,6 +1189,16 @@ class Track:
             # high on her body cut by the view's edge)
             placed = [o for o in person if o.placement == "depth"]
             uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
+            if not uncut and not any(o.kind == "person" for o in placed):
+                # dense smoke: only parts of the body came within the depth's reach. Whole
+                # bodies ranged where they meet the floor from two directions or more place
+                # it (seed 9: four such views within 0.2 m of a sitting survivor, who was
+                # reported 1 m off by a 0.38 m part in reach of the depth, something warm
+                # beside her)
+                ground = [o for o in person if o.placement == "floor_contact"
+                          and o.kind == "person" and o.extent_m >= self.whole_body_m]  # fmt: skip
+                if len({o.view for o in ground}) >= 2:
+                    return np.median(np.stack([o.position for o in ground]), axis=0)
             chosen = self._head_band(uncut or placed or person)
             # nothing in full view: the region with the largest skin blob shows the head; the
             # nearest views may be of the feet, bare of skin (seed 69: a survivor on her back
