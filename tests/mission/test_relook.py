@@ -494,37 +494,3 @@ def test_in_dense_smoke_whole_bodies_ranged_on_the_floor_outrank_a_part_in_depth
     assert np.linalg.norm(track.position - torso) < 0.5
     one_view = Track(1, "person", "person", observations=[observations[i] for i in (0, 1, 4, 5)])
     assert np.allclose(one_view.position, observations[4].position)
-
-
-def test_a_second_look_with_no_stand_point_spends_no_budget(floor, tmp_path):
-    """A candidate with no free stand-point near it (here: placed outside the building, as a
-    dense-smoke sighting ranged by floor contact may be) is not a look: the robot does not move,
-    and the mission's last second look still goes to the next candidate (in dense smoke 22 of
-    66 second looks were such searches, each spending the budget, seed 0 twice in a row)."""
-    from dataclasses import replace as dc_replace
-    from types import SimpleNamespace
-
-    from firebot.mission.events import EventLog
-    from firebot.mission.run import MissionConfig, MissionState, _relook
-
-    building, occupancy = floor
-    survivor = building.layout.survivors[0]
-    room = next(r for r in building.layout.rooms if r.name == survivor.room)
-    head = np.asarray(survivor.head[:2])
-    first = np.array([(room.rect[0] + room.rect[2]) / 2, (room.rect[1] + room.rect[3]) / 2])
-    config = MissionConfig(perception=dc_replace(PerceptionConfig(), relook_budget=1))
-    state = MissionState(config)
-    state.events = EventLog(tmp_path / "events.jsonl")
-    state.tracker = SurvivorTracker(config.perception)
-    outside = np.array(building.layout.extent[:2]) - 3.0  # beyond the map's corner
-    state.tracker.add([_obs(outside, 0, camera=tuple(outside + 1.0))])
-    state.tracker.add([_obs(head, 1, camera=tuple(first))])
-    went = []
-    state.navigator = SimpleNamespace(
-        occupancy=occupancy,
-        go_to=lambda vp: went.append((vp.x, vp.y)) or SimpleNamespace(reached=False, reason="test"))
-    state.robot = SimpleNamespace(sim_time=0.0, pose=lambda: SimpleNamespace(x=0.0, y=0.0, yaw=0.0))
-    _relook(state, perception=None, room=room.name, gif_every=0)
-    failed = [r for r in state.relooks if "stand" not in r]
-    assert failed and all("no free stand-point" in r["reason"] for r in failed)
-    assert len(went) == 1 and np.hypot(*(np.array(went[0]) - head)) < 2.0

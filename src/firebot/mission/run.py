@@ -370,19 +370,13 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
         return
     tried = state.relook_spots
     tracker.set_heat_sources(_heat_sources(occupancy))
-    failed: set[int] = set()  # tracks no stand-point was found for in this call
     while True:
-        # the budgets count the looks the robot set out for: a search that found no stand-point
-        # moved nothing (in dense smoke 22 of 66 second looks were such searches, and spent the
-        # budget that candidates 0.1-0.2 m from survivors then lacked, seed 0)
-        went = [r for r in state.relooks if "stand" in r]
-        hints_used = sum(1 for r in went if r.get("hint"))
+        hints_used = sum(1 for r in state.relooks if r.get("hint"))
         candidates, hint = [], False
-        if len(went) - hints_used < cfg.relook_budget:
-            candidates = [t for t in tracker.relook_candidates() if t.id not in failed]
-            # (each try spends one of a track's tries)
+        if len(state.relooks) - hints_used < cfg.relook_budget:
+            candidates = tracker.relook_candidates()  # each try spends one of a track's tries
         if not candidates and hints_used < cfg.hint_relook_budget:
-            candidates, hint = [t for t in tracker.hint_candidates() if t.id not in failed], True
+            candidates, hint = tracker.hint_candidates(), True
         if not candidates:
             return
         track = candidates[0]
@@ -398,7 +392,6 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
             why = ", ".join(f"{n} {k}" for k, n in misses.items() if n)
             row.update(reached=False, reason=f"no free stand-point with a clear sight line ({why})")
             state.events.emit("relook", robot.sim_time, **row)
-            failed.add(track.id)  # the same map and spots would fail the same way again now
             continue
         row["stand"] = [round(vp.x, 3), round(vp.y, 3)]
         tried.setdefault(track.id, []).append((vp.x, vp.y))
