@@ -86,7 +86,6 @@ def main(argv=None) -> int:
         truth = [s.boxes for s in scenes]
         for name, (run, threshold) in methods.items():
             start = time.perf_counter()
-            preds = []
             preds = [_as_arrays(run(scene)) for scene in scenes]
             ms = 1000 * (time.perf_counter() - start) / len(scenes)
             rows.append(_row(set_name, name, preds, truth, threshold, ms, evaluate_detections))

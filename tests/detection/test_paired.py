@@ -181,7 +181,7 @@ def test_paired_bad_input_and_single_camera(paired, clutter_scenes):
     assert thermal_alone  # the thermal camera keeps its own model and threshold
 
 
-def test_the_visible_alone_operating_point_is_for_the_shipped_model_only(tmp_path):
+def test_the_visible_alone_operating_point_is_for_the_shipped_model_only():
     """A visible image alone runs the window detector at ``visible_alone_*``; other weights
     keep their own threshold, and a bad pass count is refused."""
     from skimage import data as skdata

@@ -138,6 +138,10 @@ class DetectConfig:
     levels are scored on that many threads, one torch thread each; the same outputs."""
 
 
+    def __post_init__(self) -> None:
+        if self.refine_passes < 1:
+            raise ValueError(f"refine_passes must be >= 1, got {self.refine_passes}")
+
 SMALLEST_FACE = 12.0
 """Default floor of ``min_face``: the deep net's level is then the frame upscaled 26/12 ≈ 2.2×."""
 
@@ -586,8 +590,6 @@ class Detector:
         all their windows (one batch instead of one per frame; the same offsets)."""
         thr = self.threshold if cfg.score_threshold is None else cfg.score_threshold
         kept = [(b[s >= thr], s[s >= thr], frame) for b, s, frame in scored]
-        if cfg.refine_passes < 1:
-            raise ValueError(f"refine_passes must be >= 1, got {cfg.refine_passes}")
         if self.box_refiner is not None and cfg.refine_boxes and any(len(b) for b, _, _ in kept):
             for _ in range(cfg.refine_passes):
                 kept = self._refine_once(kept, cfg)
@@ -595,7 +597,7 @@ class Detector:
 
     def _refine_once(self, kept, cfg: DetectConfig):
         """One box-refiner pass over every frame's (boxes, scores, frame), in one batch."""
-        from firebot.detection.boxes import apply_offsets, as_positive_boxes
+        from firebot.detection.boxes import apply_offsets
         from firebot.detection.refine import crop_region, predict_offsets
 
         # A box clipped to a sliver at the frame's edge by the last pass is left where it is.
@@ -610,7 +612,7 @@ class Detector:
         refined, start = [], 0
         for (b, s, frame), ok in zip(kept, sized, strict=True):
             moved = np.array(b, dtype=np.float64, copy=True)
-            moved[ok] = apply_offsets(as_positive_boxes(b[ok]), offsets[start : start + ok.sum()])
+            moved[ok] = apply_offsets(b[ok], offsets[start : start + ok.sum()])
             start += int(ok.sum())
             # A face at the border may be predicted to run past it: keep boxes inside.
             rows, cols = frame.shape

@@ -43,7 +43,7 @@ benchmark draw.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -315,7 +315,8 @@ class PairedDetector:
 
         ``thermal_path``: the model for a thermal image alone; "auto" = the shipped thermal
         model (``thermal_alone_detector``) when ``path`` is the shipped default, None =
-        ``path``'s model.
+        ``path``'s model. With a ``path``, a visible image alone keeps that model's own
+        threshold (``visible_alone_threshold`` is the shipped model's).
         """
         detector = Detector.load(path, **detector_kwargs)
         thermal = single_shot = visible = None
@@ -327,8 +328,8 @@ class PairedDetector:
         if path is None:
             single_shot = pair_single_shot()
             visible = visible_alone_detector()
-        elif config is None:  # the visible-alone threshold was chosen for the shipped model
-            config = PairedConfig(visible_alone_threshold=None)
+        else:  # the visible-alone threshold was chosen for the shipped model, not for these
+            config = replace(config or PairedConfig(), visible_alone_threshold=None)
         return cls(detector, config, thermal, single_shot, visible)
 
     def uses_single_shot(self, config: PairedConfig | None = None) -> bool:
