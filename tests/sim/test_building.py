@@ -18,7 +18,9 @@ from firebot.sim.building import (
     rooms_reachable,
     surface_temperature_c,
 )
+from firebot.sim.building.config import FireConfig
 from firebot.sim.building.figures import POSES
+from firebot.sim.building.heat import behind_a_wall
 from firebot.sim.faces import default_face_catalog, packaged_face_catalog
 from firebot.sim.physics import HexapodPhysics
 
@@ -159,16 +161,47 @@ def test_survivors_are_static_over_two_seconds(faces):
 
 
 def test_surface_temperature_falls_with_distance_from_fire(building):
-    """T at a fire's flames ≫ T 1 m away > T 3 m away ≈ ambient + a little."""
+    """T at a fire's flames ≫ T 1 m away > T 3 m away ≈ ambient + a little, within its room."""
     fire = building.layout.fires[0]
     centre = np.array(fire.center)
-    points = centre + np.array([[0.0, 0, 0], [1.0, 0, 0], [3.0, 0, 0], [30.0, 0, 0]])
+    x0, y0, x1, y1 = next(r for r in (building.layout.corridor, *building.layout.rooms)
+                          if r.name == fire.room).rect  # fmt: skip
+    # along the room's longer free direction from the fire, so that no wall stands between
+    room_far = np.array([[x0, centre[1]], [x1, centre[1]], [centre[0], y0], [centre[0], y1]])
+    far = room_far[np.argmax(np.hypot(*(room_far - centre[:2]).T))]
+    direction = np.r_[(far - centre[:2]) / np.hypot(*(far - centre[:2])), 0.0]
+    reach = float(np.hypot(*(far - centre[:2]))) - 0.1
+    assert reach > 1.0
+    points = centre + np.outer([0.0, 0.5, 1.0, reach], direction)
+    points = np.vstack([points, centre + [30.0, 0, 0]])
     temps = surface_temperature_c(points, building, t=0.0)
-    assert temps.shape == (4,)
-    assert temps[0] > temps[1] > temps[2] > temps[3]
-    assert temps[3] == pytest.approx(building.ambient_c, abs=0.1)
+    assert temps.shape == (5,)
+    assert temps[0] > temps[1] > temps[2] > temps[3] > temps[4]
+    assert temps[4] == pytest.approx(building.ambient_c, abs=0.1)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         surface_temperature_c(points[:, :2], building, 0.0)
+
+
+def test_a_wall_stops_a_fires_heating():
+    """Seed 82: a fire 0.48 m from the corridor's wall heats the wall's face towards it above
+    100 °C; the corridor's face of the same wall stays at ambient, which once closed the corridor
+    to the robot's 1 m heat keep-out. ``through_wall_fraction=1`` is the wall-blind model."""
+    layout = generate_layout(BuildingConfig(seed=82))
+    fire = layout.fires[0]
+    wall_y = layout.corridor.rect[1]
+    half_thickness = BuildingConfig().floor.wall_thickness_m / 2
+    assert 0.3 < wall_y - fire.center[1] < 0.7 or 0.3 < fire.center[1] - wall_y < 0.7
+    side = np.sign(fire.center[1] - wall_y)
+    near_face = [fire.center[0], wall_y + side * (half_thickness + 0.01), 0.5]
+    far_face = [fire.center[0], wall_y - side * (half_thickness + 0.01), 0.5]
+    near, far = surface_temperature_c(np.array([near_face, far_face]), layout, 0.0)
+    assert near > 100.0
+    assert far == pytest.approx(layout.ambient_c)
+    blind = surface_temperature_c(np.array([far_face]), layout, 0.0, FireConfig(through_wall_fraction=1.0))
+    assert blind[0] > 100.0
+    # the plan test itself: the near face is in the flames' view, the far face is not
+    behind = behind_a_wall(np.array([fire.center[:2]]), np.array([near_face[:2], far_face[:2]]), layout.walls)
+    assert behind[:, 0].tolist() == [False, True]
 
 
 def test_fire_flicker_is_deterministic_and_moves_the_light(building):

@@ -1368,13 +1368,23 @@ class SurvivorTracker:
     def across_wall(self, a, b) -> bool:
         """Whether the straight line between world points ``a`` and ``b`` passes through a wall of
         the plan (ends that lie in a wall, placed there by the pose error, do not count)."""
-        if self.walls is None:
-            return False
-        a, b = np.asarray(a, float)[:2], np.asarray(b, float)[:2]
-        n = max(2, int(np.ceil(np.hypot(*(b - a)) / self.walls.resolution)) + 1)
-        inside = self.walls.lookup(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)) == 0
-        free = np.flatnonzero(~inside)
-        return bool(len(free) and inside[free[0]:free[-1] + 1].any())
+        return bool(self.across_walls(a, np.asarray(b, float)[None, :2])[0])
+
+    def across_walls(self, a, ends) -> np.ndarray:
+        """(M,) bool: :meth:`across_wall` from ``a`` to each of ``ends`` (M, 2)."""
+        ends = np.asarray(ends, float).reshape(-1, 2)
+        if self.walls is None or not len(ends):
+            return np.zeros(len(ends), bool)
+        a = np.asarray(a, float)[:2]
+        n = max(2, int(np.ceil(np.hypot(*(ends - a).T).max() / self.walls.resolution)) + 1)
+        steps = np.linspace(0.0, 1.0, n)[None, :, None]
+        inside = self.walls.lookup(a + steps * (ends[:, None, :] - a)) == 0  # (M, n)
+        free = ~inside
+        first = np.argmax(free, axis=1)
+        last = n - 1 - np.argmax(free[:, ::-1], axis=1)
+        k = np.arange(n)[None, :]
+        between = inside & (k >= first[:, None]) & (k <= last[:, None])
+        return free.any(axis=1) & between.any(axis=1)
 
     def _on_a_wall(self, ob: Observation) -> Observation:
         """``ob``, or a ``warm_wall`` rejection of it when a depth-placed thermal person region
@@ -1523,10 +1533,12 @@ class SurvivorTracker:
         cfg, xy = self.config, track.position[:2]
         near = []  # (gap m, limit m, what, heated by a fire)
         for f in self.fires():
-            near.append((float(np.linalg.norm(f.position[:2] - xy)), cfg.fire_heated_radius_m,
-                         f"a fire ({f.peak_c:.0f} °C)", True))  # fmt: skip
-        if len(self.heat_sources):
-            near.append((float(np.hypot(*(self.heat_sources - xy).T).min()), cfg.fire_heated_radius_m,
+            if not self.across_wall(f.position[:2], xy):  # a wall stops the flames' radiation
+                near.append((float(np.linalg.norm(f.position[:2] - xy)), cfg.fire_heated_radius_m,
+                             f"a fire ({f.peak_c:.0f} °C)", True))  # fmt: skip
+        heat = self.heat_in_view(xy)
+        if len(heat):
+            near.append((float(np.hypot(*(heat - xy).T).min()), cfg.fire_heated_radius_m,
                          f"heat above {cfg.fire_min_c:.0f} °C on the robot's map", True))  # fmt: skip
         for t in self.rejects():
             if t.kind in ("appliance", "radiator"):
@@ -1548,6 +1560,15 @@ class SurvivorTracker:
         return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
                 "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
 
+    def heat_in_view(self, xy) -> np.ndarray:
+        """(M, 2) the map's hot places (``heat_sources``) within ``fire_heated_radius_m`` of
+        ``xy`` with no wall of the plan between: what can heat the surfaces there."""
+        if not len(self.heat_sources):
+            return np.zeros((0, 2))
+        heat = np.asarray(self.heat_sources, float)[:, :2]
+        heat = heat[np.hypot(*(heat - np.asarray(xy)[:2]).T) <= self.config.fire_heated_radius_m]
+        return heat[~self.across_walls(xy, heat)]
+
     def fire_gradient(self, track: Track) -> float | None:
         """°C per metre of a thermal-only track's reading against the distance to the nearest
         fire it has seen within ``fire_heated_radius_m`` (or, with none, the map's heat above
@@ -1562,9 +1583,10 @@ class SurvivorTracker:
         # (surfaces above 100 °C beside the flames) stand in only when no fire was seen near
         xy = track.position[:2]
         heat = [f.position[:2] for f in self.fires()
-                if np.linalg.norm(f.position[:2] - xy) <= self.config.fire_heated_radius_m]  # fmt: skip
-        if not heat and len(self.heat_sources):
-            heat = list(np.asarray(self.heat_sources)[:, :2])
+                if np.linalg.norm(f.position[:2] - xy) <= self.config.fire_heated_radius_m
+                and not self.across_wall(f.position[:2], xy)]  # fmt: skip
+        if not heat:
+            heat = list(self.heat_in_view(xy))
         obs = [o for o in track.observations if o.cue == "thermal" and o.verdict == "person"
                and o.placement == "depth" and o.point_temperatures_c is not None]  # fmt: skip
         if not heat or not obs:

@@ -64,8 +64,9 @@ class FireConfig:
     """Fires, their flicker and the heating of nearby surfaces.
 
     Surface temperature (walls, floor, furniture) is
-    T(p, t) = T_amb + Σᵢ heat_fraction · (Tᵢ(t) − T_amb) · exp(−dᵢ(p) / decay_length_m),
-    dᵢ = distance from p to the centre of fire i's flames, capped at the hottest fire's Tᵢ(t).
+    T(p, t) = T_amb + Σᵢ heat_fraction · (Tᵢ(t) − T_amb) · exp(−dᵢ(p) / decay_length_m) · vᵢ(p),
+    dᵢ = distance from p to the centre of fire i's flames, capped at the hottest fire's Tᵢ(t);
+    vᵢ(p) is 1 where the flames see p and ``through_wall_fraction`` behind a wall of the plan.
     With the defaults a wall 1 m from a 600 °C fire reads about 56 °C and 2 m away about 26 °C
     (compartment-fire wall readings fall from hundreds of °C at the flames to near ambient a
     few metres away; an exponential is the simplest smooth fall-off with one length scale).
@@ -83,6 +84,10 @@ class FireConfig:
     """Fraction of (flame − ambient) reached by a surface at the flames, 0..1."""
     decay_length_m: float = 0.6
     """λ of the exponential fall-off of surface heating with distance, m."""
+    through_wall_fraction: float = 0.0
+    """Share of a fire's heating that reaches a surface behind a wall of the plan, 0..1. The
+    heating is the flames' radiation, which a wall stops; 0 until a fire has burned long enough
+    to conduct through one (the missions last minutes). 1 is the wall-blind model."""
     light_range_m: float = 4.0
     """Distance at which the fire's light falls to a third of its intensity, m."""
 

@@ -6,7 +6,9 @@ f = ``FireConfig.flicker_fraction`` (0.06), phases φ drawn from the seed. Its l
 its flames' glow scale with the same factor.
 
 Surface heating (walls, floor, furniture): see :class:`~firebot.sim.building.config.FireConfig`:
-T(p, t) = T_amb + Σᵢ 0.35 · (Tᵢ(t) − T_amb) · exp(−dᵢ(p) / 0.6 m), capped at maxᵢ Tᵢ(t).
+T(p, t) = T_amb + Σᵢ 0.35 · (Tᵢ(t) − T_amb) · exp(−dᵢ(p) / 0.6 m) · vᵢ(p), capped at maxᵢ Tᵢ(t),
+vᵢ(p) = 1 where fire i's flames see p, ``FireConfig.through_wall_fraction`` where a wall of the
+plan stands between them: the flames heat what their radiation reaches.
 """
 
 from __future__ import annotations
@@ -55,4 +57,38 @@ def surface_temperature_c(points_world, building, t: float, config: FireConfig |
     flames = np.array([fire_temperature_c(layout, i, t, config) for i in range(len(layout.fires))])
     distance = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=2)  # (N, F)
     rise = config.heat_fraction * (flames - ambient)[None, :] * np.exp(-distance / config.decay_length_m)
+    walls = getattr(layout, "walls", ())
+    if config.through_wall_fraction < 1.0 and walls:
+        # only points a fire warms measurably need the wall test (most of a frame is far away)
+        warmed = np.flatnonzero(rise.max(axis=1) > 0.01)
+        behind = behind_a_wall(centres[:, :2], points[warmed, :2], walls)  # (n, F)
+        rise[warmed] = np.where(behind, rise[warmed] * config.through_wall_fraction, rise[warmed])
     return np.minimum(ambient + rise.sum(axis=1), flames.max())
+
+
+def behind_a_wall(sources_xy, points_xy, walls) -> np.ndarray:
+    """(N, S) bool: whether a wall piece stands between source s and point n, in plan.
+
+    A wall counts when the segment from the source to the point crosses its centre line, so a
+    point on the wall's face towards the source is in view and one on its far face is not.
+    ``walls`` are the plan's axis-aligned wall :class:`Box` pieces (doorways are gaps between
+    them)."""
+    sources = np.asarray(sources_xy, np.float64).reshape(-1, 2)
+    points = np.asarray(points_xy, np.float64).reshape(-1, 2)
+    behind = np.zeros((len(points), len(sources)), bool)
+    for wall in walls:
+        # the wall's long axis: along x (0) or along y (1); its centre line at ``line`` across
+        along = 0 if wall.half[0] >= wall.half[1] else 1
+        across = 1 - along
+        line = wall.center[across]
+        lo, hi = wall.center[along] - wall.half[along], wall.center[along] + wall.half[along]
+        offset = points[:, across] - line
+        for s, source in enumerate(sources):
+            a = source[across] - line
+            crossing = np.flatnonzero(offset * a < 0)
+            if not len(crossing):
+                continue
+            b = offset[crossing]
+            at = source[along] + a / (a - b) * (points[crossing, along] - source[along])
+            behind[crossing[(at >= lo) & (at <= hi)], s] = True
+    return behind
