@@ -350,6 +350,47 @@ def test_unseen_floor_behind_the_pans_gets_a_look_back_towards_it():
     assert navigator.look_back_yaw("east", (1.0, 0.0, -1.0)) is None
 
 
+class _TurningRobot(_StandingRobot):
+    """A standing robot that can turn on the spot (what ``Navigator.go_to`` does on failing)."""
+
+    sim_time = 0.0
+
+    def turn_to(self, yaw: float):
+        self._pose = Pose2D(self._pose.x, self._pose.y, yaw)
+        return Pose2D(0.0, 0.0, 0.0)
+
+
+def test_a_viewpoint_beyond_debris_in_the_room_the_robot_stands_in_is_looked_at_from_there():
+    """The robot stopped 0.6 m inside the east room; debris mapped round it closes every way on.
+    The viewpoint is out of reach, but the room is in front of it: it turns to the room's unseen
+    floor and looks from there, once, and the room is not reported unsearched. Standing in
+    the west room, a viewpoint in the east room is only reported out of reach."""
+    from firebot.mission.navigation import Viewpoint
+
+    robot = _TurningRobot(Pose2D(3.6, 1.0, math.pi))
+    navigator = Navigator(robot, _two_room_plan())
+    occupancy = navigator.occupancy
+    xs, ys = occupancy.cell_centres()
+    ring = np.hypot(xs[None, :] - 3.6, ys[:, None] - 1.0)
+    occupancy.obstacle_hits[(ring > 0.45) & (ring < 0.7)] = 100
+    occupancy._cache = None
+    far_end = Viewpoint(5.2, 2.0, 0.0, "east", (0.0,), 0.35)
+    result = navigator.go_to(far_end)
+    assert not result.reached and result.look_from_here and "blocked" in result.reason
+    # into the room (its bulk lies north-east of the robot), not back at the doorway
+    assert abs(robot.pose().yaw - math.atan2(2.0 - 1.0, 4.5 - 3.6)) < 0.4, robot.pose().yaw
+    assert "east" not in {u["room"] for u in navigator.unsearched()}
+    again = navigator.go_to(Viewpoint(5.2, 3.0, 0.0, "east", (0.0,), 0.35))
+    assert not again.reached and not again.look_from_here
+
+    west = Navigator(_TurningRobot(Pose2D(1.0, 1.0, 0.0)), _two_room_plan())
+    west.occupancy.obstacle_hits[:, (xs > 2.6) & (xs < 2.9)] = 100
+    west.occupancy._cache = None
+    result = west.go_to(far_end)
+    assert not result.reached and not result.look_from_here
+    assert "east" in {u["room"] for u in west.unsearched()}
+
+
 def test_heat_mapped_behind_the_robot_leaves_it_its_own_way_back():
     """The robot walked from the west room into the east one; then it mapped a fire 0.8 m from
     the doorway, whose keep-out now closes the doorway. It may go back along its own walked

@@ -159,6 +159,9 @@ class GoResult:
     reached: bool
     reason: str | None = None
     """Why not, for the report (e.g. the way is within 1 m of heat above 100 °C)."""
+    look_from_here: bool = False
+    """Not reached, but the robot stands inside the viewpoint's room, turned to its unseen floor:
+    look from where it stopped rather than leave the room unseen."""
 
 
 # ---------------------------------------------------------------------- A*
@@ -400,6 +403,8 @@ class Navigator:
         self.planned_path = np.zeros((0, 2))
         self.timing = {"planning": 0.0, "mapping": 0.0}
         self.room_status: dict[str, str] = {}
+        self.looked_from_here: set[str] = set()
+        """Rooms the robot looked at from where it stopped (:class:`GoResult` ``look_from_here``)."""
         self.replans = 0
         self.stranded_at: list[np.ndarray] = []
         """Where the robot got stranded so far (estimated x, y), m."""
@@ -743,12 +748,44 @@ class Navigator:
     def _fail(self, viewpoint: Viewpoint, reason: str) -> GoResult:
         if viewpoint.follow_up:
             return GoResult(False, reason)
+        yaw = self._stopped_in_room(viewpoint)
+        if yaw is not None:
+            self.looked_from_here.add(viewpoint.room)
+            self._emit("look_from_here", room=viewpoint.room, reason=reason, yaw=round(yaw, 4),
+                       pose=self.robot.pose().as_dict())  # fmt: skip
+            self.robot.turn_to(yaw)
+            self.room_status[viewpoint.room] = "searched"
+            return GoResult(False, reason, look_from_here=True)
         if self.room_status.get(viewpoint.room) != "searched":
             self.room_status[viewpoint.room] = reason
             of_room = [v for v in self.viewpoints() if v.room == viewpoint.room and not v.follow_up]
             if not of_room or of_room[-1] == viewpoint:  # the room's last chance has gone
                 self._emit("unsearched", room=viewpoint.room, reason=reason)
         return GoResult(False, reason)
+
+    def _stopped_in_room(self, viewpoint: Viewpoint) -> float | None:
+        """The heading to look along from where the robot stopped, when it stopped inside the
+        room of a viewpoint it could not reach and has not looked from inside that room yet:
+        towards the room's unseen floor within view range (else towards the viewpoint). None
+        otherwise. A room whose viewpoints lie beyond debris it already stands in is seen from
+        its edge, not reported unsearched (seed 91: stranded in a room, no look taken)."""
+        if viewpoint.room in self.looked_from_here:
+            return None
+        occupancy = self.occupancy
+        cells = occupancy.room_cells.get(viewpoint.room)
+        pose = self.robot.pose()
+        row, col, inside = occupancy.cells_of(np.array([[pose.x, pose.y]]))
+        if cells is None or not inside[0] or not cells[row[0], col[0]]:
+            return None
+        xs, ys = occupancy.cell_centres()
+        unseen = cells & ~occupancy.floor_seen & ~occupancy.obstacles
+        rows, cols = np.nonzero(unseen)
+        distance = np.hypot(xs[cols] - pose.x, ys[rows] - pose.y)
+        near, far = self.config.coverage_view_range_m
+        ranged = (distance >= near) & (distance <= far)
+        if ranged.any():
+            return float(math.atan2(ys[rows[ranged]].mean() - pose.y, xs[cols[ranged]].mean() - pose.x))
+        return float(math.atan2(viewpoint.y - pose.y, viewpoint.x - pose.x))
 
     def unsearched(self) -> list[dict]:
         """Rooms not searched, each ``{room, reason}`` (never visited: ``not attempted``)."""

@@ -203,7 +203,7 @@ def _loop(state: MissionState, detector) -> None:
                               reached=reached, reason=reason, target=[vp.x, vp.y, vp.yaw],
                               estimate=[pose.x, pose.y, pose.yaw])  # fmt: skip
             bar.update(1)
-            if not reached:
+            if not reached and not getattr(result, "look_from_here", False):
                 continue
             for pan in vp.pans:
                 _look(state, perception, index, float(pan), float(vp.tilt), gif_every)
