@@ -367,8 +367,10 @@ def test_a_viewpoint_beyond_debris_in_the_room_the_robot_stands_in_is_looked_at_
     the west room, a viewpoint in the east room is only reported out of reach."""
     from firebot.mission.navigation import Viewpoint
 
-    robot = _TurningRobot(Pose2D(3.6, 1.0, math.pi))
-    navigator = Navigator(robot, _two_room_plan())
+    from firebot.mission.events import EventLog
+
+    robot, events = _TurningRobot(Pose2D(3.6, 1.0, math.pi)), EventLog(None)
+    navigator = Navigator(robot, _two_room_plan(), events=events)
     occupancy = navigator.occupancy
     xs, ys = occupancy.cell_centres()
     ring = np.hypot(xs[None, :] - 3.6, ys[:, None] - 1.0)
@@ -380,6 +382,8 @@ def test_a_viewpoint_beyond_debris_in_the_room_the_robot_stands_in_is_looked_at_
     # into the room (its bulk lies north-east of the robot), not back at the doorway
     assert abs(robot.pose().yaw - math.atan2(2.0 - 1.0, 4.5 - 3.6)) < 0.4, robot.pose().yaw
     assert "east" not in {u["room"] for u in navigator.unsearched()}
+    looked = [e for e in events.events if e["kind"] == "look_from_here"]
+    assert len(looked) == 1 and looked[0]["room"] == "east" and "blocked" in looked[0]["reason"]
     again = navigator.go_to(Viewpoint(5.2, 3.0, 0.0, "east", (0.0,), 0.35))
     assert not again.reached and not again.look_from_here
 

@@ -33,6 +33,7 @@ EVENT_KINDS = (
     "merge",
     "look_up",
     "look_back",
+    "look_from_here",
     "end",
 )
 """What an event can be; ``kind`` of every line is one of these."""
