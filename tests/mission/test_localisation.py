@@ -163,7 +163,7 @@ def test_points_are_matched_only_to_walls_the_depth_could_have_reached():
     assert abs(match.pose[0] - near_wall[0]) < 0.04  # from 0.08 off
 
 
-def _stranded_under_the_table(slip_check_when_stranded: bool):
+def _stranded_under_the_table(slip_check_when_stranded: bool, slip_shortens_only: bool = True):
     """Seed 7's trap: the robot walks from under north_2's table towards the door, catches a leg
     on the table's leg, re-learns its gait for 25 s and backs off. (truth, estimate) after it."""
     from firebot.sim.building import generate_layout
@@ -171,7 +171,8 @@ def _stranded_under_the_table(slip_check_when_stranded: bool):
     layout = replace(generate_layout(BuildingConfig(seed=7, smoke="light")), start=(4.73, 2.13, -1.75))
     trap = build_building(BuildingConfig(seed=7, smoke="light"), robot_spec=robot_spec_with_head(),
                           layout=layout)  # fmt: skip
-    config = RobotConfig(localisation=LocalisationConfig(slip_check_when_stranded=slip_check_when_stranded))
+    config = RobotConfig(localisation=LocalisationConfig(slip_check_when_stranded=slip_check_when_stranded,
+                                                         slip_shortens_only=slip_shortens_only))  # fmt: skip
     robot = Robot(trap, config, seed=7)
     try:
         result = robot.walk_to((4.75, 0.9), max_time_s=60.0)
@@ -193,3 +194,16 @@ def test_while_stranded_the_depth_scene_checks_the_slipping_legs():
     truth_off, estimate_off = _stranded_under_the_table(False)
     error_off = float(np.hypot(*(truth_off.xy - estimate_off.xy)))
     assert error < 0.4 and error < 0.5 * error_off, (error, error_off)
+
+
+@pytest.mark.slow
+def test_the_slip_check_only_shortens_the_legs_advance():
+    """In the same trap, the scene's displacement searched only along the legs' advance (none to
+    all of it, ``slip_shortens_only``) keeps the estimate within 0.2 m of the body (0.15 m
+    measured); searched over the whole square around the advance, the near-only scans of the
+    table slid it sideways, to 0.31 m."""
+    truth, estimate = _stranded_under_the_table(True)
+    error = float(np.hypot(*(truth.xy - estimate.xy)))
+    truth_sq, estimate_sq = _stranded_under_the_table(True, slip_shortens_only=False)
+    error_square = float(np.hypot(*(truth_sq.xy - estimate_sq.xy)))
+    assert error < 0.2 < error_square, (error, error_square)

@@ -143,6 +143,13 @@ class LocalisationConfig:
     odometry's by this much (log-likelihood units)."""
     slip_max_range_m: float = 4.0
     """Scan-to-scan matching uses points this close (noise grows as z²), m."""
+    slip_shortens_only: bool = True
+    """The slip check looks for the scene's displacement only along the odometry's advance, from
+    none of it to all of it: feet that slip carry the body less far than the legs say, never
+    farther or aside. A search over the whole square (False) let a near-only scan of one face
+    (an obstacle 0.8 m ahead, nothing else in view) slide along that face: on seed 1, stranded
+    against it, each check moved the estimate up to twice the legs' advance and ran it 0.45 m
+    off, with the scan matching's spread at 2 cm."""
 
     def near_only(self, horizon_m: float | None) -> bool:
         """Whether a scan whose depth reached ``horizon_m`` (None: unknown) is near-only."""
@@ -512,15 +519,21 @@ def scan_to_scan_advance(
     log-likelihood gain over the odometry's ``advance_xy``).
 
     The current scan's level points (N, 2) are placed at ``previous_pose`` + d (heading ``yaw``,
-    the gyro's) for d on a grid of ``slip_grid_m`` cells reaching ``slip_search_margin_m``
-    beyond the odometry's advance, scored against the previous scan's field (the walls'
+    the gyro's) for d from 0 to the odometry's advance along it, ``slip_grid_m`` apart
+    (``slip_shortens_only``; otherwise on a square grid of those cells reaching
+    ``slip_search_margin_m`` beyond the advance), scored against the previous scan's field (the walls'
     likelihood model) plus a weak Gaussian prior on the odometry's advance
     (``slip_prior_fraction`` × its length + ``slip_prior_floor_m``).
     """
-    reach = float(np.hypot(*advance_xy)) + config.slip_search_margin_m
-    axis = np.arange(-reach, reach + 1e-9, config.slip_grid_m)
-    dx, dy = np.meshgrid(axis, axis, indexing="ij")
-    offsets = np.stack([dx.ravel(), dy.ravel()], axis=1)  # (K, 2) world displacements
+    length = float(np.hypot(*advance_xy))
+    if config.slip_shortens_only:
+        fractions = np.linspace(0.0, 1.0, max(2, int(np.ceil(length / config.slip_grid_m)) + 1))
+        offsets = fractions[:, None] * np.asarray(advance_xy, float)[None, :]  # (K, 2)
+    else:
+        reach = length + config.slip_search_margin_m
+        axis = np.arange(-reach, reach + 1e-9, config.slip_grid_m)
+        dx, dy = np.meshgrid(axis, axis, indexing="ij")
+        offsets = np.stack([dx.ravel(), dy.ravel()], axis=1)  # (K, 2) world displacements
     offsets = np.vstack([advance_xy[None], offsets])  # the odometry's own as candidate 0
     poses = np.empty((len(offsets), 3))
     poses[:, :2] = previous_pose[:2] + offsets
