@@ -365,9 +365,8 @@ def test_a_viewpoint_beyond_debris_in_the_room_the_robot_stands_in_is_looked_at_
     The viewpoint is out of reach, but the room is in front of it: it turns to the room's unseen
     floor and looks from there, once, and the room is not reported unsearched. Standing in
     the west room, a viewpoint in the east room is only reported out of reach."""
-    from firebot.mission.navigation import Viewpoint
-
     from firebot.mission.events import EventLog
+    from firebot.mission.navigation import Viewpoint
 
     robot, events = _TurningRobot(Pose2D(3.6, 1.0, math.pi)), EventLog(None)
     navigator = Navigator(robot, _two_room_plan(), events=events)
