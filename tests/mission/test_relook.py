@@ -494,3 +494,31 @@ def test_in_dense_smoke_whole_bodies_ranged_on_the_floor_outrank_a_part_in_depth
     assert np.linalg.norm(track.position - torso) < 0.5
     one_view = Track(1, "person", "person", observations=[observations[i] for i in (0, 1, 4, 5)])
     assert np.allclose(one_view.position, observations[4].position)
+
+
+def test_a_sitting_survivors_hands_outrank_her_legs_at_the_same_height():
+    """Seed 106 (her track's views, measured): a survivor sitting against a wall, legs out. No
+    face and no whole body: three skin blobs placed by depth (hands on her lap, 0.28 m up) and
+    one 0.86 m region of her legs (0.15 m up, the nearest view), which placed her 0.95 m off.
+    The hands place her; the legs alone still would."""
+    from firebot.mission.perception import Track
+
+    camera = (7.48, -1.52)
+    rows = [  # position, cue, kind, extent m, viewpoint
+        ((5.81, -1.88, 0.28), "face", "hand", 0.068, 6),
+        ((5.81, -1.86, 0.28), "face", "hand", 0.069, 6),
+        ((5.80, -1.77, 0.28), "face", "hand", 0.077, 2006),
+        ((6.60, -1.52, 0.15), "thermal", "person", 0.856, 2006),
+    ]
+    observations = []
+    for position, cue, kind, extent, viewpoint in rows:
+        ob = _obs(position[:2], viewpoint, kind=kind, cue=cue, extent_m=extent, camera=camera,
+                  placement="depth")  # fmt: skip
+        ob.position = np.array(position)
+        observations.append(ob)
+    head, torso = np.array([5.72, -1.48, 0.78]), np.array([5.75, -1.48, 0.58])
+    track = Track(0, "person", "person", observations=observations)
+    error = min(np.linalg.norm(track.position - head), np.linalg.norm(track.position - torso))
+    assert error < 0.5, (track.position, error)
+    legs = Track(1, "person", "person", observations=observations[3:])
+    assert np.allclose(legs.position, observations[3].position)

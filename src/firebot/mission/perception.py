@@ -1157,7 +1157,7 @@ class Track:
         with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
         depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
         first, partial regions not among them), of which the evidence within ``head_band_m``
-        of the highest: with only parts of the body placed by depth, whole bodies ranged by
+        of the highest, and of that the bare-skin sightings if any: with only parts of the body placed by depth, whole bodies ranged by
         floor contact from two directions or more (dense smoke); with none uncut, the region
         with the largest skin blob; else the nearest
         views first (within ``near_m`` of the nearest range), then floor-contact ones. Of the
@@ -1200,6 +1200,11 @@ class Track:
                 if len({o.view for o in ground}) >= 2:
                     return np.median(np.stack([o.position for o in ground]), axis=0)
             chosen = self._head_band(uncut or placed or person)
+            # at the same height, a region under a whole body's size places its own middle,
+            # wherever the seen part lies (a sitting survivor's outstretched legs, 0.86 m of
+            # them, placed 0.9 m from her torso, seeds 105 and 106); bare skin that the depth
+            # placed there marks the body itself: hands, a head
+            chosen = [o for o in chosen if o.cue == "face"] or chosen
             # nothing in full view: the region with the largest skin blob shows the head; the
             # nearest views may be of the feet, bare of skin (seed 69: a survivor on her back
             # placed 0.99 m off on them, the views with her head 0.44 m)
