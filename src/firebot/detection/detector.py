@@ -137,10 +137,10 @@ class DetectConfig:
     first convolution of a 208×156 level). More than one (with the cascade): the pyramid
     levels are scored on that many threads, one torch thread each; the same outputs."""
 
-
     def __post_init__(self) -> None:
         if self.refine_passes < 1:
             raise ValueError(f"refine_passes must be >= 1, got {self.refine_passes}")
+
 
 SMALLEST_FACE = 12.0
 """Default floor of ``min_face``: the deep net's level is then the frame upscaled 26/12 ≈ 2.2×."""

@@ -522,18 +522,12 @@ class Navigator:
         if cells is None:
             return None
         pose = self.robot.pose()
-        xs, ys = occupancy.cell_centres()
-        unseen = cells & ~occupancy.floor_seen & ~occupancy.obstacles & ~occupancy.grids()["heat"]
-        if not unseen.any():
+        dx, dy, ranged = self._unseen_floor(cells & ~occupancy.grids()["heat"], pose)
+        if not len(dx):
             return None
-        rows, cols = np.nonzero(unseen)
-        dx, dy = xs[cols] - pose.x, ys[rows] - pose.y
-        distance = np.hypot(dx, dy)
         bearing = np.arctan2(dy, dx)
         relative = np.angle(np.exp(1j * (bearing[:, None] - pose.yaw - np.asarray(pans, float)[None, :])))
-        near, far = c.coverage_view_range_m
-        outside = ((distance >= near) & (distance <= far)
-                   & (np.abs(relative).min(axis=1) > c.look_back_view_half_rad))  # fmt: skip
+        outside = ranged & (np.abs(relative).min(axis=1) > c.look_back_view_half_rad)
         if outside.sum() * c.resolution_m**2 < c.look_back_min_area_m2:
             return None
         return float(np.angle(np.exp(1j * bearing[outside]).mean()))
@@ -777,15 +771,22 @@ class Navigator:
         row, col, inside = occupancy.cells_of(np.array([[pose.x, pose.y]]))
         if cells is None or not inside[0] or not cells[row[0], col[0]]:
             return None
-        xs, ys = occupancy.cell_centres()
-        unseen = cells & ~occupancy.floor_seen & ~occupancy.obstacles
-        rows, cols = np.nonzero(unseen)
-        distance = np.hypot(xs[cols] - pose.x, ys[rows] - pose.y)
-        near, far = self.config.coverage_view_range_m
-        ranged = (distance >= near) & (distance <= far)
+        dx, dy, ranged = self._unseen_floor(cells, pose)
         if ranged.any():
-            return float(math.atan2(ys[rows[ranged]].mean() - pose.y, xs[cols[ranged]].mean() - pose.x))
+            return float(math.atan2(dy[ranged].mean(), dx[ranged].mean()))
         return float(math.atan2(viewpoint.y - pose.y, viewpoint.x - pose.x))
+
+    def _unseen_floor(self, cells: np.ndarray, pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The map's unseen, unobstructed floor among ``cells`` (a room's, bool grid): each
+        cell's offset (dx, dy) from ``pose``, m, and whether it lies within
+        ``coverage_view_range_m`` of it."""
+        occupancy = self.occupancy
+        xs, ys = occupancy.cell_centres()
+        rows, cols = np.nonzero(cells & ~occupancy.floor_seen & ~occupancy.obstacles)
+        dx, dy = xs[cols] - pose.x, ys[rows] - pose.y
+        distance = np.hypot(dx, dy)
+        near, far = self.config.coverage_view_range_m
+        return dx, dy, (distance >= near) & (distance <= far)
 
     def unsearched(self) -> list[dict]:
         """Rooms not searched, each ``{room, reason}`` (never visited: ``not attempted``)."""

@@ -1157,9 +1157,9 @@ class Track:
         with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
         depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
         first, partial regions not among them), of which the evidence within ``head_band_m``
-        of the highest, and of that the bare-skin sightings if any: with only parts of the body placed by depth, whole bodies ranged by
-        floor contact from two directions or more (dense smoke); with none uncut, the region
-        with the largest skin blob; else the nearest
+        of the highest, and of that the bare-skin sightings if any: with only parts of the
+        body placed by depth, whole bodies ranged by floor contact from two directions or more
+        (dense smoke); with none uncut, the region with the largest skin blob; else the nearest
         views first (within ``near_m`` of the nearest range), then floor-contact ones. Of the
         chosen, the evidence within ``head_band_m`` of the highest. Fires and rejects: the median
         of their observations."""
@@ -1537,10 +1537,9 @@ class SurvivorTracker:
             return None
         cfg, xy = self.config, track.position[:2]
         near = []  # (gap m, limit m, what, heated by a fire)
-        for f in self.fires():
-            if not self.across_wall(f.position[:2], xy):  # a wall stops the flames' radiation
-                near.append((float(np.linalg.norm(f.position[:2] - xy)), cfg.fire_heated_radius_m,
-                             f"a fire ({f.peak_c:.0f} °C)", True))  # fmt: skip
+        for f in self.fires_in_view(xy):
+            near.append((float(np.linalg.norm(f.position[:2] - xy)), cfg.fire_heated_radius_m,
+                         f"a fire ({f.peak_c:.0f} °C)", True))  # fmt: skip
         heat = self.heat_in_view(xy)
         if len(heat):
             near.append((float(np.hypot(*(heat - xy).T).min()), cfg.fire_heated_radius_m,
@@ -1565,6 +1564,11 @@ class SurvivorTracker:
         return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
                 "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
 
+    def fires_in_view(self, xy) -> list[Track]:
+        """The fire tracks with no wall of the plan between them and ``xy``: a wall stops the
+        flames' radiation (``FireConfig.through_wall_fraction``)."""
+        return [f for f in self.fires() if not self.across_wall(f.position[:2], xy)]
+
     def heat_in_view(self, xy) -> np.ndarray:
         """(M, 2) the map's hot places (``heat_sources``) within ``fire_heated_radius_m`` of
         ``xy`` with no wall of the plan between: what can heat the surfaces there."""
@@ -1587,9 +1591,8 @@ class SurvivorTracker:
         # the flames heat the surroundings, so distances run from them; the map's hot cells
         # (surfaces above 100 °C beside the flames) stand in only when no fire was seen near
         xy = track.position[:2]
-        heat = [f.position[:2] for f in self.fires()
-                if np.linalg.norm(f.position[:2] - xy) <= self.config.fire_heated_radius_m
-                and not self.across_wall(f.position[:2], xy)]  # fmt: skip
+        heat = [f.position[:2] for f in self.fires_in_view(xy)
+                if np.linalg.norm(f.position[:2] - xy) <= self.config.fire_heated_radius_m]  # fmt: skip
         if not heat:
             heat = list(self.heat_in_view(xy))
         obs = [o for o in track.observations if o.cue == "thermal" and o.verdict == "person"

@@ -61,8 +61,9 @@ def surface_temperature_c(points_world, building, t: float, config: FireConfig |
     if config.through_wall_fraction < 1.0 and walls:
         # only points a fire warms measurably need the wall test (most of a frame is far away)
         warmed = np.flatnonzero(rise.max(axis=1) > 0.01)
-        behind = behind_a_wall(centres[:, :2], points[warmed, :2], walls)  # (n, F)
-        rise[warmed] = np.where(behind, rise[warmed] * config.through_wall_fraction, rise[warmed])
+        near = rise[warmed]
+        near[behind_a_wall(centres[:, :2], points[warmed, :2], walls)] *= config.through_wall_fraction
+        rise[warmed] = near
     return np.minimum(ambient + rise.sum(axis=1), flames.max())
 
 
