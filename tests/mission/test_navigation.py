@@ -523,3 +523,48 @@ def test_stranded_twice_in_one_place_blocks_it_even_when_relearning_freed_the_ro
     assert [count for count, _ in marks] == [2]  # the second stranding, not the first
     assert np.allclose(marks[0][1], (1.8, 2.0))
     assert robot.turned_to == [1.2]
+
+
+def test_a_room_closed_by_a_fire_inside_its_door_is_looked_into_through_the_doorway():
+    """A 600 °C fire 0.6 m inside the east room, beside its doorway: the 1 m keep-out closes the
+    doorway, so the room cannot be entered. From the west room the robot can still look in
+    through the gap: the nearest free spot on the door's normal (0.8 m out), facing east.
+    With the fire beside the doorway on the robot's side, the first spot free of its keep-out is
+    farther out; with it in the gap, nothing is seen through the flames. Reaching
+    that spot leaves the room unsearched in the report, with where it was looked into from;
+    failing it changes nothing."""
+    from firebot.mission.navigation import Viewpoint
+
+    def closed_by(fire_xy) -> Navigator:
+        navigator = Navigator(_TurningRobot(Pose2D(1.0, 3.0, 0.0)), _two_room_plan(),
+                              NavigationConfig(heat_min_points=1))  # fmt: skip
+        fire = _column(*fire_xy, 0.15, z=(0.1, 0.5))
+        navigator.occupancy.add_scan(_scan_of(fire, np.full(len(fire), 600.0, np.float32)))
+        return navigator
+
+    navigator = closed_by((3.6, 1.4))
+    assert navigator.plan((1.0, 3.0), (3.75, 1.0)) is None or np.hypot(
+        *(navigator.plan((1.0, 3.0), (3.75, 1.0))[-1] - (3.75, 1.0))) > 0.3  # fmt: skip
+    vp = navigator.doorway_viewpoint("east")
+    assert vp is not None and vp.through_door and vp.room == "east"
+    assert abs(vp.x - 2.2) < 0.06 and abs(vp.y - 1.0) < 0.06 and abs(vp.yaw) < 0.05
+    farther = closed_by((2.6, 1.5)).doorway_viewpoint("east")  # its keep-out covers the near spots
+    assert farther is not None and abs(farther.y - 1.0) < 0.35
+    assert 1.0 <= 3.0 - farther.x <= 1.8  # past the keep-out, still on the line through the gap
+    assert closed_by((3.0, 1.0)).doorway_viewpoint("east") is None  # flames in the gap hide the room
+    assert navigator.doorway_viewpoint("no such room") is None
+
+    # standing on that spot: go_to reaches it at once, and the room is still not searched
+    there = Navigator(_TurningRobot(Pose2D(vp.x, vp.y, 0.0)), _two_room_plan())
+    assert there.go_to(vp).reached
+    (row,) = [u for u in there.unsearched() if u["room"] == "east"]
+    assert row["looked_in_from"] == [round(vp.x, 3), round(vp.y, 3)]
+    assert "west" in {u["room"] for u in there.unsearched()}  # nor is the room it stood in
+    # failing it (walled off on the map) leaves the room's status as it was
+    walled = Navigator(_TurningRobot(Pose2D(1.0, 3.0, 0.0)), _two_room_plan())
+    xs, _ = walled.occupancy.cell_centres()
+    walled.occupancy.obstacle_hits[:, (xs > 1.5) & (xs < 1.8)] = 100
+    walled.occupancy._cache = None
+    assert walled.doorway_viewpoint("east") is None
+    result = walled.go_to(Viewpoint(vp.x, vp.y, vp.yaw, "east", (0.0,), 0.35, through_door=True))
+    assert not result.reached and "east" not in walled.room_status

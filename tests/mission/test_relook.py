@@ -522,3 +522,20 @@ def test_a_sitting_survivors_hands_outrank_her_legs_at_the_same_height():
     assert error < 0.5, (track.position, error)
     legs = Track(1, "person", "person", observations=observations[3:])
     assert np.allclose(legs.position, observations[3].position)
+
+
+def test_a_second_look_with_no_stand_point_spends_none_of_the_budget():
+    """Seed 0 in dense smoke: two tries at one candidate found no free stand-point; counted
+    against the budget, they left three person tracks with no second look. Only tries that set
+    out for a stand-point are spent, hints and candidates apart."""
+    from firebot.mission.run import relooks_spent
+
+    rows = [{"track": 4, "reached": False, "reason": "no free stand-point"},
+            {"track": 4, "reached": False, "reason": "no free stand-point"},
+            {"track": 6, "stand": [0.0, 1.0], "reached": True},
+            {"track": 7, "stand": [1.0, 1.0], "reached": False, "reason": "blocked"},
+            {"track": 9, "hint": True, "stand": [2.0, 1.0], "reached": True},
+            {"track": 9, "hint": True, "reached": False, "reason": "no free stand-point"}]  # fmt: skip
+    assert relooks_spent(rows, hint=False) == 2
+    assert relooks_spent(rows, hint=True) == 1
+    assert relooks_spent([], hint=False) == 0

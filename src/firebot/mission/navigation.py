@@ -122,6 +122,13 @@ class NavigationConfig:
     it: the strip inside a doorway, beside it, is behind a viewpoint that looks into the room,
     and people sit against that wall (seed 31: sitting 0.8 m from the doorway, never in view;
     a seated person covers ~0.3 m² of floor), m²."""
+    door_look_distances_m: tuple[float, ...] = (0.8, 1.2, 1.7, 2.3)
+    """A room the robot cannot enter is looked into from outside its doorway, from the nearest
+    of these distances to the doorway's centre (along its normal, or up to
+    ``door_look_offset_m`` aside) that is free, reachable and has a clear sight line through
+    the gap: at 0.8 m the 0.8-1.0 m gap shows a 58-64° wedge of the room, m."""
+    door_look_offset_m: float = 0.3
+    """Sideways offsets tried for a look through a doorway, m (either side)."""
     look_back_view_half_rad: float = 0.45
     """Half the view a pan covers for the look-back test, rad (the thermal camera's 57° view,
     less a margin at its edges)."""
@@ -152,6 +159,9 @@ class Viewpoint:
     """A coverage follow-up: ``go_to`` walks there only if the room's floor coverage is still
     below ``coverage_target``, to a spot chosen from the plan and the map then (x, y, yaw here
     are the room's centre, a placeholder); otherwise it returns ``not needed``."""
+    through_door: bool = False
+    """A look into ``room`` from outside it, through its doorway (:meth:`Navigator.doorway_viewpoint`):
+    reaching it does not make the room searched, and failing it does not change the room's status."""
 
 
 @dataclass(frozen=True)
@@ -405,6 +415,8 @@ class Navigator:
         self.room_status: dict[str, str] = {}
         self.looked_from_here: set[str] = set()
         """Rooms the robot looked at from where it stopped (:class:`GoResult` ``look_from_here``)."""
+        self.looked_through_door: dict[str, list[float]] = {}
+        """Rooms it could not enter and looked into through a doorway → where it stood (x, y)."""
         self.replans = 0
         self.stranded_at: list[np.ndarray] = []
         """Where the robot got stranded so far (estimated x, y), m."""
@@ -736,11 +748,14 @@ class Navigator:
         if reason.startswith("not reached in"):
             return self._fail(viewpoint, reason)
         robot.turn_to(yaw)
-        self.room_status[viewpoint.room] = "searched"
+        if viewpoint.through_door:
+            self.looked_through_door[viewpoint.room] = [round(float(goal[0]), 3), round(float(goal[1]), 3)]
+        else:
+            self.room_status[viewpoint.room] = "searched"
         return GoResult(True, None)
 
     def _fail(self, viewpoint: Viewpoint, reason: str) -> GoResult:
-        if viewpoint.follow_up:
+        if viewpoint.follow_up or viewpoint.through_door:
             return GoResult(False, reason)
         yaw = self._stopped_in_room(viewpoint)
         if yaw is not None:
@@ -776,6 +791,56 @@ class Navigator:
             return float(math.atan2(dy[ranged].mean(), dx[ranged].mean()))
         return float(math.atan2(viewpoint.y - pose.y, viewpoint.x - pose.x))
 
+    def doorway_viewpoint(self, room: str) -> Viewpoint | None:
+        """Where to look into ``room`` from outside, when it cannot be entered (its way lies in a
+        fire's keep-out, or behind debris): a spot outside one of its doorways, at the nearest of
+        ``door_look_distances_m`` from the doorway's centre, that is free on the map, reachable
+        from where the robot stands, and sees through the gap with no wall of the plan on the
+        line; facing into the room. None when there is no such spot (a fire in the doorway
+        itself keeps every one within its keep-out). The plan and the map only."""
+        c, occupancy = self.config, self.occupancy
+        rooms = {r["name"]: r for r in self.floor_plan["rooms"]}
+        if room not in rooms:
+            return None
+        x0, y0, x1, y1 = rooms[room]["rect"]
+        centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+        blocked, walls = occupancy.grids()["blocked"], occupancy.walls
+        here = self.robot.pose().xy
+        candidates = []  # (distance, door index, spot, inward)
+        for k, door in enumerate(d for d in self.floor_plan["doorways"] if room in d["rooms"]):
+            door_xy = np.asarray(door["center"], float)
+            axis = 1 if door["axis"] == "x" else 0  # the door's normal runs along y for an x-axis door
+            inward = np.zeros(2)
+            inward[axis] = math.copysign(1.0, centre[axis] - door_xy[axis])
+            aside = np.array([inward[1], -inward[0]])
+            for distance in c.door_look_distances_m:
+                for offset in (0.0, -c.door_look_offset_m, c.door_look_offset_m):
+                    candidates.append((distance + abs(offset) / 10, k,
+                                       door_xy - inward * distance + aside * offset, door_xy, inward))  # fmt: skip
+        for _, _, spot, door_xy, inward in sorted(candidates, key=lambda item: (item[0], item[1])):
+            row, col, inside = occupancy.cells_of(spot[None, :])
+            if not inside[0] or blocked[row[0], col[0]]:
+                continue
+            # the sight line through the gap's centre and half a metre into the room, with no
+            # mapped obstacle before the gap (what lies beyond it is what closed the room)
+            end = door_xy + 0.5 * inward
+            length = float(np.hypot(*(end - spot)))
+            steps = np.linspace(0.0, 1.0, max(2, int(length / 0.05)))
+            line = spot[None, :] + steps[:, None] * (end - spot)
+            lr, lc, lin = occupancy.cells_of(line)
+            if not lin.all() or walls[lr, lc].any():
+                continue
+            before = steps * length < length - 0.5 - 0.1
+            if occupancy.obstacles[lr[before], lc[before]].any():
+                continue
+            path = self.plan(here, spot)
+            if path is None or float(np.hypot(*(path[-1] - spot))) > c.reach_tolerance_m:
+                continue
+            yaw = math.atan2(*(door_xy - spot)[::-1])
+            return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), c.viewpoint_tilt,
+                             through_door=True)  # fmt: skip
+        return None
+
     def _unseen_floor(self, cells: np.ndarray, pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The map's unseen, unobstructed floor among ``cells`` (a room's, bool grid): each
         cell's offset (dx, dy) from ``pose``, m, and whether it lies within
@@ -795,7 +860,10 @@ class Navigator:
         for name in rooms:
             status = self.room_status.get(name, "not attempted")
             if status != "searched":
-                out.append({"room": name, "reason": status})
+                entry = {"room": name, "reason": status}
+                if name in self.looked_through_door:
+                    entry["looked_in_from"] = self.looked_through_door[name]  # through a doorway
+                out.append(entry)
         return out
 
     def pose_error_summary(self) -> dict:

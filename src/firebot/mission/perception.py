@@ -211,7 +211,8 @@ class PerceptionConfig:
     tilted this much (rad, negative = up): from 0.42 m with the D435's 42° vertical view it then
     sees up to 1.2 m at 1.5 m, the head of someone sitting against a wall or slumped on a sofa."""
     relook_budget: int = 8
-    """Second looks per mission at candidates seen from one direction only."""
+    """Second looks per mission at candidates seen from one direction only (those that set out
+    for a stand-point: a try with no free stand-point costs no walking and spends none)."""
     relook_per_track: int = 2
     """Second looks at one candidate at most."""
     relook_distance_m: float = 1.4

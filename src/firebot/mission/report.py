@@ -200,12 +200,19 @@ def _unsearched(nav, state) -> list[dict]:
         for item in items or []:
             if isinstance(item, dict):
                 rows.append({"room": str(item.get("room")), "reason": str(item.get("reason"))})
+                if item.get("looked_in_from") is not None:  # not entered; seen through a doorway
+                    rows[-1]["looked_in_from"] = [float(v) for v in item["looked_in_from"]]
             elif isinstance(item, list | tuple) and len(item) >= 2:
                 rows.append({"room": str(item[0]), "reason": str(item[1])})
             else:
                 rows.append({"room": str(getattr(item, "room", item)),
                              "reason": str(getattr(item, "reason", "unsearched"))})  # fmt: skip
     return rows
+
+
+def _looked_in(row: dict) -> str:
+    where = row.get("looked_in_from")
+    return "" if where is None else f"; looked in through its doorway from ({where[0]:.2f}, {where[1]:.2f}) m"
 
 
 def floor_coverage(nav, unsearched: set[str] = frozenset()) -> dict | None:
@@ -500,7 +507,7 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
     parts.append("<h2>Rooms</h2><p>Searched: " + e(", ".join(r["rooms_searched"]) or "none")
                  + f". Floor seen by the depth camera: {_coverage_text(r['floor_coverage'])}.</p>"
                  + _table(["unsearched room", "reason"],
-                          [[u["room"], u["reason"]] for u in r["rooms_unsearched"]]))  # fmt: skip
+                          [[u["room"], u["reason"] + _looked_in(u)] for u in r["rooms_unsearched"]]))  # fmt: skip
     if "timeline" in files:
         parts.append(f"<h2>Timeline</h2><p><img src='{files['timeline']}' alt='timeline'></p>")
     parts.append("<h2>Timing (wall s)</h2>" + _table(list(r["timing_s"]), [list(r["timing_s"].values())]))

@@ -204,6 +204,8 @@ def _loop(state: MissionState, detector) -> None:
                               estimate=[pose.x, pose.y, pose.yaw])  # fmt: skip
             bar.update(1)
             if not reached and not getattr(result, "look_from_here", False):
+                if not any(w.room == vp.room and not w.follow_up for w in viewpoints[index + 1 :]):
+                    _look_through_door(state, perception, index, vp.room, gif_every)
                 continue
             for pan in vp.pans:
                 _look(state, perception, index, float(pan), float(vp.tilt), gif_every)
@@ -260,6 +262,39 @@ def _look_back(state: MissionState, perception: Perception, index: int, vp, gif_
     if not turned.reached:
         return
     _look(state, perception, LOOK_BACK_VIEWPOINT_BASE + index, 0.0, float(vp.tilt), gif_every)
+
+
+def _look_through_door(state: MissionState, perception: Perception, index: int, room: str,
+                       gif_every: int) -> None:  # fmt: skip
+    """A room the robot could not enter, after its last viewpoint failed: look into it from
+    outside a doorway (``Navigator.doorway_viewpoint``). The room stays unsearched in the report
+    (with where it was looked into from); what the look sees is tracked like any other view."""
+    nav, robot = state.navigator, state.robot
+    finder = getattr(nav, "doorway_viewpoint", None)
+    status = getattr(nav, "room_status", {}).get(room)
+    if not callable(finder) or status == "searched" or room in getattr(nav, "looked_through_door", {}):
+        return
+    vp = finder(room)
+    if vp is None:
+        state.events.emit("look_through_door", robot.sim_time, room=room, reached=False,
+                          reason="no free, reachable spot outside its doorways sees through the gap")  # fmt: skip
+        return
+    state.events.emit("look_through_door", robot.sim_time, room=room, status="going",
+                      target=[round(vp.x, 3), round(vp.y, 3), round(vp.yaw, 4)])  # fmt: skip
+    result = nav.go_to(vp)
+    if not result.reached:
+        state.events.emit("look_through_door", robot.sim_time, room=room, reached=False,
+                          reason=getattr(result, "reason", None))  # fmt: skip
+        return
+    state.events.emit("look_through_door", robot.sim_time, room=room, reached=True,
+                      pose=robot.pose().as_dict())  # fmt: skip
+    for pan in vp.pans:
+        _look(state, perception, DOOR_VIEWPOINT_BASE + index, float(pan), float(vp.tilt), gif_every)
+    _relook(state, perception, room, gif_every)
+
+
+DOOR_VIEWPOINT_BASE = 3000
+"""Looks through a doorway into a room that could not be entered get indices from here."""
 
 
 LOOK_BACK_VIEWPOINT_BASE = 2000
@@ -362,6 +397,14 @@ def _heat_sources(occupancy) -> np.ndarray:
     return np.stack([xs[cols], ys[rows]], axis=1)
 
 
+def relooks_spent(relooks: list[dict], hint: bool) -> int:
+    """How many of the mission's second looks (``hint``: at small warm shapes) are spent: those
+    that set out for a stand-point. A try that found no stand-point cost no walking, so it
+    spends none of the budget (seed 0 in dense smoke: two such tries at one candidate left three
+    person tracks with no second look)."""
+    return sum(1 for r in relooks if bool(r.get("hint")) == hint and "stand" in r)
+
+
 def _relook(state: MissionState, perception: Perception, room: str, gif_every: int) -> None:
     """Second looks at the candidates seen from one direction only, within the mission's budget."""
     cfg, tracker, nav, robot = state.config.perception, state.tracker, state.navigator, state.robot
@@ -371,9 +414,9 @@ def _relook(state: MissionState, perception: Perception, room: str, gif_every: i
     tried = state.relook_spots
     tracker.set_heat_sources(_heat_sources(occupancy))
     while True:
-        hints_used = sum(1 for r in state.relooks if r.get("hint"))
+        hints_used = relooks_spent(state.relooks, hint=True)
         candidates, hint = [], False
-        if len(state.relooks) - hints_used < cfg.relook_budget:
+        if relooks_spent(state.relooks, hint=False) < cfg.relook_budget:
             candidates = tracker.relook_candidates()  # each try spends one of a track's tries
         if not candidates and hints_used < cfg.hint_relook_budget:
             candidates, hint = tracker.hint_candidates(), True
