@@ -568,3 +568,35 @@ def test_a_room_closed_by_a_fire_inside_its_door_is_looked_into_through_the_door
     assert walled.doorway_viewpoint("east") is None
     result = walled.go_to(Viewpoint(vp.x, vp.y, vp.yaw, "east", (0.0,), 0.35, through_door=True))
     assert not result.reached and "east" not in walled.room_status
+
+
+def test_standing_in_a_keep_out_with_a_pocket_beside_it_the_robot_leaves_towards_its_goal():
+    """Seed 148: the robot walked up to a room's doorway before the fire inside came into view.
+    A fire 0.8 m inside the west room, north of its doorway, puts the robot (0.5 m from the
+    door) and the doorway in its 1 m keep-out; the nearest free floor is a pocket of the west
+    room's south wall with no way on. The plan
+    leaves the keep-out by the short way through the doorway to the east room, and the abort
+    check lets it walk those cells. Standing outside the keep-out, it never crosses it."""
+    config = NavigationConfig(heat_min_points=1)
+    navigator = Navigator(_StandingRobot(Pose2D(2.6, 0.7, 0.0)), _two_room_plan(), config)
+    fire = _column(2.3, 1.6, 0.15, z=(0.1, 0.5))
+    navigator.occupancy.add_scan(_scan_of(fire, np.full(len(fire), 600.0, np.float32)))
+    grids = navigator.occupancy.grids()
+    row, col, _ = navigator.occupancy.cells_of(np.array([[2.6, 0.7], [3.0, 1.0]]))
+    assert grids["heat"][row, col].all()  # the robot and the doorway both lie in the keep-out
+
+    path = navigator.plan((2.6, 0.7), (4.5, 1.0))
+    assert path is not None and np.hypot(*(path[-1] - (4.5, 1.0))) < 0.1
+    r, c, _ = navigator.occupancy.cells_of(path)
+    in_heat = grids["heat"][r, c]
+    assert in_heat[0] and not in_heat[-1]
+    last_in_heat = int(np.nonzero(in_heat)[0].max())
+    assert not in_heat[last_in_heat + 1 :].any()  # once out, it stays out
+    assert np.hypot(*(path[last_in_heat] - (2.6, 0.7))) < config.heat_keepout_m + 0.8
+    assert path[last_in_heat + 1, 0] > 3.0  # out into the east room, not into the pocket
+    navigator.planned_path = path
+    assert navigator._path_blocked(navigator.robot) is None
+
+    outside = Navigator(_StandingRobot(Pose2D(1.0, 3.3, 0.0)), _two_room_plan(), config)
+    outside.occupancy.add_scan(_scan_of(fire, np.full(len(fire), 600.0, np.float32)))
+    assert outside.plan((1.0, 3.3), (4.5, 1.0)) is None

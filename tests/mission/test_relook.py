@@ -524,6 +524,36 @@ def test_a_sitting_survivors_hands_outrank_her_legs_at_the_same_height():
     assert np.allclose(legs.position, observations[3].position)
 
 
+def test_a_body_seen_whole_only_from_afar_is_placed_by_the_skin_of_nearer_cut_off_views():
+    """Seed 149 (her track's views, measured): a survivor lying face down, seen whole (1.41 m)
+    with no bare skin only from 4.98 m, and from 1.3-1.5 m in views cut by the view's edge,
+    each with her head's skin blob. The far view's median, the body's middle, placed her 0.69 m
+    off; the skin of the near views places her head. With skin in the whole view, it places."""
+    from firebot.mission.perception import Track
+
+    rows = [  # position, extent m, cut off, head cells, viewpoint, camera
+        ((7.231, 2.650, 0.156), 1.408, False, 0, 2007, (7.275, -2.332)),
+        ((6.940, 3.006, 0.093), 1.232, True, 44, 1001, (6.04, 2.069)),
+        ((7.488, 3.024, 0.117), 1.226, True, 27, 8, (7.317, 1.58)),
+        ((7.482, 3.032, 0.120), 0.832, True, 28, 8, (7.315, 1.585)),
+        ((7.482, 3.035, 0.117), 1.307, True, 38, 2008, (7.344, 1.574)),
+        ((7.479, 3.039, 0.117), 0.779, True, 43, 2008, (7.343, 1.58)),
+    ]
+    observations = []
+    for position, extent, cut, cells, viewpoint, camera in rows:
+        ob = _obs(position[:2], viewpoint, extent_m=extent, camera=camera, placement="depth",
+                  cut_off=cut, head_cells=cells)  # fmt: skip
+        ob.position = np.array(position)
+        observations.append(ob)
+    head, torso = np.array([7.208, 3.545, 0.106]), np.array([7.208, 3.34, 0.106])
+    track = Track(0, "person", "person", observations=observations)
+    error = min(np.linalg.norm(track.position - head), np.linalg.norm(track.position - torso))
+    assert error < 0.45, (track.position, error)
+    observations[0].head_cells = 20  # skin in the whole view: it is the head's own view
+    assert np.allclose(Track(1, "person", "person", observations=observations).position,
+                       observations[0].position)  # fmt: skip
+
+
 def test_a_second_look_with_no_stand_point_spends_none_of_the_budget():
     """Seed 0 in dense smoke: two tries at one candidate found no free stand-point; counted
     against the budget, they left three person tracks with no second look. Only tries that set
@@ -539,3 +569,27 @@ def test_a_second_look_with_no_stand_point_spends_none_of_the_budget():
     assert relooks_spent(rows, hint=False) == 2
     assert relooks_spent(rows, hint=True) == 1
     assert relooks_spent([], hint=False) == 0
+
+
+def test_two_tracks_of_one_lying_body_that_touch_are_one_survivor_two_people_stay_two():
+    """Seed 141: a survivor lying face down, seen whole from her feet and from her side, made
+    two tracks whose positions (each view's head blob) lay 1.25 m apart, beyond every merge
+    radius, and both were reported. Their points touch and together span one body's length:
+    one survivor. Two people lying head to foot, touching, span twice that and stay two."""
+    def add(tracker, x0, x1, head_x, viewpoint):
+        xs = np.linspace(x0, x1, 19)
+        points = np.c_[xs, np.zeros_like(xs), np.full_like(xs, 0.15)]
+        ob = _obs((head_x, 0.0), viewpoint, points=points, placement="depth", extent_m=x1 - x0)
+        tracker.add([ob])
+
+    def people(tracker):
+        return len([t for t in tracker.tracks if t.verdict == "person"])
+
+    one = SurvivorTracker()
+    add(one, 3.6, 4.7, 3.75, 1)
+    add(one, 4.6, 5.5, 5.0, 2)
+    assert people(one) == 1
+    two = SurvivorTracker()
+    add(two, 2.0, 3.7, 2.2, 1)
+    add(two, 3.8, 5.5, 3.9, 2)  # heads 1.7 m apart, bodies touching, 3.5 m in all
+    assert people(two) == 2

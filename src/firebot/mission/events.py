@@ -34,6 +34,7 @@ EVENT_KINDS = (
     "look_up",
     "look_back",
     "look_from_here",
+    "look_through_door",
     "end",
 )
 """What an event can be; ``kind`` of every line is one of these."""

@@ -422,6 +422,8 @@ class Navigator:
         """Where the robot got stranded so far (estimated x, y), m."""
         self.last_plan_retraced = False
         """The last plan went back along the walked way through heat or obstacles mapped since."""
+        self.escape_cells = np.zeros(self.occupancy.shape, bool)
+        """Cells of the heat keep-out the last plan crosses to leave it (:meth:`_escape_through_heat`)."""
         self._walked: tuple[np.ndarray | None, int] = (None, -1)
         self._viewpoints: list[Viewpoint] | None = None
         robot.scan_listeners.append(self._on_scan)
@@ -589,11 +591,56 @@ class Navigator:
         k = int(np.argmin(np.hypot(rr + r0 - cell[0], cc + c0 - cell[1])))
         return (int(rr[k] + r0), int(cc[k] + c0))
 
+    def _escape_through_heat(self, grids: dict, xy: np.ndarray, goal: tuple[int, int]):
+        """Grid cells of a way out of the heat keep-out the robot stands in, to free floor from
+        which the goal can be reached: the shortest walk (no wall, no mapped obstacle) to the
+        nearest such cell within the keep-out + 0.8 m, then the ordinary plan on. None when
+        there is none. The free cell nearest the robot may be a pocket of the keep-out with no
+        way on (seed 148: it walked into a room, saw the fire, and its way back through the
+        doorway lay in the keep-out, as did the start it came from); the cells it crosses are
+        ``escape_cells``, which the abort check lets it walk."""
+        blocked, passable = grids["blocked"], ~grids["blocked_map"]
+        row, col, inside = self.occupancy.cells_of(xy[None, :])
+        if not inside[0] or blocked[goal]:
+            return None
+        own = (int(row[0]), int(col[0]))
+        if not grids["heat"][own]:
+            return None  # standing out of the keep-out, it never crosses it
+        if not passable[own]:
+            own = self._nearest_free(grids["blocked_map"], xy, 1.0)
+            if own is None:
+                return None
+        free_labels, _ = ndimage.label(~blocked)
+        target = free_labels[goal]
+        reach_labels, _ = ndimage.label(passable)
+        r = int(math.ceil((self.config.heat_keepout_m + 0.8) / self.config.resolution_m))
+        r0, c0 = max(own[0] - r, 0), max(own[1] - r, 0)
+        window = (slice(r0, own[0] + r + 1), slice(c0, own[1] + r + 1))
+        ok = (free_labels[window] == target) & (reach_labels[window] == reach_labels[own])
+        rr, cc = np.nonzero(ok)
+        if target == 0 or not len(rr):
+            return None
+        order = np.argsort(np.hypot(rr + r0 - own[0], cc + c0 - own[1]))
+        for k in order[:5]:  # the nearest few: a wall between may make the nearest a long way round
+            exit_cell = (int(rr[k] + r0), int(cc[k] + c0))
+            hop = astar(grids["blocked_map"], grids["cost"], own, exit_cell)
+            if hop is None or len(hop) * self.config.resolution_m > 2.5 * (r * self.config.resolution_m):
+                continue
+            rest = astar(blocked, grids["cost"], exit_cell, goal)
+            if rest is None:
+                continue
+            hop_rows, hop_cols = np.array(hop).T
+            self.escape_cells[hop_rows, hop_cols] = True
+            self.escape_cells = ndimage.binary_dilation(self.escape_cells, iterations=2)
+            return [*hop, *rest[1:]]
+        return None
+
     def plan(self, start_xy, goal_xy, layer: str = "blocked") -> np.ndarray | None:
         """(N, 2) world path from ``start_xy`` to (the free cell nearest) ``goal_xy`` on the
         grid ``layer`` (``blocked``, or ``blocked_map`` / ``blocked_walls`` to explain a failure)."""
         started = time.perf_counter()
         self.last_plan_retraced = False
+        self.escape_cells = np.zeros(self.occupancy.shape, bool)
         try:
             grids = self.occupancy.grids()
             blocked = grids[layer]
@@ -618,9 +665,18 @@ class Navigator:
                 # (never through the plan's walls).
                 walked = self.walked_cells()
                 retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)
-                if not retrace[start] and not retrace[goal]:
-                    cells = astar(retrace, grids["cost"], start, goal)
+                # from where it stands, on its own way, rather than from the nearest cell out of
+                # the heat: that one may lie across heat it never walked (seed 148: it walked
+                # into a room, saw the fire, and every plan out failed from a cell beside it)
+                row, col, inside = self.occupancy.cells_of(np.asarray(start_xy, float)[None, :])
+                own = (int(row[0]), int(col[0])) if inside[0] else start
+                if retrace[own]:
+                    own = start
+                if not retrace[own] and not retrace[goal]:
+                    cells = astar(retrace, grids["cost"], own, goal)
                     self.last_plan_retraced = cells is not None
+            if cells is None and layer == "blocked":
+                cells = self._escape_through_heat(grids, np.asarray(start_xy, float), goal)
             if cells is None:
                 return None
             points = np.array([self.occupancy.centre_of(cell) for cell in cells])
@@ -675,7 +731,7 @@ class Navigator:
         squeeze = grids["blocked_squeeze"][row, col]
         if heat.any() or (squeeze.any() and self.last_plan_retraced):
             walked = self.walked_cells()[row, col]  # only when needed: it grows with the path
-            heat = heat & ~walked
+            heat = heat & ~walked & ~self.escape_cells[row, col]
             if self.last_plan_retraced:  # going back the way it came, which it fitted through
                 squeeze = squeeze & ~walked
         if heat.any():

@@ -168,6 +168,12 @@ class PerceptionConfig:
     its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
     apart; two people's nearest parts lie a shoulder width (≥ 0.45 m) apart, their reported head
     points more than this."""
+    one_body_length_m: float = 1.9
+    """Person tracks within ``cut_merge_radius_m`` whose depth-placed points touch
+    (``touch_distance_m``) and together span no more than this are one body seen in two parts,
+    m: a body lying face down, seen whole from its feet and from its side, made two tracks
+    1.25 m apart that were both reported (seed 141); an adult is 1.6-1.8 m long, and two people
+    side by side or head to foot span more."""
     min_thermal_sightings: int = 2
     """A thermal-only survivor needs a person-sized region from this many (viewpoint, pan) pairs."""
     min_face_score: float = 0.0
@@ -1177,6 +1183,14 @@ class Track:
         # 0.9 m across, 96-100 % at 0.9 m and more; the range, 1.4-3 m, made no difference)
         whole = [o for o in good if o.kind == "person" and o.extent_m >= self.whole_body_m]
         chosen = [self._view_head(o) for o in [*faces, *[o for o in whole if not o.cut_off]]]
+        if chosen and all(o.cue == "thermal" and o.head_cells == 0 for o in chosen):
+            # the body seen whole only from afar, no bare skin in it: its median is the middle
+            # of the body, not the head. Nearer views cut by the view's edge that show skin
+            # place the head (seed 149: face down, seen whole from 5 m and placed 0.69 m off,
+            # her head's skin in four cut-off views from 1.3-1.5 m)
+            skin = [o for o in good if o.cue == "thermal" and o.kind == "person" and o.head_cells > 0]
+            if skin:
+                chosen = skin
         if not chosen:
             # no face, no whole body in full view: every depth-placed sighting, hands and bodies
             # cut by the view's edge too (a head seen in part reads as a hand; a cut body's
@@ -1346,6 +1360,21 @@ class Track:
         return float(max(o.peak_c for o in self.observations))
 
 
+def _one_body(a: Track, b: Track, cfg: PerceptionConfig) -> bool:
+    """Whether two person tracks' depth-placed points touch and span one body's length at most
+    (``PerceptionConfig.one_body_length_m``)."""
+    def placed(track: Track) -> np.ndarray:
+        parts = [o.points for o in track.observations
+                 if o.verdict == "person" and o.placement == "depth" and len(o.points)]  # fmt: skip
+        return _subsample(np.concatenate(parts), 512) if parts else np.zeros((0, 3))
+
+    pa, pb = placed(a), placed(b)
+    if not len(pa) or not len(pb):
+        return False
+    gap = np.sqrt(((pa[:, None, :2] - pb[None, :, :2]) ** 2).sum(-1)).min()
+    return bool(gap <= cfg.touch_distance_m and _extent(np.concatenate([pa, pb])) <= cfg.one_body_length_m)
+
+
 class SurvivorTracker:
     """Merge observations into tracks in world coordinates; confirm survivors on evidence.
 
@@ -1496,7 +1525,9 @@ class SurvivorTracker:
             # a face a body's length away: the face is that body's head
             cut_body_and_face = ((other.part_only and other.only_cut_off and track.has_skin_head)
                                  or (track.part_only and track.only_cut_off and other.has_skin_head))  # fmt: skip
-            return gap <= cfg.cut_merge_radius_m and cut_body_and_face
+            if gap <= cfg.cut_merge_radius_m and cut_body_and_face:
+                return True
+            return gap <= cfg.cut_merge_radius_m and _one_body(other, track, cfg)
 
         group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
         if not group:

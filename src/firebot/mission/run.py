@@ -204,7 +204,8 @@ def _loop(state: MissionState, detector) -> None:
                               estimate=[pose.x, pose.y, pose.yaw])  # fmt: skip
             bar.update(1)
             if not reached and not getattr(result, "look_from_here", False):
-                if not any(w.room == vp.room and not w.follow_up for w in viewpoints[index + 1 :]):
+                if not vp.follow_up and not any(w.room == vp.room and not w.follow_up
+                                                for w in viewpoints[index + 1 :]):  # fmt: skip
                     _look_through_door(state, perception, index, vp.room, gif_every)
                 continue
             for pan in vp.pans:
