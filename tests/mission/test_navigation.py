@@ -600,3 +600,31 @@ def test_standing_in_a_keep_out_with_a_pocket_beside_it_the_robot_leaves_towards
     outside = Navigator(_StandingRobot(Pose2D(1.0, 3.3, 0.0)), _two_room_plan(), config)
     outside.occupancy.add_scan(_scan_of(fire, np.full(len(fire), 600.0, np.float32)))
     assert outside.plan((1.0, 3.3), (4.5, 1.0)) is None
+
+
+def test_heat_read_inside_a_wall_is_its_near_face_and_its_keep_out_stops_there():
+    """Seed 159: a fire beside the corridor heated its wall's room face; the readings, placed up
+    to 0.1 m into the wall, kept the robot 1 m from there and closed the corridor. A hot
+    reading inside a wall of the plan is the face the camera sees: seen from the east room,
+    the middle wall's hot points are mapped on its east face, and the keep-out leaves the west
+    room's floor 1 m from that face free. Points off the walls are mapped where they are."""
+    config = NavigationConfig(heat_min_points=1)
+    occupancy = OccupancyMap(_two_room_plan(), config)
+    ys = np.arange(2.0, 3.0, 0.02)
+    wall_points = np.c_[np.full_like(ys, 2.99), ys, np.full_like(ys, 0.4)]  # inside x 2.94-3.06
+    camera = Pose2D(4.5, 2.5, 0.0)
+    level = wall_points - [camera.x, camera.y, 0.0]
+    occupancy.add_scan(Scan(0.0, camera, level.astype(np.float32), np.full(len(ys), 300.0, np.float32)))
+    xs, _ = occupancy.cell_centres()
+    hot_cols = np.nonzero(occupancy.hot.any(axis=0))[0]
+    assert hot_cols.size and xs[hot_cols].min() > 3.0, xs[hot_cols]  # on the east face
+    row, col, _ = occupancy.cells_of(np.array([[1.95, 2.5], [2.2, 2.5]]))
+    heat = occupancy.grids()["heat"]
+    assert not heat[row[0], col[0]] and heat[row[1], col[1]]
+
+    off_wall = OccupancyMap(_two_room_plan(), config)
+    free_points = wall_points + [1.0, 0.0, 0.0]  # at x 3.99, in the east room
+    off_wall.add_scan(Scan(0.0, camera, (free_points - [camera.x, camera.y, 0.0]).astype(np.float32),
+                           np.full(len(ys), 300.0, np.float32)))  # fmt: skip
+    cols = np.nonzero(off_wall.hot.any(axis=0))[0]
+    assert np.allclose(xs[cols].mean(), 3.99, atol=0.05)

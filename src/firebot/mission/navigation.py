@@ -300,10 +300,42 @@ class OccupancyMap:
         self._count(self.floor_hits, world[floor, :2])
         hot = np.nan_to_num(scan.temperature_c, nan=-np.inf) > c.heat_threshold_c
         if hot.any():
-            self._count(self.hot_hits, world[hot, :2])
-            row, col, inside = self.cells_of(world[hot, :2])
+            hot_xy = self._onto_near_face(world[hot, :2], np.array([scan.pose.x, scan.pose.y]))
+            self._count(self.hot_hits, hot_xy)
+            row, col, inside = self.cells_of(hot_xy)
             np.maximum.at(self.hot_peak_c, (row[inside], col[inside]), scan.temperature_c[hot][inside])
         self._cache = None
+
+    def _onto_near_face(self, xy: np.ndarray, camera_xy: np.ndarray) -> np.ndarray:
+        """(N, 2) ``xy`` with each point that falls inside a wall of the plan moved back along its
+        ray to where the ray enters the wall: the camera sees a wall's near face, and a hot
+        reading placed inside the wall (depth noise, registration, pose error) is that face.
+        Left inside, its keep-out reached through the wall: a wall heated by a fire in the
+        room beside a corridor closed the corridor, mapped 0.1 m into the wall (seed 159)."""
+        row, col, inside = self.cells_of(xy)
+        in_wall = np.zeros(len(xy), bool)
+        in_wall[inside] = self.walls[row[inside], col[inside]]
+        if not in_wall.any():
+            return xy
+        xy = xy.copy()
+        points = xy[in_wall]
+        towards = camera_xy[None, :] - points
+        length = np.maximum(np.hypot(*towards.T), 1e-9)
+        unit = towards / length[:, None]
+        placed, moving = points.copy(), np.ones(len(points), bool)
+        step = self.config.resolution_m / 2
+        for t in np.arange(step, 0.4 + 1e-9, step):  # walls are 0.1-0.2 m thick
+            q = points + unit * np.minimum(t, length)[:, None]
+            r, c, ok = self.cells_of(q)
+            still = np.zeros(len(q), bool)
+            still[ok] = self.walls[r[ok], c[ok]]
+            out = moving & ~still
+            placed[out] = q[out]
+            moving &= still
+            if not moving.any():
+                break
+        xy[in_wall] = placed
+        return xy
 
     @property
     def floor_seen(self) -> np.ndarray:
