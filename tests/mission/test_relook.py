@@ -73,10 +73,18 @@ def test_candidate_heated_by_a_fire_is_rejected_with_reason():
     assert "from a fire" in why and "heated" in why
     tracker.add([_obs((2.0, 1.05), 1001, cue="face", kind="face")])
     assert len(tracker.survivors()) == 1 and tracker.vetoed() == []
-    stove = SurvivorTracker()  # a stove's 40 °C body and rim, 0.7 m from its hob
+    stove = SurvivorTracker()  # a stove's 40 °C body, read 36 °C through smoke, 0.7 m from its hob
     hob = _obs((6.0, 1.0), 0, cue="hot", verdict="reject", kind="appliance")
-    stove.add([hob, _obs((6.7, 1.0), 0), _obs((6.7, 1.1), 1000)])
+    body = [_obs((6.7, 1.0), 0), _obs((6.7, 1.1), 1000)]
+    for ob in body:
+        ob.temperature_c = 36.0
+    stove.add([hob, *body])
     assert stove.survivors() == [] and "appliance" in stove.vetoed()[0][1]
+    # seed 143: a clothed body (29-31 °C regions) 0.5-0.7 m from a radiator is a survivor there
+    by_radiator = SurvivorTracker()
+    radiator = _obs((6.0, 1.0), 0, cue="hot", verdict="reject", kind="radiator")
+    by_radiator.add([radiator, _obs((6.6, 1.0), 0), _obs((6.6, 1.1), 1000)])
+    assert len(by_radiator.survivors()) == 1 and by_radiator.vetoed() == []
     small = SurvivorTracker()  # a stove's cooler body beside its 38 °C hottest part (seed 1)
     hottest = _obs((8.75, -3.42), 0, cue="hot", verdict="reject", kind="pet")
     small.add([hottest, _obs((8.72, -3.7), 0), _obs((8.72, -3.72), 1000)])
@@ -570,26 +578,3 @@ def test_a_second_look_with_no_stand_point_spends_none_of_the_budget():
     assert relooks_spent(rows, hint=True) == 1
     assert relooks_spent([], hint=False) == 0
 
-
-def test_two_tracks_of_one_lying_body_that_touch_are_one_survivor_two_people_stay_two():
-    """Seed 141: a survivor lying face down, seen whole from her feet and from her side, made
-    two tracks whose positions (each view's head blob) lay 1.25 m apart, beyond every merge
-    radius, and both were reported. Their points touch and together span one body's length:
-    one survivor. Two people lying head to foot, touching, span twice that and stay two."""
-    def add(tracker, x0, x1, head_x, viewpoint):
-        xs = np.linspace(x0, x1, 19)
-        points = np.c_[xs, np.zeros_like(xs), np.full_like(xs, 0.15)]
-        ob = _obs((head_x, 0.0), viewpoint, points=points, placement="depth", extent_m=x1 - x0)
-        tracker.add([ob])
-
-    def people(tracker):
-        return len([t for t in tracker.tracks if t.verdict == "person"])
-
-    one = SurvivorTracker()
-    add(one, 3.6, 4.7, 3.75, 1)
-    add(one, 4.6, 5.5, 5.0, 2)
-    assert people(one) == 1
-    two = SurvivorTracker()
-    add(two, 2.0, 3.7, 2.2, 1)
-    add(two, 3.8, 5.5, 3.9, 2)  # heads 1.7 m apart, bodies touching, 3.5 m in all
-    assert people(two) == 2

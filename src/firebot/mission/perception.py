@@ -168,12 +168,6 @@ class PerceptionConfig:
     its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
     apart; two people's nearest parts lie a shoulder width (≥ 0.45 m) apart, their reported head
     points more than this."""
-    one_body_length_m: float = 1.9
-    """Person tracks within ``cut_merge_radius_m`` whose depth-placed points touch
-    (``touch_distance_m``) and together span no more than this are one body seen in two parts,
-    m: a body lying face down, seen whole from its feet and from its side, made two tracks
-    1.25 m apart that were both reported (seed 141); an adult is 1.6-1.8 m long, and two people
-    side by side or head to foot span more."""
     min_thermal_sightings: int = 2
     """A thermal-only survivor needs a person-sized region from this many (viewpoint, pan) pairs."""
     min_face_score: float = 0.0
@@ -1360,21 +1354,6 @@ class Track:
         return float(max(o.peak_c for o in self.observations))
 
 
-def _one_body(a: Track, b: Track, cfg: PerceptionConfig) -> bool:
-    """Whether two person tracks' depth-placed points touch and span one body's length at most
-    (``PerceptionConfig.one_body_length_m``)."""
-    def placed(track: Track) -> np.ndarray:
-        parts = [o.points for o in track.observations
-                 if o.verdict == "person" and o.placement == "depth" and len(o.points)]  # fmt: skip
-        return _subsample(np.concatenate(parts), 512) if parts else np.zeros((0, 3))
-
-    pa, pb = placed(a), placed(b)
-    if not len(pa) or not len(pb):
-        return False
-    gap = np.sqrt(((pa[:, None, :2] - pb[None, :, :2]) ** 2).sum(-1)).min()
-    return bool(gap <= cfg.touch_distance_m and _extent(np.concatenate([pa, pb])) <= cfg.one_body_length_m)
-
-
 class SurvivorTracker:
     """Merge observations into tracks in world coordinates; confirm survivors on evidence.
 
@@ -1525,9 +1504,7 @@ class SurvivorTracker:
             # a face a body's length away: the face is that body's head
             cut_body_and_face = ((other.part_only and other.only_cut_off and track.has_skin_head)
                                  or (track.part_only and track.only_cut_off and other.has_skin_head))  # fmt: skip
-            if gap <= cfg.cut_merge_radius_m and cut_body_and_face:
-                return True
-            return gap <= cfg.cut_merge_radius_m and _one_body(other, track, cfg)
+            return gap <= cfg.cut_merge_radius_m and cut_body_and_face
 
         group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
         if not group:
@@ -1576,8 +1553,9 @@ class SurvivorTracker:
         if len(heat):
             near.append((float(np.hypot(*(heat - xy).T).min()), cfg.fire_heated_radius_m,
                          f"heat above {cfg.fire_min_c:.0f} °C on the robot's map", True))  # fmt: skip
+        clothed = self.clothed_body(track)
         for t in self.rejects():
-            if t.kind in ("appliance", "radiator"):
+            if t.kind in ("appliance", "radiator") and not clothed:
                 near.append((float(np.linalg.norm(t.position[:2] - xy)), cfg.appliance_rim_m,
                              f"a {t.kind} ({t.peak_c:.0f} °C)", False))  # fmt: skip
             elif t.kind == "pet":  # a small warm shape: a pet, or a stove's hottest part
@@ -1595,6 +1573,18 @@ class SurvivorTracker:
         gap, _, what, _ = min(near, key=lambda n: n[0] / n[1])
         return (f"skin-temperature region {gap:.1f} m from {what}: surfaces there are heated "
                 "into the skin band, and no face at skin temperature vouches for it")  # fmt: skip
+
+    def clothed_body(self, track: Track) -> bool:
+        """A person-sized region placed by depth is among the track's evidence, and every skin
+        region of it reads no warmer than a clothed body (median ≤ ``animal_body_median_c``):
+        what a stove's or radiator's warm body is not (a 40 °C stove body reads ≥ 36 °C even
+        through dense smoke), nor its blurred rim, which surrounds hotter cells (``halo``).
+        Such a track beside an appliance is a person there (seed 143: two survivors, one
+        sitting and one lying 0.5-0.7 m from a 46-49 °C radiator, their regions 29.1-30.7 °C,
+        were rejected as its rim)."""
+        regions = [o for o in track.observations if o.cue == "thermal" and o.verdict == "person"]
+        whole = any(o.kind == "person" and o.placement == "depth" for o in regions)
+        return whole and all(o.temperature_c <= self.config.animal_body_median_c for o in regions)
 
     def fires_in_view(self, xy) -> list[Track]:
         """The fire tracks with no wall of the plan between them and ``xy``: a wall stops the
