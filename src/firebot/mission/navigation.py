@@ -306,6 +306,16 @@ class OccupancyMap:
             np.maximum.at(self.hot_peak_c, (row[inside], col[inside]), scan.temperature_c[hot][inside])
         self._cache = None
 
+    def cells_along(self, start_xy, end_xy, step_m: float = 0.05):
+        """The cells of the straight line from ``start_xy`` to ``end_xy`` sampled every ~``step_m``
+        (both ends included): rows, cols, inside (as :meth:`cells_of`) and each sample's
+        distance from the start, m. What a sight line crosses."""
+        start, end = np.asarray(start_xy, float), np.asarray(end_xy, float)
+        length = float(np.hypot(*(end - start)))
+        steps = np.linspace(0.0, 1.0, max(2, int(length / step_m)))
+        row, col, inside = self.cells_of(start[None, :] + steps[:, None] * (end - start)[None, :])
+        return row, col, inside, steps * length
+
     def _onto_near_face(self, xy: np.ndarray, camera_xy: np.ndarray) -> np.ndarray:
         """(N, 2) ``xy`` with each point that falls inside a wall of the plan moved back along its
         ray to where the ray enters the wall: the camera sees a wall's near face, and a hot
@@ -656,7 +666,7 @@ class Navigator:
         for k in order[:5]:  # the nearest few: a wall between may make the nearest a long way round
             exit_cell = (int(rr[k] + r0), int(cc[k] + c0))
             hop = astar(grids["blocked_map"], grids["cost"], own, exit_cell)
-            if hop is None or len(hop) * self.config.resolution_m > 2.5 * (r * self.config.resolution_m):
+            if hop is None or len(hop) > 2.5 * r:  # a detour, not a way out
                 continue
             rest = astar(blocked, grids["cost"], exit_cell, goal)
             if rest is None:
@@ -894,7 +904,7 @@ class Navigator:
         centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
         blocked, walls = occupancy.grids()["blocked"], occupancy.walls
         here = self.robot.pose().xy
-        candidates = []  # (distance, door index, spot, inward)
+        candidates = []  # (distance, door index, spot, door centre, inward)
         for k, door in enumerate(d for d in self.floor_plan["doorways"] if room in d["rooms"]):
             door_xy = np.asarray(door["center"], float)
             axis = 1 if door["axis"] == "x" else 0  # the door's normal runs along y for an x-axis door
@@ -912,13 +922,10 @@ class Navigator:
             # the sight line through the gap's centre and half a metre into the room, with no
             # mapped obstacle before the gap (what lies beyond it is what closed the room)
             end = door_xy + 0.5 * inward
-            length = float(np.hypot(*(end - spot)))
-            steps = np.linspace(0.0, 1.0, max(2, int(length / 0.05)))
-            line = spot[None, :] + steps[:, None] * (end - spot)
-            lr, lc, lin = occupancy.cells_of(line)
+            lr, lc, lin, along = occupancy.cells_along(spot, end)
             if not lin.all() or walls[lr, lc].any():
                 continue
-            before = steps * length < length - 0.5 - 0.1
+            before = along < along[-1] - 0.5 - 0.1
             if occupancy.obstacles[lr[before], lc[before]].any():
                 continue
             path = self.plan(here, spot)

@@ -348,11 +348,8 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
                 continue
             # the sight line: no plan wall, and no mapped obstacle on its first part (the
             # candidate is an obstacle itself, up to a body length from its head)
-            length = float(np.hypot(*(target - spot)))
-            steps = np.linspace(0.0, 1.0, max(2, int(length / 0.05)))
-            line = spot[None, :] + steps[:, None] * (target - spot)[None, :]
-            lr, lc, lin = occupancy.cells_of(line)
-            along = steps * length
+            lr, lc, lin, along = occupancy.cells_along(spot, target)
+            length = float(along[-1])
             if not lin.all() or walls[lr[along < length - 0.1], lc[along < length - 0.1]].any():
                 misses["wall"] += 1
                 continue
