@@ -525,6 +525,56 @@ def test_stranded_twice_in_one_place_blocks_it_even_when_relearning_freed_the_ro
     assert robot.turned_to == [1.2]
 
 
+class _Wedged(_StrandedThen):
+    """A stand-in robot wedged at (1.0, 2.0): every walk stalls there (``no progress``) until
+    it has been freed ``frees_out`` times (None: never), then its walks arrive. Records its
+    frees."""
+
+    def __init__(self, frees_out: int | None = None):
+        super().__init__("backed off", times=0)
+        self.frees_out, self.freed = frees_out, []
+
+    def follow_path(self, path, stop_within_m, max_time_s, abort=None):
+        from firebot.mission.robot import WalkResult
+
+        self.sim_time += 20.0
+        if self.frees_out is None or len(self.freed) < self.frees_out:
+            return WalkResult(False, "no progress", 20.0, stuck_at=(1.0 + 0.01 * len(self.freed), 2.0))
+        self._pose = Pose2D(*path[-1], 0.0)
+        return WalkResult(True)
+
+    def free_itself(self, cause: str):
+        self.freed.append(cause)
+
+
+def test_walks_stalling_twice_on_one_spot_free_the_robot_and_a_robot_that_stays_wedged_is_trapped():
+    """Two walks in a row that stall on one spot set the re-learning monitor to free the robot
+    (the stuck monitor, which turning resets, never fired: dense seed 1 stood 2,400 s so). Freed
+    and then arriving, the goal is reached. Freed ``trapped_after`` times and still stalling
+    there, the robot is trapped: that goal and every later one fail at once with the reason,
+    and the room of a first viewpoint is reported unsearched with it."""
+    from firebot.mission.events import EventLog
+    from firebot.mission.navigation import Viewpoint
+
+    robot = _Wedged(frees_out=1)
+    navigator = Navigator(robot, _two_room_plan(), NavigationConfig(max_replans=6))
+    assert navigator.go_to(Viewpoint(4.5, 2.0, 0.0, "east", (0.0,), 0.35)).reached
+    assert robot.freed == ["no progress twice at one spot"] and navigator.trapped is None
+
+    robot, events = _Wedged(), EventLog(None)
+    config = NavigationConfig(max_replans=20)
+    navigator = Navigator(robot, _two_room_plan(), config, events=events)
+    result = navigator.go_to(Viewpoint(4.5, 2.0, 0.0, "east", (0.0,), 0.35))
+    assert not result.reached and result.reason.startswith("the robot is trapped at (1.0")
+    assert len(robot.freed) == config.trapped_after and navigator.trapped == result.reason
+    assert robot.sim_time == pytest.approx(20.0 * 2 * (config.trapped_after + 1))
+    assert [e["kind"] for e in events.events].count("trapped") == 1
+    walked = robot.sim_time
+    later = navigator.go_to(Viewpoint(4.5, 3.0, 0.0, "east", (0.0,), 0.35))
+    assert not later.reached and later.reason == result.reason and robot.sim_time == walked
+    assert {u["room"]: u["reason"] for u in navigator.unsearched()}.get("east") == result.reason
+
+
 def test_a_room_closed_by_a_fire_inside_its_door_is_looked_into_through_the_doorway():
     """A 600 °C fire 0.6 m inside the east room, beside its doorway: the 1 m keep-out closes the
     doorway, so the room cannot be entered. From the west room the robot can still look in

@@ -28,6 +28,7 @@ EVENT_KINDS = (
     "unsearched",
     "stranded",
     "recovered",
+    "trapped",
     "viewpoint",
     "relook",
     "merge",

@@ -104,6 +104,11 @@ class NavigationConfig:
     freed the robot: the path follower walks the tripod again, which sticks there again (seed 7
     with the packaged faces: stranded eight times in one 0.41 m gap between a wall and a table,
     each time freed by re-learning and led back into it), m."""
+    trapped_after: int = 3
+    """Freed this many times in a row at one spot (``stuck_repeat_m``) after walks that stalled
+    there, and still there: the robot is trapped, and every later goal fails at once with that
+    reason (dense seed 1: wedged between a sofa and two walls, 2,400 s of sim time re-planning),
+    so the rooms left are reported unsearched and the report comes out."""
     coverage_target: float = 0.8
     """A room whose floor is seen less than this after its viewpoints gets a follow-up one (at
     0.6, a survivor sitting against the wall beside the doorway, behind the first viewpoint's
@@ -462,6 +467,10 @@ class Navigator:
         self.replans = 0
         self.stranded_at: list[np.ndarray] = []
         """Where the robot got stranded so far (estimated x, y), m."""
+        self.freed_at: list[np.ndarray] = []
+        """Where the robot was freed after stalled walks, since it last got away (x, y), m."""
+        self.trapped: str | None = None
+        """Why the robot can go nowhere any more (``trapped_after``), or None."""
         self.last_plan_retraced = False
         """The last plan went back along the walked way through heat or obstacles mapped since."""
         self.escape_cells = np.zeros(self.occupancy.shape, bool)
@@ -799,8 +808,11 @@ class Navigator:
             goal, yaw = spot
             self._emit("replan", room=viewpoint.room, reason="coverage follow-up", coverage=coverage,
                        spot=[round(float(goal[0]), 3), round(float(goal[1]), 3)], yaw=round(yaw, 4))  # fmt: skip
+        if self.trapped:
+            return self._fail(viewpoint, self.trapped)
         reason = "too many re-plans"
         started = robot.sim_time
+        stalled_at = None
         for attempt in range(c.max_replans + 1):
             if robot.sim_time - started > c.max_go_to_s:
                 reason = f"not reached in {c.max_go_to_s:g} s of walking (re-planned {attempt}x)"
@@ -832,6 +844,10 @@ class Navigator:
                 self.stranded_at.append(spot)
             stuck = walk.reason == "no progress" or (
                 walk.reason == "stranded" and (walk.recovered_by != "re-learned" or again))
+            stalled_again = (walk.reason == "no progress" and walk.stuck_at is not None
+                             and stalled_at is not None
+                             and np.hypot(*(np.asarray(walk.stuck_at) - stalled_at)) < c.stuck_repeat_m)  # fmt: skip
+            stalled_at = np.asarray(walk.stuck_at, float) if walk.reason == "no progress" and walk.stuck_at else None
             if stuck and walk.stuck_at is not None:
                 # an obstacle the depth camera missed (low, dark or thin): block it and go round
                 # (its own name: ``yaw`` is the heading to face at the goal)
@@ -841,6 +857,22 @@ class Navigator:
             self.replans += 1
             self._emit("replan", room=viewpoint.room, reason=walk.reason, attempt=attempt + 1,
                        pose=robot.pose().as_dict())  # fmt: skip
+            if stalled_again:
+                # two walks in a row stalled on one spot: wedged where it cannot turn, and each
+                # re-plan turns it into the same corner (dense seed 1: 2400 s in a pocket between
+                # a sofa and two walls, never stranded by the stuck monitor, which turning resets)
+                spot = np.asarray(walk.stuck_at, float)
+                if self.freed_at and np.hypot(*(spot - self.freed_at[0])) >= c.stuck_repeat_m:
+                    self.freed_at = []  # it got away from there since
+                self.freed_at.append(spot)
+                if len(self.freed_at) > c.trapped_after:
+                    self.trapped = (f"the robot is trapped at ({spot[0]:.2f}, {spot[1]:.2f}): freed "
+                                    f"{c.trapped_after} times there, it stalls there again")
+                    self._emit("trapped", pose=robot.pose().as_dict(), reason=self.trapped)
+                    return self._fail(viewpoint, self.trapped)
+                robot.free_itself(cause="no progress twice at one spot")
+                self.stranded_at.append(spot)
+                stalled_at = None
         else:
             return self._fail(viewpoint, reason)
         if reason.startswith("not reached in"):

@@ -166,6 +166,7 @@ def evaluate(state) -> dict:
         "sim_time_s": round(float(getattr(robot, "sim_time", 0.0) or 0.0), 3),
         "wall_time_s": round(time.perf_counter() - state.wall_start, 2),
         "stranded_events": sum(1 for e in events if e["kind"] == "stranded"),
+        "trapped": next((e["reason"] for e in events if e["kind"] == "trapped"), None),
         "viewpoints_planned": state.viewpoints_planned,
         "viewpoints_reached": sum(1 for v in state.viewpoints_visited if v["reached"]),
         "views": state.views,
@@ -374,7 +375,7 @@ def _timeline(events: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     kinds = [k for k in ("viewpoint", "capture", "detection", "confirm", "reject", "fire",
-                         "replan", "stranded", "pose") if any(e["kind"] == k for e in events)]  # fmt: skip
+                         "replan", "stranded", "trapped", "pose") if any(e["kind"] == k for e in events)]  # fmt: skip
     fig, ax = plt.subplots(figsize=(9, 0.4 + 0.35 * max(1, len(kinds))))
     for row, kind in enumerate(kinds):
         times = [e["sim_time_s"] for e in events if e["kind"] == kind]
@@ -463,6 +464,8 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
         f"{r['pose_error_m']['max']} m{' (oracle pose)' if r['oracle_pose'] else ''}, "
         f"stranded {r['stranded_events']}×, floor coverage {_coverage_text(r['floor_coverage'])}.</p>",
     ]  # fmt: skip
+    if r.get("trapped"):
+        parts.append(f"<p><b>Trapped:</b> {e(r['trapped'])}. Every room after it is unsearched.</p>")
     if "map" in files:
         parts.append(f"<h2>Floor map</h2><p><img src='{files['map']}' alt='floor map'></p>")
     rows = []

@@ -667,11 +667,18 @@ class Robot:
 
     def _stranded(self, monitor: StuckMonitor, t0: float, path: np.ndarray | None = None) -> WalkResult:
         """The stuck monitor fired: re-learn online (budgeted); if that fails, back off."""
+        return self._strand(t0, windowed_speed_m_s=monitor.windowed_speed(self.config.stuck.window_s))
+
+    def free_itself(self, cause: str) -> WalkResult:
+        """Stranded by another sign than the stuck monitor's (``cause``, for the log): re-learn
+        online (budgeted); if that fails, back off. Emits ``stranded`` and ``recovered``."""
+        return self._strand(self.sim_time, cause=cause)
+
+    def _strand(self, t0: float, **why) -> WalkResult:
         stuck = self.pose()
         self.stranded_count += 1
         config = self.config
-        self._emit("stranded", pose=stuck.as_dict(), truth=self.true_pose().as_dict(),
-                   windowed_speed_m_s=monitor.windowed_speed(config.stuck.window_s),
+        self._emit("stranded", pose=stuck.as_dict(), truth=self.true_pose().as_dict(), **why,
                    action="re-learn online" if config.relearn_when_stranded else "back off")  # fmt: skip
         self.estimator.stranded = True  # the feet slip now: let the depth scene check the legs
         try:
