@@ -351,10 +351,29 @@ def test_relook_stand_point_free_other_direction_clear_line(floor):
         lr, lc, _ = occupancy.cells_of(line)
         assert not occupancy.walls[lr, lc].any()
         assert 0.0 <= vp.tilt <= 0.6 and vp.pans == (0.0,)
-    # every candidate spot tried already: none left, and why
+    # every spot near it tried already: a spot of the far ring, with a clear sight line, away
+    # from where it was seen; every far spot tried too: none left, and why
     ring = [head + r * np.array([math.cos(a), math.sin(a)])
             for a in np.linspace(0, 2 * math.pi, 72) for r in (0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)]  # fmt: skip
     vp, misses = relook_viewpoint(track, occupancy, config, room.name, tried=ring)
+    assert vp is not None and misses["tried"] > 0
+    spot = np.array([vp.x, vp.y])
+    near_m, far_m = config.relook_far_m
+    assert near_m - 0.01 <= np.hypot(*(spot - head)) <= far_m + 0.01
+    assert np.hypot(*(spot - first)) >= 0.5 and np.hypot(*(np.asarray(ring) - spot).T).min() >= 0.5
+    row, col, _ = occupancy.cells_of(spot)
+    assert not blocked[row[0], col[0]]
+    line = spot + np.linspace(0, 0.9, 60)[:, None] * (head - spot)
+    lr, lc, _ = occupancy.cells_of(line)
+    assert not occupancy.walls[lr, lc].any()
+    # a candidate ranged without depth (dense smoke) is looked at only from near, where depth works
+    coarse = SurvivorTracker()
+    coarse.add([_obs(head, 0, camera=tuple(first), placement="floor_contact")])
+    assert not coarse.tracks[0].has_depth
+    assert relook_viewpoint(coarse.tracks[0], occupancy, config, room.name, tried=ring)[0] is None
+    far = ring + [head + r * np.array([math.cos(a), math.sin(a)])
+                  for a in np.linspace(0, 2 * math.pi, 144) for r in np.arange(2.2, 4.6, 0.2)]  # fmt: skip
+    vp, misses = relook_viewpoint(track, occupancy, config, room.name, tried=far)
     assert vp is None and misses["tried"] > 0
     # a spot the robot cannot plan a path to is not chosen (its tries are not spent on it)
     asked = []

@@ -220,6 +220,15 @@ class PerceptionConfig:
     body in view with the head tilted level; depth noise ~1 cm)."""
     relook_distance_no_depth_m: float = 1.0
     """...or this far when the candidate had no depth (dense smoke: depth reaches ~1.1 m), m."""
+    relook_far_m: tuple[float, float] = (2.0, 4.5)
+    """When no spot at ``relook_distance_m`` will do, a candidate placed by depth is looked at
+    again from a reachable spot this far (min, max) with a clear sight line, away from where it
+    was seen: a second direction is what confirms it. Seeds 166 and 171 (not tuned on): a
+    lying survivor seen once from 4 m, past a fire's keep-out or beside furniture, and no free
+    spot 1.1-1.8 m from her, m."""
+    relook_far_clear_m: float = 1.0
+    """From afar, the sight line may cross mapped obstacles only this near the candidate (its
+    own body, the bed or sofa it lies on), m."""
     relook_aim_height_m: float = 0.35
     """The head tilts to look at this height above the floor at the candidate, m."""
     hint_relook_budget: int = 3
@@ -270,6 +279,9 @@ class PerceptionConfig:
             raise ValueError("need 0 < partial_min_extent_m <= person_min_extent_m")
         if self.relook_budget < 0 or self.relook_per_track < 0 or self.hint_relook_budget < 0:
             raise ValueError("relook_budget, relook_per_track and hint_relook_budget must be >= 0")
+        if not 0 < self.relook_far_m[0] < self.relook_far_m[1] or self.relook_far_clear_m < 0:
+            raise ValueError(f"relook_far_m must be (min, max) with 0 < min < max and "
+                             f"relook_far_clear_m >= 0, got {self.relook_far_m}, {self.relook_far_clear_m}")
         if self.relook_distance_m <= 0 or self.relook_distance_no_depth_m <= 0:
             raise ValueError("relook distances must be > 0")
 

@@ -316,7 +316,9 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
     and no mapped obstacle on the sight line (except next to the candidate: it is an obstacle
     itself). Returns (a ``Viewpoint`` facing the candidate, head tilted at its expected height,
     or None; how many spots failed each check). Uses only what the robot has mapped and the floor plan.
-    ``reachable(spot)``: whether the robot can plan a path there on its map (None: not checked)."""
+    ``reachable(spot)``: whether the robot can plan a path there on its map (None: not checked).
+    When no spot at that distance will do, a candidate placed by depth is tried from the
+    ``relook_far_distances_m`` ring, away from where it was seen."""
     from firebot.mission.navigation import Viewpoint
 
     target = np.asarray(track.position[:2], float)
@@ -332,6 +334,15 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
     solid = occupancy.walls | occupancy.obstacles
     misses = {"tried": 0, "outside": 0, "blocked": 0, "wall": 0, "obstacle": 0, "unreachable": 0}
     tried = np.asarray(tried, float).reshape(-1, 2)
+    aim_higher = hint or getattr(track, "only_cut_off", False)  # a sitting head is at 0.8 m
+    height = config.relook_aim_height_m + (0.3 if aim_higher else 0.0)
+
+    def facing(spot) -> Viewpoint:
+        yaw = math.atan2(target[1] - spot[1], target[0] - spot[0])
+        radius = float(np.hypot(*(target - spot)))
+        tilt = float(np.clip(math.atan2(tilt_camera_height_m - height, radius), 0.0, 0.6))
+        return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), tilt)
+
     for angle in RELOOK_ANGLES_DEG:
         for scale in (1.0, 1.3, 0.8):
             a = bearing + math.radians(angle)
@@ -360,13 +371,65 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
             if reachable is not None and not reachable(spot):
                 misses["unreachable"] += 1
                 continue
-            yaw = math.atan2(target[1] - spot[1], target[0] - spot[0])
-            # a body cut off at the view's edge: aim higher (a sitting head is at 0.8 m)
-            aim_higher = hint or getattr(track, "only_cut_off", False)
-            height = config.relook_aim_height_m + (0.3 if aim_higher else 0.0)
-            tilt = float(np.clip(math.atan2(tilt_camera_height_m - height, scale * distance), 0.0, 0.6))
-            return Viewpoint(float(spot[0]), float(spot[1]), yaw, room, (0.0,), tilt), misses
+            return facing(spot), misses
+    if track.has_depth and not hint:
+        seen_from = np.asarray([xy for xy in seen_from if np.all(np.isfinite(xy))], float).reshape(-1, 2)
+        spot = _far_stand_point(occupancy, config, target, bearing, np.vstack([tried, seen_from]),
+                                reachable, misses)  # fmt: skip
+        if spot is not None:
+            return facing(spot), misses
     return None, misses
+
+
+FAR_STAND_CHECKED = 12
+"""Far stand-points (best first) whose path the robot plans before it gives up."""
+
+
+def _far_stand_point(occupancy, config: PerceptionConfig, target, bearing: float, taken,
+                     reachable, misses: dict):  # fmt: skip
+    """The best free cell ``relook_far_m`` from ``target``, 0.5 m or more from every spot in
+    ``taken`` (where it was seen from, stand-points tried), with no plan wall on the sight line
+    and no mapped obstacle on it short of the last ``relook_far_clear_m``, that the robot can
+    reach: nearest first, a wider angle to the first look's ``bearing`` first among equals.
+    None when there is none; ``misses`` counts the far cells that failed, by check."""
+    near_m, far_m = config.relook_far_m
+    xs, ys = occupancy.cell_centres()
+    stride = max(1, int(round(0.2 / (xs[1] - xs[0]))))
+    gx, gy = np.meshgrid(xs[::stride], ys[::stride])
+    spots = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    radius = np.hypot(*(spots - target).T)
+    spots, radius = spots[(radius >= near_m) & (radius <= far_m)], radius[(radius >= near_m) & (radius <= far_m)]
+    if len(taken):
+        away = np.hypot(*(spots[:, None, :] - taken[None, :, :]).transpose(2, 0, 1)).min(axis=1) >= 0.5
+        misses["tried"] += int((~away).sum())
+        spots, radius = spots[away], radius[away]
+    grids = occupancy.grids()
+    row, col, inside = occupancy.cells_of(spots)
+    free = inside & ~grids["blocked"][row, col]
+    misses["blocked"] += int((~free).sum())
+    spots, radius = spots[free], radius[free]
+    if not len(spots):
+        return None
+    # every sight line at once: samples every half cell from the spot to the target
+    steps = np.linspace(0.0, 1.0, int(far_m / (0.5 * (xs[1] - xs[0]))))
+    line = spots[:, None, :] + steps[None, :, None] * (target - spots)[:, None, :]
+    lr, lc, lin = occupancy.cells_of(line.reshape(-1, 2))
+    lr, lc, lin = lr.reshape(line.shape[:2]), lc.reshape(line.shape[:2]), lin.reshape(line.shape[:2])
+    along = steps[None, :] * radius[:, None]
+    wall_hit = (occupancy.walls[lr, lc] & lin & (along < radius[:, None] - 0.1)).any(axis=1) | ~lin.all(axis=1)
+    solid = occupancy.walls | occupancy.obstacles
+    obstacle_hit = (solid[lr, lc] & lin & (along < radius[:, None] - config.relook_far_clear_m)).any(axis=1)
+    misses["wall"] += int(wall_hit.sum())
+    misses["obstacle"] += int((obstacle_hit & ~wall_hit).sum())
+    clear = ~wall_hit & ~obstacle_hit
+    spots, radius = spots[clear], radius[clear]
+    turn = np.abs(np.remainder(np.arctan2(*(spots - target).T[::-1]) - bearing + np.pi, 2 * np.pi) - np.pi)
+    order = np.argsort(radius - np.minimum(turn, math.radians(60.0)), kind="stable")
+    for k in order[:FAR_STAND_CHECKED]:
+        if reachable is None or reachable(spots[k]):
+            return spots[k]
+        misses["unreachable"] += 1
+    return None
 
 
 def _reachable_from(nav, robot):
