@@ -167,6 +167,16 @@ def test_small_warm_shape_far_from_people_gets_one_look_of_its_own():
     fire = _obs((6.0, 1.0), 0, cue="hot", verdict="fire", kind="fire")
     heated.add([fire, _obs((4.5, 1.0), 0, verdict="reject", kind="small_warm")])
     assert heated.hint_candidates() == []
+    # a person 0.8 m away through a wall of the plan lies in the next room: the shape is no part
+    # of her, and gets its look
+    plan = {"extent": (0.0, 0.0, 4.0, 4.0),
+            "rooms": [{"name": "west", "rect": (0.0, 0.0, 2.4, 4.0)},
+                      {"name": "east", "rect": (2.4, 0.0, 4.0, 4.0)}],
+            "walls": [{"center": (2.4, 2.0), "half": (0.06, 2.0), "yaw": 0.0}], "doorways": []}  # fmt: skip
+    walled = SurvivorTracker()
+    walled.set_walls(plan)
+    walled.add([_obs((2.0, 1.0), 0), _obs((2.8, 1.0), 0, verdict="reject", kind="small_warm")])
+    assert [t.kind for t in walled.hint_candidates()] == ["small_warm"]
 
 
 def test_a_hand_does_not_join_a_wide_region_it_only_touches():
@@ -596,4 +606,21 @@ def test_a_second_look_with_no_stand_point_spends_none_of_the_budget():
     assert relooks_spent(rows, hint=False) == 2
     assert relooks_spent(rows, hint=True) == 1
     assert relooks_spent([], hint=False) == 0
+
+
+def test_a_region_cut_off_by_the_top_of_the_view_gets_a_look_up():
+    """A person region or a small warm shape (a sitting body's lap) touching the top of the view
+    asks for a look tilted up; a cut-off hot or cool shape does not, nor a region clear of the
+    top, nor a view already tilted up."""
+    from firebot.mission.run import look_up_reason
+
+    up = PerceptionConfig().look_up_tilt_rad
+    person = _obs((2.0, 1.0), 0, cut_top=True)
+    lap = _obs((2.0, 1.0), 0, verdict="reject", kind="small_warm", cut_top=True)
+    assert look_up_reason([person], 0.35, up) == "a person region touches the top of the view"
+    assert look_up_reason([lap], 0.35, up) == "a small warm shape touches the top of the view"
+    assert look_up_reason([lap, person], 0.35, up).startswith("a person region")
+    assert look_up_reason([_obs((2.0, 1.0), 0, verdict="reject", kind="radiator", cut_top=True)], 0.35, up) is None
+    assert look_up_reason([_obs((2.0, 1.0), 0, cut_top=False)], 0.35, up) is None
+    assert look_up_reason([lap], up, up) is None
 

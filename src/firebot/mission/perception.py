@@ -1696,7 +1696,7 @@ class SurvivorTracker:
         """Small skin-temperature shapes worth a look from near, oldest first: ``small_warm``
         rejects never looked at again, farther than ``hint_clear_m`` from every person track
         and than ``appliance_rim_m`` from every hot reject (a radiator's rim), outside every
-        fire's ``fire_heated_radius_m``."""
+        fire's ``fire_heated_radius_m``; what lies behind a wall of the plan is not near."""
         cfg = self.config
         people = [t.position[:2] for t in self.tracks if t.verdict == "person"]
         hot = [t.position[:2] for t in self.rejects()
@@ -1704,7 +1704,10 @@ class SurvivorTracker:
         fires = [t.position[:2] for t in self.fires()]
 
         def far(xy, places, limit) -> bool:
-            return all(float(np.hypot(*(xy - p))) > limit for p in places)
+            # a person (or heat) behind a wall of the plan is another room's: the shape is not
+            # its part (seed 179, a building not tuned on: a sitting survivor's lap, cut off at
+            # the top of the view, 0.9 m from a body lying in the next room, never looked at)
+            return all(float(np.hypot(*(xy - p))) > limit or self.across_wall(xy, p) for p in places)
 
         out = []
         for t in self.rejects():

@@ -241,12 +241,26 @@ def _look(state: MissionState, perception: Perception, index: int, pan: float, t
         state.gif.append(_gif_frame(view))
     state.views += 1
     look_up = config.perception.look_up_tilt_rad
-    if tilt > look_up + 0.05 and any(o.verdict == "person" and o.cut_top for o in view.observations):
+    why = look_up_reason(view.observations, tilt, look_up)
+    if why:
         state.events.emit("look_up", robot.sim_time, viewpoint=index, pan=round(pan, 4),
-                          tilt=round(look_up, 4),
-                          reason="a person region touches the top of the view")  # fmt: skip
+                          tilt=round(look_up, 4), reason=why)  # fmt: skip
         _look(state, perception, index, pan, look_up, gif_every)
     return view
+
+
+def look_up_reason(observations, tilt: float, look_up_tilt: float) -> str | None:
+    """Why the head should look again at ``look_up_tilt`` after a look at ``tilt`` (None: no
+    need): a person region, or a small warm shape, touches the top of the view. The small shape
+    may be a sitting body's lap (seed 179, a building not tuned on: a survivor against a wall
+    1.5 m off, 0.28 m of her in view). Not again once the head looks that high."""
+    if tilt <= look_up_tilt + 0.05:
+        return None
+    cut = [o for o in observations if o.cut_top and (o.verdict == "person" or o.kind == "small_warm")]
+    if not cut:
+        return None
+    what = "a person region" if any(o.verdict == "person" for o in cut) else "a small warm shape"
+    return f"{what} touches the top of the view"
 
 
 def _look_back(state: MissionState, perception: Perception, index: int, vp, gif_every: int):
