@@ -321,6 +321,17 @@ class OccupancyMap:
         row, col, inside = self.cells_of(start[None, :] + steps[:, None] * (end - start)[None, :])
         return row, col, inside, steps * length
 
+    def sight_lines(self, starts_xy, end_xy, samples: int):
+        """:meth:`cells_along` for many lines at once, each from one of ``starts_xy`` (N, 2) to
+        ``end_xy`` in ``samples`` samples: rows, cols, inside and distances from the start, each
+        (N, samples)."""
+        starts, end = np.asarray(starts_xy, float).reshape(-1, 2), np.asarray(end_xy, float)
+        steps = np.linspace(0.0, 1.0, samples)
+        line = starts[:, None, :] + steps[None, :, None] * (end - starts)[:, None, :]
+        row, col, inside = self.cells_of(line.reshape(-1, 2))
+        along = steps[None, :] * np.hypot(*(end - starts).T)[:, None]
+        return row.reshape(line.shape[:2]), col.reshape(line.shape[:2]), inside.reshape(line.shape[:2]), along
+
     def _onto_near_face(self, xy: np.ndarray, camera_xy: np.ndarray) -> np.ndarray:
         """(N, 2) ``xy`` with each point that falls inside a wall of the plan moved back along its
         ray to where the ray enters the wall: the camera sees a wall's near face, and a hot
@@ -844,10 +855,11 @@ class Navigator:
                 self.stranded_at.append(spot)
             stuck = walk.reason == "no progress" or (
                 walk.reason == "stranded" and (walk.recovered_by != "re-learned" or again))
-            stalled_again = (walk.reason == "no progress" and walk.stuck_at is not None
-                             and stalled_at is not None
-                             and np.hypot(*(np.asarray(walk.stuck_at) - stalled_at)) < c.stuck_repeat_m)  # fmt: skip
-            stalled_at = np.asarray(walk.stuck_at, float) if walk.reason == "no progress" and walk.stuck_at else None
+            stall = (np.asarray(walk.stuck_at, float)
+                     if walk.reason == "no progress" and walk.stuck_at is not None else None)  # fmt: skip
+            stalled_again = (stall is not None and stalled_at is not None
+                             and np.hypot(*(stall - stalled_at)) < c.stuck_repeat_m)  # fmt: skip
+            stalled_at = stall
             if stuck and walk.stuck_at is not None:
                 # an obstacle the depth camera missed (low, dark or thin): block it and go round
                 # (its own name: ``yaw`` is the heading to face at the goal)
@@ -861,17 +873,16 @@ class Navigator:
                 # two walks in a row stalled on one spot: wedged where it cannot turn, and each
                 # re-plan turns it into the same corner (dense seed 1: 2400 s in a pocket between
                 # a sofa and two walls, never stranded by the stuck monitor, which turning resets)
-                spot = np.asarray(walk.stuck_at, float)
-                if self.freed_at and np.hypot(*(spot - self.freed_at[0])) >= c.stuck_repeat_m:
+                if self.freed_at and np.hypot(*(stall - self.freed_at[0])) >= c.stuck_repeat_m:
                     self.freed_at = []  # it got away from there since
-                self.freed_at.append(spot)
+                self.freed_at.append(stall)
                 if len(self.freed_at) > c.trapped_after:
-                    self.trapped = (f"the robot is trapped at ({spot[0]:.2f}, {spot[1]:.2f}): freed "
+                    self.trapped = (f"the robot is trapped at ({stall[0]:.2f}, {stall[1]:.2f}): freed "
                                     f"{c.trapped_after} times there, it stalls there again")
                     self._emit("trapped", pose=robot.pose().as_dict(), reason=self.trapped)
                     return self._fail(viewpoint, self.trapped)
                 robot.free_itself(cause="no progress twice at one spot")
-                self.stranded_at.append(spot)
+                self.stranded_at.append(stall)
                 stalled_at = None
         else:
             return self._fail(viewpoint, reason)

@@ -331,8 +331,8 @@ def relook_viewpoint(track, occupancy, config: PerceptionConfig, room: str,
     itself). Returns (a ``Viewpoint`` facing the candidate, head tilted at its expected height,
     or None; how many spots failed each check). Uses only what the robot has mapped and the floor plan.
     ``reachable(spot)``: whether the robot can plan a path there on its map (None: not checked).
-    When no spot at that distance will do, a candidate placed by depth is tried from the
-    ``relook_far_distances_m`` ring, away from where it was seen."""
+    When no spot at that distance will do, a candidate placed by depth is tried from
+    ``relook_far_m`` away (:func:`_far_stand_point`), away from where it was seen."""
     from firebot.mission.navigation import Viewpoint
 
     target = np.asarray(track.position[:2], float)
@@ -412,7 +412,8 @@ def _far_stand_point(occupancy, config: PerceptionConfig, target, bearing: float
     gx, gy = np.meshgrid(xs[::stride], ys[::stride])
     spots = np.stack([gx.ravel(), gy.ravel()], axis=1)
     radius = np.hypot(*(spots - target).T)
-    spots, radius = spots[(radius >= near_m) & (radius <= far_m)], radius[(radius >= near_m) & (radius <= far_m)]
+    ring = (radius >= near_m) & (radius <= far_m)
+    spots, radius = spots[ring], radius[ring]
     if len(taken):
         away = np.hypot(*(spots[:, None, :] - taken[None, :, :]).transpose(2, 0, 1)).min(axis=1) >= 0.5
         misses["tried"] += int((~away).sum())
@@ -425,11 +426,7 @@ def _far_stand_point(occupancy, config: PerceptionConfig, target, bearing: float
     if not len(spots):
         return None
     # every sight line at once: samples every half cell from the spot to the target
-    steps = np.linspace(0.0, 1.0, int(far_m / (0.5 * (xs[1] - xs[0]))))
-    line = spots[:, None, :] + steps[None, :, None] * (target - spots)[:, None, :]
-    lr, lc, lin = occupancy.cells_of(line.reshape(-1, 2))
-    lr, lc, lin = lr.reshape(line.shape[:2]), lc.reshape(line.shape[:2]), lin.reshape(line.shape[:2])
-    along = steps[None, :] * radius[:, None]
+    lr, lc, lin, along = occupancy.sight_lines(spots, target, int(far_m / (0.5 * (xs[1] - xs[0]))))
     wall_hit = (occupancy.walls[lr, lc] & lin & (along < radius[:, None] - 0.1)).any(axis=1) | ~lin.all(axis=1)
     solid = occupancy.walls | occupancy.obstacles
     obstacle_hit = (solid[lr, lc] & lin & (along < radius[:, None] - config.relook_far_clear_m)).any(axis=1)
