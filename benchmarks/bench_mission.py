@@ -6,6 +6,11 @@ captured frames:
 
 * visible-only / thermal-only: the CNN on one camera; a survivor is a face seen from 2 directions;
 * fused: the CNN on the Kalman-fused frame, a face confirmed by its registered skin temperature;
+  scored on the frames the full mission captured, so it also sees from the second looks that the
+  thermal cue asked for;
+* fused, own mission: a mission of its own with ``MissionConfig(thermal_cue=False)`` (the paper's
+  method alone: faces on the fused frame at skin temperature, second looks at faces only): what
+  a robot without the cue reports, the fair row against fused + cue;
 * fused + cue: the mission's own tracker (faces + the thermal skin-region cue, second looks);
 * paired: ``firebot.detection.paired`` (each camera searched, boxes merged) with the same
   skin-temperature check as fused, faces only: to compare with the fused face cue.
@@ -14,7 +19,8 @@ Writes ``benchmarks/results/bench_mission.csv`` and ``.md``. Default seeds 0-9; 
 and ``--smoke light`` to reduce. ``--workers 2`` runs two missions at once (spawned processes).
 ``--from-sweep light=DIR`` scores the ``seed_<S>/results.json`` of a
 ``firebot mission sweep --variants`` instead of running that smoke level again (the acceptance
-sweep is then the table's column).
+sweep is then the table's column); ``--fused-from-sweep light=DIR`` likewise scores a
+``firebot mission sweep --no-thermal-cue`` for the own-mission row.
 
     python benchmarks/bench_mission.py --seeds 0-9 --workers 2
 """
@@ -30,8 +36,10 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-VARIANTS = ("visible", "thermal", "fused", "fused_cue", "paired")
-LABELS = {"visible": "visible-only", "thermal": "thermal-only", "fused": "fused",
+VARIANTS = ("visible", "thermal", "fused", "fused_mission", "fused_cue", "paired")
+LABELS = {"visible": "visible-only", "thermal": "thermal-only",
+          "fused": "fused (on the full mission's frames)",
+          "fused_mission": "fused (a mission of its own, no thermal cue)",
           "fused_cue": "fused + thermal cue",
           "paired": "(paired late fusion, faces only)"}  # fmt: skip
 RADIUS = 0.6
@@ -74,12 +82,24 @@ def score_variants(results: dict) -> dict:
     return out
 
 
-def _run_one(seed: int, smoke: str, out: str) -> dict:
-    """One variants mission (module level: a spawned worker pickles it)."""
+def score_found(results: dict) -> dict:
+    """Hits and false reports of a mission's own survivor list."""
+    from firebot.mission.report import match_survivors
+
+    truth = [{"name": t["name"], "head": t["head"], "torso": t["torso"]}
+             for t in results["survivor_positions_true"]]  # fmt: skip
+    rows = match_survivors([np.asarray(p) for p in results["survivor_positions_found"]], truth)
+    hits = sum(r["hit"] for r in rows)
+    return {"true": len(truth), "hits": hits, "false": len(rows) - hits}
+
+
+def _run_one(seed: int, smoke: str, out: str, thermal_cue: bool = True) -> dict:
+    """One mission: with variants, or without the thermal cue (module level: spawn pickles it)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from firebot.mission.run import MissionConfig, run_mission
 
-    config = MissionConfig(seed=seed, smoke=smoke, variants=True, progress=False)
+    config = MissionConfig(seed=seed, smoke=smoke, variants=thermal_cue, progress=False,
+                           thermal_cue=thermal_cue)  # fmt: skip
     return run_mission(config, out, overwrite=True)
 
 
@@ -97,13 +117,22 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--from-sweep", action="append", default=[], metavar="SMOKE=DIR",
                         help="score a `firebot mission sweep --variants` folder for SMOKE")
+    parser.add_argument("--fused-from-sweep", action="append", default=[], metavar="SMOKE=DIR",
+                        help="score a `firebot mission sweep --no-thermal-cue` folder for SMOKE")
     parser.add_argument("--out", default=str(Path(__file__).with_name("results")))
     args = parser.parse_args(argv)
     seeds, smokes = parse_seeds(args.seeds), [s.strip() for s in args.smoke.split(",")]
     swept = dict(item.split("=", 1) for item in args.from_sweep)
+    swept_fused = dict(item.split("=", 1) for item in args.fused_from_sweep)
     totals = {(v, s): {"true": 0, "hits": 0, "false": 0} for v in VARIANTS for s in smokes}
 
     def add(smoke, seed, results):
+        if results.get("thermal_cue") is False:
+            score = score_found(results)
+            for key in score:
+                totals[("fused_mission", smoke)][key] += score[key]
+            print(f"{smoke} seed {seed}: fused mission {score}", flush=True)
+            return
         if "variant_observations" not in results:
             raise ValueError(f"{smoke} seed {seed}: results hold no variant_observations "
                              "(run the sweep with --variants)")  # fmt: skip
@@ -122,6 +151,14 @@ def main(argv=None) -> int:
                     add(smoke, seed, json.loads(path.read_text()))
                 else:
                     jobs.append((seed, smoke, str(Path(tmp) / f"{smoke}_{seed}")))
+                if smoke in swept_fused:
+                    path = Path(swept_fused[smoke]) / f"seed_{seed}" / "results.json"
+                    results = json.loads(path.read_text())
+                    if results.get("thermal_cue") is not False:
+                        raise ValueError(f"{path} is not a --no-thermal-cue mission")
+                    add(smoke, seed, results)
+                else:
+                    jobs.append((seed, smoke, str(Path(tmp) / f"{smoke}_{seed}_nocue"), False))
         context = multiprocessing.get_context("spawn")
         with concurrent.futures.ProcessPoolExecutor(max(1, args.workers), mp_context=context) as pool:
             futures = {pool.submit(_run_one, *job): job for job in jobs}

@@ -141,6 +141,26 @@ def test_fire_reported_with_peak_temperature(scene, detector):
     assert min(np.linalg.norm(o.position[:2] - np.asarray(fire.center[:2])) for o in fires) < 1.0
 
 
+def test_without_the_thermal_cue_people_are_faces_only_and_fires_are_still_seen(scene, detector):
+    """``thermal_cue=False`` (the paper's method alone, the benchmark's fused mission): the same
+    view of a survivor keeps its CNN faces but holds no thermal observation, and a fire is still
+    reported with its peak temperature."""
+    building = scene[0]
+    survivor = building.layout.survivors[0]
+    xy, yaw = next(iter(_clear_views(building, survivor.torso[:2], survivor.room)))
+    with_cue = _look(scene, Perception(detector), xy, yaw, 0.35, seed=3)
+    without = _look(scene, Perception(detector, thermal_cue=False), xy, yaw, 0.35, seed=3)
+    assert any(o.cue == "thermal" and o.verdict == "person" for o in with_cue.observations)
+    assert not any(o.cue != "face" and o.verdict != "fire" for o in without.observations)
+    faces = [o.box for o in with_cue.observations if o.cue == "face"]
+    assert [o.box for o in without.observations if o.cue == "face"] == faces
+    fire = building.layout.fires[0]
+    spot = next(iter(_clear_views(building, fire.center[:2], fire.room, distances=(2.0, 2.5))))
+    fires = [o for o in _look(scene, Perception(detector, thermal_cue=False), *spot, 0.2,
+                              seed=7).observations if o.verdict == "fire"]  # fmt: skip
+    assert fires and max(o.peak_c for o in fires) > 100
+
+
 def test_face_at_room_temperature_is_a_poster():
     """Known answer: a face box over a 22 °C patch is rejected as a poster, over 34 °C it is a
     person, over 38 °C an animal."""

@@ -52,12 +52,12 @@ def _faces(path: str | None):
 
 def _mission(seed: int, smoke: str, out, faces_dir, oracle_pose: bool, overwrite: bool,
              max_viewpoints: int | None = None, progress: bool = True,
-             variants: bool = False) -> dict:  # fmt: skip
+             variants: bool = False, thermal_cue: bool = True) -> dict:  # fmt: skip
     from firebot.mission.run import MissionConfig, run_mission
 
     config = MissionConfig(seed=seed, smoke=smoke, oracle_pose=oracle_pose,
                            max_viewpoints=max_viewpoints, progress=progress,
-                           variants=variants)  # fmt: skip
+                           variants=variants, thermal_cue=thermal_cue)  # fmt: skip
     return run_mission(config, out, faces=_faces(faces_dir), overwrite=overwrite)
 
 
@@ -81,7 +81,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     check_out_dir(out, args.overwrite)  # refuse an earlier run before any work
     try:
         results = _mission(args.seed, args.smoke, out, args.faces, args.oracle_pose, True,
-                           args.max_viewpoints)  # fmt: skip
+                           args.max_viewpoints, thermal_cue=not args.no_thermal_cue)  # fmt: skip
     except KeyboardInterrupt:
         print(f"interrupted: partial report in {out / 'report.html'}", file=sys.stderr)
         return 130
@@ -93,14 +93,15 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
 
 def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool,
-               oracle_pose: bool = False, variants: bool = False) -> dict:  # fmt: skip
+               oracle_pose: bool = False, variants: bool = False,
+               thermal_cue: bool = True) -> dict:  # fmt: skip
     """One seed of a sweep, in a worker process (module level so spawn can pickle it)."""
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         return _mission(seed, smoke, Path(out) / f"seed_{seed}", faces_dir, oracle_pose, overwrite,
-                        progress=False, variants=variants)  # fmt: skip
+                        progress=False, variants=variants, thermal_cue=thermal_cue)  # fmt: skip
     except Exception as error:  # noqa: BLE001 -- one bad seed must not lose the others
         return {"seed": seed, "smoke": smoke, "complete": False, "error": f"{type(error).__name__}: {error}"}
 
@@ -140,7 +141,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
         futures = {pool.submit(_sweep_one, s, args.sweep_smoke, str(out), args.sweep_faces,
                                args.sweep_overwrite, args.sweep_oracle_pose,
-                               args.sweep_variants): s for s in seeds}  # fmt: skip
+                               args.sweep_variants,
+                               not args.sweep_no_thermal_cue): s for s in seeds}  # fmt: skip
         for future in concurrent.futures.as_completed(futures):
             results = future.result()
             rows.append(summary_row(results))
@@ -183,6 +185,9 @@ def register(subparsers) -> None:
                         "faces_rgbt subjects)")  # fmt: skip
     p.add_argument("--oracle-pose", action="store_true", help="use the true pose (comparison)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
+    p.add_argument("--no-thermal-cue", action="store_true",
+                   help="seek people as CNN faces on the fused frames only (the paper's method "
+                        "alone; the benchmark's fused mission)")  # fmt: skip
     p.add_argument("--max-viewpoints", type=int, default=None, help=argparse.SUPPRESS)
     p.set_defaults(func=_cmd_mission)
     sub = p.add_subparsers(dest="mission_command", metavar="COMMAND")
@@ -198,6 +203,8 @@ def register(subparsers) -> None:
     s.add_argument("--variants", dest="sweep_variants", action="store_true",
                    help="also run the CNN on each camera alone (scored by benchmarks/bench_mission.py "
                         "--from-sweep)")  # fmt: skip
+    s.add_argument("--no-thermal-cue", dest="sweep_no_thermal_cue", action="store_true",
+                   help="faces on the fused frames only (see mission)")  # fmt: skip
     add_out(s, "output folder: one seed_<S>/ per seed, summary.csv, summary.html")
     s.set_defaults(func=_cmd_mission)
 

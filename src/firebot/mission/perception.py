@@ -1008,9 +1008,15 @@ class Perception:
     paired late-fusion pipeline (``firebot.detection.paired``) on the registered pair (for
     ``benchmarks/bench_mission.py``; four times the detection cost). The mission's own decisions
     never read them.
+
+    ``thermal_cue=False`` is the paper's method alone: people are found only as CNN faces on the
+    fused frame, checked against their registered skin temperature. The thermal image is still
+    read for fires (the robot must keep away from them and report them), but a skin-temperature
+    region is never evidence of a person and never asks for a second look.
     """
 
-    def __init__(self, detector=None, config: PerceptionConfig | None = None, variants: bool = False):
+    def __init__(self, detector=None, config: PerceptionConfig | None = None, variants: bool = False,
+                 thermal_cue: bool = True):  # fmt: skip
         if detector is None:
             from firebot.detection.detector import Detector
 
@@ -1018,6 +1024,7 @@ class Perception:
         self.detector = detector
         self.config = config or PerceptionConfig()
         self.variants = variants
+        self.thermal_cue = thermal_cue
         self._paired = None  # the late-fusion detector, built on first use (variants only)
 
     def look(
@@ -1092,9 +1099,10 @@ class Perception:
         )
         timing["detection"] = time.perf_counter() - start
         start = time.perf_counter()
-        observations += thermal_regions(
-            thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg
-        )
+        regions = thermal_regions(thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg)
+        if not self.thermal_cue:
+            regions = [ob for ob in regions if ob.verdict == "fire"]
+        observations += regions
         timing["fusion"] += time.perf_counter() - start
         camera_xy = (float(pose.position[0]), float(pose.position[1]))
         for ob in observations:

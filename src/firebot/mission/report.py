@@ -137,6 +137,7 @@ def evaluate(state) -> dict:
     events = state.events.events if state.events is not None else []
     results = {
         "seed": config.seed, "smoke": config.smoke, "oracle_pose": config.oracle_pose,
+        "thermal_cue": config.thermal_cue,
         "complete": bool(state.complete), "error": state.error,
         "survivors_true": len(truth), "survivors_found": len(survivors),
         "survivor_positions_true": [{"name": t["name"], "head": np.round(t["head"], 3).tolist(),
@@ -464,6 +465,9 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
         f"{r['pose_error_m']['max']} m{' (oracle pose)' if r['oracle_pose'] else ''}, "
         f"stranded {r['stranded_events']}×, floor coverage {_coverage_text(r['floor_coverage'])}.</p>",
     ]  # fmt: skip
+    if r.get("thermal_cue") is False:
+        parts.append("<p><b>The thermal cue was off:</b> people were sought as CNN faces on the "
+                     "fused frames only (the paper's method alone).</p>")
     if r.get("trapped"):
         parts.append(f"<p><b>Trapped:</b> {e(r['trapped'])}. Every room after it is unsearched.</p>")
     if "map" in files:

@@ -44,6 +44,10 @@ class MissionConfig:
     """Stop after this many viewpoints (None: all the navigator plans); for quick runs and tests."""
     variants: bool = False
     """Also run the CNN on the visible and thermal images alone (the benchmark's variant rows)."""
+    thermal_cue: bool = True
+    """Find people by the thermal skin-region cue as well as by CNN faces. False: the paper's
+    method alone, faces on the fused frame at skin temperature (``Perception``'s docstring); the
+    benchmark's "fused" mission."""
     gif_frames: int = 48
     """At most this many views in ``view.gif``."""
     progress: bool = True
@@ -179,7 +183,8 @@ def _loop(state: MissionState, detector) -> None:
     from tqdm import tqdm
 
     config, robot, nav = state.config, state.robot, state.navigator
-    perception = Perception(detector, config.perception, variants=config.variants)
+    perception = Perception(detector, config.perception, variants=config.variants,
+                            thermal_cue=config.thermal_cue)  # fmt: skip
     state.tracker = SurvivorTracker(config.perception)
     state.tracker.set_walls(getattr(nav, "floor_plan", None))
     viewpoints = list(nav.viewpoints())
