@@ -154,7 +154,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     rows.sort(key=lambda r: r[0])
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
     links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
-    write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke)",
+    cue = ", thermal cue off" if args.sweep_no_thermal_cue else ""
+    write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke{cue})",
                  [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>")])  # fmt: skip
     exact = sum(1 for r in rows if r[3] is not None and r[3] == r[4] and r[5] == r[3])
     failed = sum(1 for r in rows if r[3] is None)
