@@ -180,8 +180,33 @@ def main(argv=None) -> int:
     md += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     text = f"seeds {args.seeds}\n\n" + "\n".join(md) + "\n"
     atomic_write_text(out / "bench_mission.md", text)
+    plot_table(totals, smokes, out / "bench_mission.png")
     print(text)
     return 0
+
+
+def plot_table(totals: dict, smokes: list[str], path: Path) -> None:
+    """Hits − false reports per variant (bars) and smoke level (groups): the acceptance's measure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(11, 4))
+    width = 0.8 / len(VARIANTS)
+    for k, v in enumerate(VARIANTS):
+        values = [totals[(v, s)]["hits"] - totals[(v, s)]["false"] for s in smokes]
+        ax.bar(np.arange(len(smokes)) + (k - (len(VARIANTS) - 1) / 2) * width, values, width,
+               label=LABELS[v])  # fmt: skip
+    true = max(totals[(VARIANTS[0], s)]["true"] for s in smokes)
+    ax.axhline(true, color="grey", lw=0.8, ls="--")
+    ax.set_xticks(np.arange(len(smokes)), [f"{s} smoke" for s in smokes])
+    ax.set_ylabel(f"survivors found − false reports (of {true})")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
