@@ -16,7 +16,7 @@ REQUIRED = ("survivors_true", "survivors_found", "survivor_positions_true",
             "survivor_positions_found", "position_errors_m", "false_reports", "fires_found",
             "rooms_searched", "rooms_unsearched", "floor_coverage", "pose_error_m",
             "path_length_m", "sim_time_s", "wall_time_s", "stranded_events", "detector_cue",
-            "complete", "seed", "smoke", "timing_s")  # fmt: skip
+            "complete", "seed", "smoke", "timing_s", "rooms_partly_searched")  # fmt: skip
 
 
 def test_match_survivors_known_answer():
@@ -28,6 +28,23 @@ def test_match_survivors_known_answer():
     assert rows[1] == {"hit": True, "true": "a", "matched_to": "head", "error_m": 0.0}
     assert rows[0]["hit"] is False and rows[0]["true"] == "a"  # a duplicate
     assert rows[2]["hit"] is False
+
+
+def test_a_searched_room_with_a_viewpoint_not_reached_is_reported_as_searched_in_part():
+    """Each searched room with a missed viewpoint once, with the first reason, the count and the
+    floor seen; rooms whose viewpoints were all reached, and unsearched ones, are not listed."""
+    from firebot.mission.report import partly_searched
+
+    visited = [{"room": "south_1", "reached": True, "reason": None},
+               {"room": "south_1", "reached": False, "reason": "the way is within 1 m of heat"},
+               {"room": "south_1", "reached": False, "reason": "blocked"},
+               {"room": "north_0", "reached": True, "reason": None},
+               {"room": "north_2", "reached": False, "reason": "fire"}]  # fmt: skip
+    coverage = {"mean": 0.5, "rooms": {"south_1": 0.3257, "north_0": 0.8}, "unsearched_rooms": {}}
+    assert partly_searched(visited, ["north_0", "south_1"], coverage) == [
+        {"room": "south_1", "reason": "the way is within 1 m of heat", "viewpoints_missed": 2,
+         "floor_coverage": 0.3257}]  # fmt: skip
+    assert partly_searched(visited, ["north_0"], None) == []
 
 
 def test_results_files_and_events(mission_run):

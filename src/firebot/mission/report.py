@@ -135,6 +135,7 @@ def evaluate(state) -> dict:
             if room not in searched and room not in unsearched_names:
                 unsearched.append({"room": room, "reason": "mission stopped before it"})
     events = state.events.events if state.events is not None else []
+    coverage = floor_coverage(nav, unsearched_names)
     results = {
         "seed": config.seed, "smoke": config.smoke, "oracle_pose": config.oracle_pose,
         "thermal_cue": config.thermal_cue,
@@ -156,7 +157,8 @@ def evaluate(state) -> dict:
                        for t in (tracker.rejects() if tracker is not None else [])],  # fmt: skip
         "rooms_searched": searched,
         "rooms_unsearched": unsearched,
-        "floor_coverage": floor_coverage(nav, unsearched_names),
+        "floor_coverage": coverage,
+        "rooms_partly_searched": partly_searched(state.viewpoints_visited, searched, coverage),
         "relooks": list(state.relooks),
         "rejected_after_confirmation": [
             {"track": t.id, "position": np.round(t.position, 3).tolist(), "reason": why}
@@ -215,6 +217,23 @@ def _unsearched(nav, state) -> list[dict]:
 def _looked_in(row: dict) -> str:
     where = row.get("looked_in_from")
     return "" if where is None else f"; looked in through its doorway from ({where[0]:.2f}, {where[1]:.2f}) m"
+
+
+def partly_searched(viewpoints_visited: list[dict], searched: list[str], coverage: dict | None) -> list[dict]:
+    """Searched rooms with a planned viewpoint the robot did not reach: each room once, with the
+    first such viewpoint's reason, how many it missed and the share of its floor the depth
+    camera saw. A room entered at its door but cut in two by a fire is searched only in part
+    (seed 200, a building not tuned on: a third of the room seen, a survivor in the rest), and
+    the firefighters must be told so rather than read "searched"."""
+    rooms = (coverage or {}).get("rooms", {})
+    out = []
+    for room in searched:
+        missed = [v for v in viewpoints_visited if v["room"] == room and not v["reached"]]
+        if missed:
+            out.append({"room": room, "reason": str(missed[0].get("reason") or "not reached"),
+                        "viewpoints_missed": len(missed),
+                        "floor_coverage": rooms.get(room)})  # fmt: skip
+    return out
 
 
 def floor_coverage(nav, unsearched: set[str] = frozenset()) -> dict | None:
@@ -515,6 +534,12 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
                  + f". Floor seen by the depth camera: {_coverage_text(r['floor_coverage'])}.</p>"
                  + _table(["unsearched room", "reason"],
                           [[u["room"], u["reason"] + _looked_in(u)] for u in r["rooms_unsearched"]]))  # fmt: skip
+    partly = r.get("rooms_partly_searched", [])
+    if partly:
+        parts.append("<p>Searched only in part (a planned viewpoint was not reached):</p>" + _table(
+            ["room", "why a viewpoint was not reached", "viewpoints missed", "floor seen"],
+            [[u["room"], u["reason"], u["viewpoints_missed"],
+              "–" if u["floor_coverage"] is None else f"{u['floor_coverage']:.0%}"] for u in partly]))  # fmt: skip
     if "timeline" in files:
         parts.append(f"<h2>Timeline</h2><p><img src='{files['timeline']}' alt='timeline'></p>")
     parts.append("<h2>Timing (wall s)</h2>" + _table(list(r["timing_s"]), [list(r["timing_s"].values())]))
