@@ -32,13 +32,15 @@ def test_match_survivors_known_answer():
 
 def test_a_searched_room_with_a_viewpoint_not_reached_is_reported_as_searched_in_part():
     """Each searched room with a missed viewpoint once, with the first reason, the count and the
-    floor seen; rooms whose viewpoints were all reached, and unsearched ones, are not listed."""
+    floor seen; rooms whose viewpoints were all reached or skipped as not needed (the floor
+    already seen), and unsearched ones, are not listed."""
     from firebot.mission.report import partly_searched
 
     visited = [{"room": "south_1", "reached": True, "reason": None},
                {"room": "south_1", "reached": False, "reason": "the way is within 1 m of heat"},
                {"room": "south_1", "reached": False, "reason": "blocked"},
                {"room": "north_0", "reached": True, "reason": None},
+               {"room": "north_0", "reached": False, "reason": "not needed: floor coverage 0.93 >= 0.8"},
                {"room": "north_2", "reached": False, "reason": "fire"}]  # fmt: skip
     coverage = {"mean": 0.5, "rooms": {"south_1": 0.3257, "north_0": 0.8}, "unsearched_rooms": {}}
     assert partly_searched(visited, ["north_0", "south_1"], coverage) == [

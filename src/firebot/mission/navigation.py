@@ -169,6 +169,11 @@ class Viewpoint:
     reaching it does not make the room searched, and failing it does not change the room's status."""
 
 
+NOT_NEEDED = "not needed"
+"""How the reason of a follow-up viewpoint the navigator skips begins (the room is already seen,
+or its first viewpoint failed): skipped, not missed."""
+
+
 @dataclass(frozen=True)
 class GoResult:
     reached: bool
@@ -810,9 +815,9 @@ class Navigator:
         if viewpoint.follow_up:
             coverage = self.floor_coverage().get(viewpoint.room, 0.0)
             if self.room_status.get(viewpoint.room) != "searched":
-                return GoResult(False, "not needed: the room's first viewpoint was not reached")
+                return GoResult(False, f"{NOT_NEEDED}: the room's first viewpoint was not reached")
             if coverage >= c.coverage_target:
-                return GoResult(False, f"not needed: floor coverage {coverage:.2f} >= {c.coverage_target:g}")
+                return GoResult(False, f"{NOT_NEEDED}: floor coverage {coverage:.2f} >= {c.coverage_target:g}")
             spot = self.follow_up_spot(viewpoint.room)
             if spot is None:
                 return GoResult(False, "no free spot left that sees the room's unseen floor")
