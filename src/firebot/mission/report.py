@@ -221,8 +221,8 @@ def _looked_in(row: dict) -> str:
 
 def partly_searched(viewpoints_visited: list[dict], searched: list[str], coverage: dict | None) -> list[dict]:
     """Searched rooms with a planned viewpoint the robot did not reach (not one it skipped as not
-    needed, ``navigation.NOT_NEEDED``): each room once, with the first such viewpoint's reason, how many it missed and the share of its floor the depth
-    camera saw. A room entered at its door but cut in two by a fire is searched only in part
+    needed, ``navigation.NOT_NEEDED``): each room once, with the first such viewpoint's reason,
+    how many it missed and the share of its floor the depth camera saw. A room entered at its door but cut in two by a fire is searched only in part
     (seed 200, a building not tuned on: a third of the room seen, a survivor in the rest), and
     the firefighters must be told so rather than read "searched"."""
     from firebot.mission.navigation import NOT_NEEDED
