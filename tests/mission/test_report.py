@@ -16,7 +16,7 @@ REQUIRED = ("survivors_true", "survivors_found", "survivor_positions_true",
             "survivor_positions_found", "position_errors_m", "false_reports", "fires_found",
             "rooms_searched", "rooms_unsearched", "floor_coverage", "pose_error_m",
             "path_length_m", "sim_time_s", "wall_time_s", "stranded_events", "detector_cue",
-            "complete", "seed", "smoke", "timing_s", "rooms_partly_searched")  # fmt: skip
+            "complete", "seed", "smoke", "timing_s", "rooms_partly_searched", "missed_survivors")  # fmt: skip
 
 
 def test_match_survivors_known_answer():
@@ -47,6 +47,40 @@ def test_a_searched_room_with_a_viewpoint_not_reached_is_reported_as_searched_in
         {"room": "south_1", "reason": "the way is within 1 m of heat", "viewpoints_missed": 2,
          "floor_coverage": 0.3257}]  # fmt: skip
     assert partly_searched(visited, ["north_0"], None) == []
+
+
+def test_each_missed_survivor_says_where_she_was_and_what_the_robot_kept_near_her():
+    """A survivor no report matched: her room's status with the reason (unsearched before
+    searched in part), the nearest true fire, the nearest track with its verdict and reason; a
+    found one is not listed; the sweep's misses.csv row carries the same."""
+    from types import SimpleNamespace
+
+    from firebot.mission.cli import MISS_COLUMNS, miss_rows
+    from firebot.mission.report import missed_survivors
+
+    truth = [{"name": "a", "pose": "lying_back", "room": "south_1", "head": [0, 0, 0.3], "torso": [0.2, 0, 0.3]},
+             {"name": "b", "pose": "face_down", "room": "north_0", "head": [5, 5, 0.1], "torso": [5.2, 5, 0.1]},
+             {"name": "c", "pose": "sitting_wall", "room": "north_1", "head": [9, 9, 0.8], "torso": [9, 9, 0.6]}]  # fmt: skip
+    ob = SimpleNamespace(reason="warm floor: heated by a fire")
+    tracks = [SimpleNamespace(id=3, verdict="reject", kind="warm_floor", position=np.array([0.7, 0.0, 0.0]),
+                              observations=[ob]),
+              SimpleNamespace(id=4, verdict="fire", kind="fire", position=np.array([1.5, 0.0, 0.2]),
+                              observations=[SimpleNamespace(reason="fire")])]  # fmt: skip
+    missed = missed_survivors(truth, {"c"}, tracks, [(1.5, 0.0)],
+                              [{"room": "north_0", "reason": "heat on the way"}],
+                              [{"room": "south_1", "reason": "blocked", "viewpoints_missed": 1,
+                                "floor_coverage": 0.3}])  # fmt: skip
+    assert [m["name"] for m in missed] == ["a", "b"]
+    a, b = missed
+    assert (a["room_status"], a["room_reason"]) == ("searched in part", "blocked")
+    assert a["nearest_fire_m"] == pytest.approx(1.3)
+    assert a["nearest_track"] == {"track": 3, "verdict": "reject", "kind": "warm_floor",
+                                  "reason": "warm floor: heated by a fire", "distance_m": 0.5}  # fmt: skip
+    assert (b["room_status"], b["room_reason"]) == ("unsearched", "heat on the way")
+    rows = miss_rows({"seed": 7, "missed_survivors": missed})
+    assert len(rows) == 2 and all(len(r) == len(MISS_COLUMNS) for r in rows)
+    assert rows[0][:5] == [7, "a", "lying_back", "south_1", "searched in part"]
+    assert miss_rows({"seed": 1, "complete": False, "error": "boom"}) == []
 
 
 def test_results_files_and_events(mission_run):

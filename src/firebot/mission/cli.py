@@ -106,6 +106,23 @@ def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool,
         return {"seed": seed, "smoke": smoke, "complete": False, "error": f"{type(error).__name__}: {error}"}
 
 
+MISS_COLUMNS = ("seed", "survivor", "pose", "room", "room_status", "room_reason", "nearest_fire_m",
+                "nearest_track_verdict", "nearest_track_kind", "nearest_track_distance_m",
+                "nearest_track_reason")  # fmt: skip
+"""``misses.csv``: one row per true survivor a sweep's missions did not find (``missed_survivors``)."""
+
+
+def miss_rows(results: dict) -> list[list]:
+    """``MISS_COLUMNS`` rows of one mission's ``missed_survivors`` (none for a failed mission)."""
+    out = []
+    for m in results.get("missed_survivors", []):
+        track = m.get("nearest_track") or {}
+        out.append([results.get("seed"), m["name"], m["pose"], m["room"], m["room_status"],
+                    m["room_reason"] or "", m["nearest_fire_m"], track.get("verdict", ""),
+                    track.get("kind", ""), track.get("distance_m"), track.get("reason", "")])  # fmt: skip
+    return out
+
+
 def summary_row(results: dict) -> list:
     matches = results.get("survivor_matches", [])
     errors = [m["error_m"] for m in matches if m.get("hit")]
@@ -137,7 +154,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if (out / f"seed_{seed}").exists():
             check_out_dir(out / f"seed_{seed}", args.sweep_overwrite)
     context = multiprocessing.get_context("spawn")
-    rows = []
+    rows, misses = [], []
     with concurrent.futures.ProcessPoolExecutor(max_workers=args.workers, mp_context=context) as pool:
         futures = {pool.submit(_sweep_one, s, args.sweep_smoke, str(out), args.sweep_faces,
                                args.sweep_overwrite, args.sweep_oracle_pose,
@@ -146,6 +163,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for future in concurrent.futures.as_completed(futures):
             results = future.result()
             rows.append(summary_row(results))
+            misses += miss_rows(results)
             if results.get("error") and results.get("survivors_true") is None:
                 print(f"seed {futures[future]}: failed: {results['error']}", file=sys.stderr)
             else:
@@ -153,10 +171,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                       f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
     rows.sort(key=lambda r: r[0])
     write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
+    misses.sort(key=lambda r: (r[0], r[1]))
+    write_csv(out / "misses.csv", MISS_COLUMNS, misses)
     links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
     cue = ", thermal cue off" if args.sweep_no_thermal_cue else ""
     write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke{cue})",
-                 [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>")])  # fmt: skip
+                 [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>"),
+                  ("missed survivors (misses.csv)", html_table(MISS_COLUMNS, misses))])  # fmt: skip
     exact = sum(1 for r in rows if r[3] is not None and r[3] == r[4] and r[5] == r[3])
     failed = sum(1 for r in rows if r[3] is None)
     print(f"exact count in {exact} of {len(rows)}"

@@ -136,6 +136,7 @@ def evaluate(state) -> dict:
                 unsearched.append({"room": room, "reason": "mission stopped before it"})
     events = state.events.events if state.events is not None else []
     coverage = floor_coverage(nav, unsearched_names)
+    partly = partly_searched(state.viewpoints_visited, searched, coverage)
     results = {
         "seed": config.seed, "smoke": config.smoke, "oracle_pose": config.oracle_pose,
         "thermal_cue": config.thermal_cue,
@@ -158,7 +159,10 @@ def evaluate(state) -> dict:
         "rooms_searched": searched,
         "rooms_unsearched": unsearched,
         "floor_coverage": coverage,
-        "rooms_partly_searched": partly_searched(state.viewpoints_visited, searched, coverage),
+        "rooms_partly_searched": partly,
+        "missed_survivors": missed_survivors(
+            truth, matched, tracker.tracks if tracker is not None else [],
+            [f.center[:2] for f in (layout.fires if layout is not None else [])], unsearched, partly),
         "relooks": list(state.relooks),
         "rejected_after_confirmation": [
             {"track": t.id, "position": np.round(t.position, 3).tolist(), "reason": why}
@@ -217,6 +221,41 @@ def _unsearched(nav, state) -> list[dict]:
 def _looked_in(row: dict) -> str:
     where = row.get("looked_in_from")
     return "" if where is None else f"; looked in through its doorway from ({where[0]:.2f}, {where[1]:.2f}) m"
+
+
+def missed_survivors(truth: list[dict], matched: set[str], tracks, fires_xy, rooms_unsearched: list[dict],
+                     partly: list[dict]) -> list[dict]:  # fmt: skip
+    """Each true survivor no report matched, with what a researcher asks first: her room's
+    status (``searched``, ``searched in part`` or ``unsearched``, with the reason), the
+    distance to the nearest true fire (the main loss on buildings not tuned on lies beside
+    fires), and the nearest track the robot kept: its verdict, kind, the first reason and its
+    distance to her head or torso. Ground truth, for evaluation only."""
+    unsearched = {u["room"]: u["reason"] for u in rooms_unsearched}
+    part = {u["room"]: u["reason"] for u in partly}
+    fires_xy = np.asarray(fires_xy, float).reshape(-1, 2)
+    out = []
+    for t in truth:
+        if t["name"] in matched:
+            continue
+        parts = np.asarray([t["head"][:2], t["torso"][:2]], float)
+        if t["room"] in unsearched:
+            status, why = "unsearched", unsearched[t["room"]]
+        elif t["room"] in part:
+            status, why = "searched in part", part[t["room"]]
+        else:
+            status, why = "searched", None
+        fire_m = (float(np.hypot(*(fires_xy[:, None, :] - parts[None]).transpose(2, 0, 1)).min())
+                  if len(fires_xy) else None)  # fmt: skip
+        nearest = None
+        for track in tracks:
+            d = float(np.hypot(*(parts - np.asarray(track.position[:2], float)).T).min())
+            if nearest is None or d < nearest["distance_m"]:
+                nearest = {"track": track.id, "verdict": track.verdict, "kind": track.kind,
+                           "reason": track.observations[0].reason, "distance_m": round(d, 3)}  # fmt: skip
+        out.append({"name": t["name"], "pose": t["pose"], "room": t["room"], "room_status": status,
+                    "room_reason": why, "nearest_fire_m": None if fire_m is None else round(fire_m, 3),
+                    "nearest_track": nearest})  # fmt: skip
+    return out
 
 
 def partly_searched(viewpoints_visited: list[dict], searched: list[str], coverage: dict | None) -> list[dict]:
@@ -543,6 +582,15 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
             ["room", "why a viewpoint was not reached", "viewpoints missed", "floor seen"],
             [[u["room"], u["reason"], u["viewpoints_missed"],
               "–" if u["floor_coverage"] is None else f"{u['floor_coverage']:.0%}"] for u in partly]))  # fmt: skip
+    missed = r.get("missed_survivors", [])
+    if missed:
+        parts.append("<h2>Missed survivors (from the ground truth)</h2>" + _table(
+            ["survivor", "pose", "room", "room status", "nearest fire (m)", "nearest track kept", "its reason"],
+            [[m["name"], m["pose"], m["room"], m["room_status"] + (f": {m['room_reason']}" if m["room_reason"] else ""),
+              "–" if m["nearest_fire_m"] is None else m["nearest_fire_m"],
+              "–" if not m["nearest_track"] else
+              f"{m['nearest_track']['verdict']} {m['nearest_track']['kind']} at {m['nearest_track']['distance_m']} m",
+              (m["nearest_track"] or {}).get("reason", "")] for m in missed]))  # fmt: skip
     if "timeline" in files:
         parts.append(f"<h2>Timeline</h2><p><img src='{files['timeline']}' alt='timeline'></p>")
     parts.append("<h2>Timing (wall s)</h2>" + _table(list(r["timing_s"]), [list(r["timing_s"].values())]))
