@@ -73,24 +73,21 @@ def score_variants(results: dict) -> dict:
     found["fused"] = [c for c, _ in _clusters(pts)]
     pts = [(np.asarray(o[2]), (v["viewpoint"], v["pan"])) for v in views for o in v.get("paired", [])]
     found["paired"] = [c for c, _ in _clusters(pts)]
-    found["fused_cue"] = [np.asarray(p) for p in results["survivor_positions_found"]]
     out = {}
     for name, positions in found.items():
         rows = match_survivors(positions, truth)
         hits = sum(r["hit"] for r in rows)
         out[name] = {"true": len(truth), "hits": hits, "false": len(rows) - hits}
+    out["fused_cue"] = score_found(results)
     return out
 
 
 def score_found(results: dict) -> dict:
-    """Hits and false reports of a mission's own survivor list."""
-    from firebot.mission.report import match_survivors
-
-    truth = [{"name": t["name"], "head": t["head"], "torso": t["torso"]}
-             for t in results["survivor_positions_true"]]  # fmt: skip
-    rows = match_survivors([np.asarray(p) for p in results["survivor_positions_found"]], truth)
-    hits = sum(r["hit"] for r in rows)
-    return {"true": len(truth), "hits": hits, "false": len(rows) - hits}
+    """Hits and false reports of a mission's own survivor list, as the mission matched them
+    (``results.json`` ``survivor_matches``)."""
+    hits = sum(m["hit"] for m in results["survivor_matches"])
+    return {"true": results["survivors_true"], "hits": hits,
+            "false": len(results["survivor_matches"]) - hits}  # fmt: skip
 
 
 def _run_one(seed: int, smoke: str, out: str, thermal_cue: bool = True) -> dict:

@@ -321,10 +321,9 @@ class OccupancyMap:
         (both ends included): rows, cols, inside (as :meth:`cells_of`) and each sample's
         distance from the start, m. What a sight line crosses."""
         start, end = np.asarray(start_xy, float), np.asarray(end_xy, float)
-        length = float(np.hypot(*(end - start)))
-        steps = np.linspace(0.0, 1.0, max(2, int(length / step_m)))
-        row, col, inside = self.cells_of(start[None, :] + steps[:, None] * (end - start)[None, :])
-        return row, col, inside, steps * length
+        samples = max(2, int(float(np.hypot(*(end - start))) / step_m))
+        row, col, inside, along = self.sight_lines(start, end, samples)
+        return row[0], col[0], inside[0], along[0]
 
     def sight_lines(self, starts_xy, end_xy, samples: int):
         """:meth:`cells_along` for many lines at once, each from one of ``starts_xy`` (N, 2) to

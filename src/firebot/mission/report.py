@@ -233,6 +233,7 @@ def missed_survivors(truth: list[dict], matched: set[str], tracks, fires_xy, roo
     unsearched = {u["room"]: u["reason"] for u in rooms_unsearched}
     part = {u["room"]: u["reason"] for u in partly}
     fires_xy = np.asarray(fires_xy, float).reshape(-1, 2)
+    track_xy = np.asarray([t.position[:2] for t in tracks], float).reshape(-1, 2)
     out = []
     for t in truth:
         if t["name"] in matched:
@@ -244,26 +245,33 @@ def missed_survivors(truth: list[dict], matched: set[str], tracks, fires_xy, roo
             status, why = "searched in part", part[t["room"]]
         else:
             status, why = "searched", None
-        fire_m = (float(np.hypot(*(fires_xy[:, None, :] - parts[None]).transpose(2, 0, 1)).min())
-                  if len(fires_xy) else None)  # fmt: skip
-        nearest = None
-        for track in tracks:
-            d = float(np.hypot(*(parts - np.asarray(track.position[:2], float)).T).min())
-            if nearest is None or d < nearest["distance_m"]:
-                nearest = {"track": track.id, "verdict": track.verdict, "kind": track.kind,
-                           "reason": track.observations[0].reason, "distance_m": round(d, 3)}  # fmt: skip
+        fire_m, _ = _nearest(parts, fires_xy)
+        track_m, k = _nearest(parts, track_xy)
+        nearest = None if k is None else {
+            "track": tracks[k].id, "verdict": tracks[k].verdict, "kind": tracks[k].kind,
+            "reason": tracks[k].observations[0].reason, "distance_m": track_m}  # fmt: skip
         out.append({"name": t["name"], "pose": t["pose"], "room": t["room"], "room_status": status,
-                    "room_reason": why, "nearest_fire_m": None if fire_m is None else round(fire_m, 3),
-                    "nearest_track": nearest})  # fmt: skip
+                    "room_reason": why, "nearest_fire_m": fire_m, "nearest_track": nearest})  # fmt: skip
     return out
+
+
+def _nearest(parts: np.ndarray, points: np.ndarray) -> tuple[float | None, int | None]:
+    """The distance (m, rounded to 1 mm) from the nearest of ``parts`` (P, 2) to the nearest of
+    ``points`` (N, 2), and that point's index; (None, None) without points."""
+    if not len(points):
+        return None, None
+    distance = np.hypot(*(points[:, None, :] - parts[None]).transpose(2, 0, 1)).min(axis=1)
+    k = int(np.argmin(distance))
+    return round(float(distance[k]), 3), k
 
 
 def partly_searched(viewpoints_visited: list[dict], searched: list[str], coverage: dict | None) -> list[dict]:
     """Searched rooms with a planned viewpoint the robot did not reach (not one it skipped as not
     needed, ``navigation.NOT_NEEDED``): each room once, with the first such viewpoint's reason,
-    how many it missed and the share of its floor the depth camera saw. A room entered at its door but cut in two by a fire is searched only in part
-    (seed 200, a building not tuned on: a third of the room seen, a survivor in the rest), and
-    the firefighters must be told so rather than read "searched"."""
+    how many it missed and the share of its floor the depth camera saw. A room entered at its
+    door but cut in two by a fire is searched only in part (seed 200, a building not tuned on: a
+    third of the room seen, a survivor in the rest), and the firefighters must be told so rather
+    than read "searched"."""
     from firebot.mission.navigation import NOT_NEEDED
 
     rooms = (coverage or {}).get("rooms", {})
