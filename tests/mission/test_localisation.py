@@ -163,6 +163,29 @@ def test_points_are_matched_only_to_walls_the_depth_could_have_reached():
     assert abs(match.pose[0] - near_wall[0]) < 0.04  # from 0.08 off
 
 
+def test_a_near_only_scan_corrects_the_position_and_keeps_the_gyros_heading():
+    """Dense smoke: the depth reaches 1.2 m and sees the east wall 0.74 m off, from a prior
+    8 cm and 0.05 rad wrong. The match pulls the position back, but the heading stays the
+    gyro's: one near surface (furniture as often as a wall) turned dense seed 3's estimate 4.9 m
+    off. A scan that sees the room still corrects the heading, and the old matcher
+    (``near_only_corrects_yaw``) turns on near-only scans too."""
+    near_wall = np.array([5.2, 2.0, 0.0])
+    prior = near_wall + np.array([-0.08, 0.0, 0.05])
+    prior_covariance = np.diag([0.05**2, 0.05**2, 0.03**2])
+    room = _wall_points_seen_from(near_wall, np.random.default_rng(2))
+    near = room[np.hypot(room[:, 0], room[:, 1]) < 1.2]
+    walls = wall_map(_room_plan())
+
+    held = match_scan(near, prior, prior_covariance, walls, horizon_m=1.2)
+    assert abs(held.pose[0] - near_wall[0]) < 0.05  # from 0.08 off
+    assert abs(held.pose[2] - prior[2]) < 1e-12 and held.covariance[2, 2] == prior_covariance[2, 2]
+
+    seen = match_scan(room, prior, prior_covariance, walls)
+    assert abs(seen.pose[2] - near_wall[2]) < 0.035  # from 0.05 off (measured 0.026)
+    turning = replace(LocalisationConfig(), near_only_corrects_yaw=True)
+    assert abs(match_scan(near, prior, prior_covariance, walls, turning, horizon_m=1.2).pose[2] - prior[2]) > 0.01
+
+
 def _stranded_under_the_table(slip_check_when_stranded: bool, slip_shortens_only: bool = True):
     """Seed 7's trap: the robot walks from under north_2's table towards the door, catches a leg
     on the table's leg, re-learns its gait for 25 s and backs off. (truth, estimate) after it."""
