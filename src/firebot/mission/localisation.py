@@ -407,8 +407,8 @@ def _point_log_likelihood(d: np.ndarray, config) -> np.ndarray:
 
 
 def _grid(centre: np.ndarray, half: np.ndarray, steps: int) -> np.ndarray:
-    """(steps³, 3) poses on a regular grid of ± ``half`` (3,) around ``centre`` (3,); an axis
-    whose ``half`` is 0 is held at its centre (one step)."""
+    """Poses (K, 3) on a regular grid of ± ``half`` (3,) around ``centre`` (3,), ``steps`` per
+    axis (K = steps³); an axis whose ``half`` is 0 is held at its centre (one step)."""
     axes = [c + np.linspace(-h, h, steps if h > 0 else 1) for c, h in zip(centre, half, strict=True)]
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
@@ -438,7 +438,8 @@ def match_scan(
 
     ``horizon_m``: how far the depth reached on this scan (m; None: unknown, the room's reach).
     A near-only scan (``near_horizon_m``) is matched only to the walls within its reach
-    (``horizon_slack_m``; None is returned when there are none) and counted per patch.
+    (``horizon_slack_m``; None is returned when there are none), counted per patch, and, unless
+    ``near_only_corrects_yaw``, searched at the prior's heading alone (the gyro's).
 
     Coarse grid around the prior, then a fine grid around the coarse maximum; posterior weights
     = prior density × scan likelihood on the fine grid; their mean and covariance are returned.
