@@ -186,6 +186,45 @@ def test_a_near_only_scan_corrects_the_position_and_keeps_the_gyros_heading():
     assert abs(match_scan(near, prior, prior_covariance, walls, turning, horizon_m=1.2).pose[2] - prior[2]) > 0.01
 
 
+def test_a_shelf_side_across_a_wall_does_not_turn_the_estimate():
+    """Light seed 244, reduced: the robot sees the room's walls and the side of a shelf that
+    stands out from the west wall, a face at right angles to it 0.1-0.4 m away. Scored by the
+    distance alone, that face pulls the heading round to lay it on the wall; its points' surface
+    runs across the wall's face, so with the normal check they count as clutter and the match
+    stays on the truth."""
+    truth = np.array([3.0, 1.0, 0.5 * np.pi])
+    rng = np.random.default_rng(4)
+    room = _wall_points_seen_from(truth, rng)
+    # the shelf's side: y = 2.6 from 0.1 m off the west wall's face (x = 0.06) out to x = 0.6
+    xs = np.linspace(0.16, 0.6, 80)
+    side_world = np.stack([xs, np.full_like(xs, 2.6) + rng.normal(0.0, 0.01, xs.size)], axis=1)
+    c, s = np.cos(truth[2]), np.sin(truth[2])
+    side = (side_world - truth[:2]) @ np.array([[c, -s], [s, c]])
+    points = np.vstack([room[::6], side])
+    walls = wall_map(_room_plan(), faces=True)
+    prior_covariance = np.diag([0.03**2, 0.03**2, 0.04**2])
+    checked = match_scan(points, truth, prior_covariance, walls, horizon_m=5.0)
+    unchecked = match_scan(points, truth, prior_covariance, walls,
+                           replace(LocalisationConfig(), normal_check=False), horizon_m=5.0)  # fmt: skip
+    assert abs(checked.pose[2] - truth[2]) < 0.01, checked.pose - truth  # measured 0.001
+    assert np.hypot(*(checked.pose[:2] - truth[:2])) < 0.02, checked.pose - truth
+    assert abs(unchecked.pose[2] - truth[2]) > 0.02, unchecked.pose - truth  # measured 0.027
+
+
+def test_surface_normals_follow_the_points_and_are_undefined_in_a_blob():
+    from firebot.mission.localisation import surface_normals
+
+    config = LocalisationConfig()
+    xs = np.linspace(0.0, 1.0, 50)
+    line = np.stack([xs, 0.5 * xs], axis=1)  # a surface along (2, 1)/√5
+    normals = surface_normals(line, config)
+    along = np.array([2.0, 1.0]) / np.sqrt(5.0)
+    assert np.all(np.abs(normals @ along) < 1e-3) and np.allclose(np.hypot(*normals.T), 1.0, atol=1e-5)
+    blob = np.random.default_rng(0).normal(0.0, 0.05, (50, 2))
+    assert np.all(surface_normals(blob, config) == 0.0)  # no direction: scored by distance alone
+    assert surface_normals(np.zeros((0, 2)), config).shape == (0, 2)
+
+
 def _stranded_under_the_table(slip_check_when_stranded: bool, slip_shortens_only: bool = True):
     """Seed 7's trap: the robot walks from under north_2's table towards the door, catches a leg
     on the table's leg, re-learns its gait for 25 s and backs off. (truth, estimate) after it."""

@@ -9,6 +9,9 @@ robot's level frame, those at wall height kept as 2-D points, and every pose on 
 the prediction is scored against the floor plan's walls with the likelihood-field model
 (Thrun, Burgard & Fox, *Probabilistic Robotics*, §6.4: each point's distance to the nearest wall,
 a Gaussian hit term plus a uniform term for furniture and clutter that are not on the plan).
+One refinement of that model: a point whose surface runs across the nearest wall's face (a
+shelf's side standing out from a wall) scores the uniform term alone (``normal_check``); a hit σ
+that grows with the range as the depth camera's noise does is an option (``depth_noise_per_m2``).
 Prior × likelihood over the grid is a histogram filter's measurement update; its mean and
 covariance replace the estimate. Where the walls leave a direction unconstrained (a long
 corridor seen end-on along its axis), the posterior stays wide along it and the prediction
@@ -21,6 +24,7 @@ without any world position.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -46,7 +50,33 @@ class LocalisationConfig:
     min_scan_points: int = 25
     """Fewer wall-height points than this: no correction."""
     hit_sigma_m: float = 0.06
-    """Std of a wall point's distance to the plan's wall (depth noise + wall-map cell + plaster)."""
+    """Std of a near wall point's distance to the plan's wall (wall-map cell, plaster, pose
+    within a scan), m."""
+    depth_noise_per_m2: float = 0.0
+    """Grow a point's hit σ with its range as the depth camera's error does, σ_z = k z² (the
+    D435 model of ``sim.cameras``: k = 0.00475 = 0.08 px / (337 px × 0.05 m)), added to
+    ``hit_sigma_m`` in quadrature (0.06 m at 1 m, 0.13 m at 5 m). Off (0) by default: replayed
+    over the scans of no-smoke and light seeds 0-9, it raised the pose error's mean (0.024 →
+    0.029 m, 0.025 → 0.029 m) and helped no maximum; the far walls' extra pull is not what
+    turns the estimate (see ``normal_check``)."""
+    normal_check: bool = True
+    """At each pose, score a point as clutter (the uniform term) where the surface it lies on
+    runs across the nearest wall rather than along it: the direction of the scan's points
+    within ``normal_radius_m`` against the direction to the wall's face (normal compatibility,
+    as ICP variants match). Furniture standing out from a wall shows a side face at right
+    angles to it, and a Gaussian on the distance alone pulls that face onto the wall: on light
+    seed 244 a shelf's side, 43 points 0.1-0.4 m from the west wall, scored best with the
+    heading 0.05 rad off the truth, and the estimate ran 0.59 m off (0.18 m with the check).
+    Replayed over the scans of no-smoke and light seeds 0-9: the error's mean 0.024 → 0.023 and
+    0.025 → 0.026 m, its largest 0.41 → 0.23 m (no smoke, seed 9) and 0.37 → 0.37 m."""
+    normal_radius_m: float = 0.2
+    """Neighbourhood of a point whose spread gives the surface's direction, m."""
+    normal_min_neighbours: int = 5
+    normal_max_flatness: float = 0.15
+    """A neighbourhood whose smaller spread (eigenvalue) exceeds this fraction of the larger has
+    no direction (a corner, or far points' depth noise): such a point is scored by distance alone."""
+    normal_max_angle_deg: float = 45.0
+    """A point's surface and the nearest wall's face differing by more than this are incompatible."""
     random_fraction: float = 0.3
     """Weight of the uniform term: points on furniture, people and clutter not on the plan."""
     max_distance_m: float = 0.5
@@ -171,6 +201,8 @@ class LocalisationConfig:
                 raise ValueError(f"LocalisationConfig.{name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.random_fraction < 1.0:
             raise ValueError(f"random_fraction must be in [0, 1), got {self.random_fraction}")
+        if not self.depth_noise_per_m2 >= 0:
+            raise ValueError(f"depth_noise_per_m2 must be >= 0, got {self.depth_noise_per_m2}")
         if not self.max_correction_sigma > 0:
             raise ValueError(f"max_correction_sigma must be > 0, got {self.max_correction_sigma}")
         if self.coarse_steps < 3 or self.fine_steps < 3:
@@ -185,6 +217,10 @@ def wrap_angle(angle):
 
 
 # ---------------------------------------------------------------------- the walls' map
+NO_FACE = 255
+"""The face-angle code of a cell with no wall face in its direction (and off the map)."""
+
+
 @dataclass(frozen=True)
 class WallMap:
     """Distance (m) from every cell to the nearest wall of the floor plan (a likelihood field)."""
@@ -198,6 +234,24 @@ class WallMap:
     too (:func:`wall_map` with ``faces=True``); None: ``distance`` is 0 inside a wall."""
     _fields: dict = field(default_factory=dict, compare=False, repr=False)
     """Per-cell functions of the distance, computed once (``point_log_likelihood``)."""
+
+    def face_angle_codes(self) -> np.ndarray:
+        """(rows · cols + 1,) uint8: the direction from each cell to the nearest wall face (from
+        inside a wall, to its nearest face) in whole degrees modulo 180, flattened;
+        ``NO_FACE`` where undefined and in the last, off-map entry. Computed once."""
+        codes = self._fields.get("face_angles")
+        if codes is None:
+            solid = self.distance == 0 if self.solid is None else self.solid
+            rows, cols = np.indices(solid.shape)
+            out_rc = ndimage.distance_transform_edt(~solid, return_distances=False, return_indices=True)
+            in_rc = ndimage.distance_transform_edt(solid, return_distances=False, return_indices=True)
+            target = np.where(solid[None], in_rc, out_rc)
+            dy, dx = target[0] - rows, target[1] - cols
+            degrees = np.rint(np.degrees(np.arctan2(dy, dx))).astype(np.int64) % 180
+            codes = np.where((dx == 0) & (dy == 0), NO_FACE, degrees).astype(np.uint8).ravel()
+            codes = np.append(codes, np.uint8(NO_FACE))
+            self._fields["face_angles"] = codes
+        return codes
 
     def lookup(self, xy: np.ndarray) -> np.ndarray:
         """Distance (...,) at world points (..., 2); points off the map get the map's maximum."""
@@ -213,22 +267,33 @@ class WallMap:
         rows, cols = self.distance.shape
         return row, col, (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
 
-    def point_log_likelihood(self, x: np.ndarray, y: np.ndarray, config) -> np.ndarray:
-        """The likelihood field's per-point log-likelihood at world points x, y (...,): the
-        scan model of :func:`_log_likelihoods`, evaluated once per cell rather than per point
-        and pose (the same float32 operations, so the same values)."""
-        key = (config.hit_sigma_m, config.random_fraction, config.max_distance_m)
+    def cell_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """(...,) int index of world points x, y (...,) into the flattened per-cell tables
+        (:meth:`log_likelihood_table`, :meth:`face_angle_codes`); off the map, the last entry."""
+        row, col, inside = self._cells(x, y)
+        rows, cols = self.distance.shape
+        return np.where(inside, row * cols + col, rows * cols)
+
+    def log_likelihood_table(self, config, sigma: float | None = None) -> np.ndarray:
+        """(rows · cols + 1,) float32: the scan model's per-point log-likelihood of each cell
+        (hit std ``sigma``; None: ``hit_sigma_m``), flattened, the off-map value (the largest
+        distance) last. Computed once per σ."""
+        sigma = config.hit_sigma_m if sigma is None else sigma
+        key = (sigma, config.random_fraction, config.max_distance_m)
         table = self._fields.get(key)
         if table is None:
-            # the off-map value (the largest distance) rides along as one extra entry
             d = np.append(self.distance.ravel(), np.float32(self.distance.max()))
-            table = _point_log_likelihood(np.minimum(d, config.max_distance_m), config)
+            table = _point_log_likelihood(np.minimum(d, config.max_distance_m), config, sigma)
             self._fields[key] = table
-        flat = table[:-1].reshape(self.distance.shape)
-        row, col, inside = self._cells(x, y)
-        out = np.full(np.shape(x), table[-1], np.float32)
-        out[inside] = flat[row[inside], col[inside]]
-        return out
+        return table
+
+    def point_log_likelihood(self, x: np.ndarray, y: np.ndarray, config,
+                             sigma: float | None = None) -> np.ndarray:  # fmt: skip
+        """The likelihood field's per-point log-likelihood at world points x, y (...,): the
+        scan model of :func:`_log_likelihoods` with hit std ``sigma`` (None: ``hit_sigma_m``),
+        evaluated once per cell rather than per point and pose (the same float32 operations, so
+        the same values)."""
+        return self.log_likelihood_table(config, sigma)[self.cell_index(x, y)]
 
     def near(self, centre: np.ndarray, radius: float, reach: float) -> WallMap | None:
         """The field of only the walls within ``radius`` m of ``centre`` (x, y), over a window
@@ -376,6 +441,38 @@ def scan_points(points: np.ndarray, config: LocalisationConfig, vertical: np.nda
 
 
 # ---------------------------------------------------------------------- scan matching
+def surface_normals(points: np.ndarray, config: LocalisationConfig) -> np.ndarray:
+    """(N, 2) float32 unit normal of the surface each level point (N, 2) lies on, from the
+    spread of the points within ``normal_radius_m`` (the smaller principal axis); (0, 0) where
+    fewer than ``normal_min_neighbours`` points are that close or the spread has no direction
+    (``normal_max_flatness``)."""
+    xy = np.asarray(points, np.float64).reshape(-1, 2)
+    if len(xy) == 0:
+        return np.zeros((0, 2), np.float32)
+    near = (np.square(xy[:, None, :] - xy[None, :, :]).sum(-1) <= config.normal_radius_m**2).astype(np.float64)
+    count = near.sum(axis=1)
+    mean = near @ xy / count[:, None]
+    sxx = near @ np.square(xy[:, 0]) / count - np.square(mean[:, 0])
+    syy = near @ np.square(xy[:, 1]) / count - np.square(mean[:, 1])
+    sxy = near @ (xy[:, 0] * xy[:, 1]) / count - mean[:, 0] * mean[:, 1]
+    # eigen-decomposition of each symmetric 2 × 2 spread [[sxx, sxy], [sxy, syy]]
+    half_trace, half_gap = 0.5 * (sxx + syy), np.hypot(0.5 * (sxx - syy), sxy)
+    small, large = half_trace - half_gap, half_trace + half_gap
+    angle = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # the larger axis: the surface's direction
+    normals = np.stack([-np.sin(angle), np.cos(angle)], axis=1)
+    defined = (count >= config.normal_min_neighbours) & (small <= config.normal_max_flatness * large) & (large > 0)
+    normals[~defined] = 0.0
+    return normals.astype(np.float32)
+
+
+def surface_normal_degrees(points: np.ndarray, config: LocalisationConfig) -> np.ndarray:
+    """(N,) float32 direction of each level point's surface normal (:func:`surface_normals`)
+    in degrees modulo 180 in the level frame; NaN where it has none."""
+    normals = surface_normals(points, config)
+    degrees = np.degrees(np.arctan2(normals[:, 1], normals[:, 0])) % 180.0
+    return np.where(np.any(normals != 0, axis=1), degrees, np.nan).astype(np.float32)
+
+
 def independent_measurements(points: np.ndarray, config: LocalisationConfig) -> float:
     """How many independent measurements level points (N, 2) make: N / ``points_per_independent``,
     at most the number of ``independent_patch_m`` patches they occupy."""
@@ -386,24 +483,77 @@ def independent_measurements(points: np.ndarray, config: LocalisationConfig) -> 
 
 
 def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, config,
-                     independent: float | None = None) -> np.ndarray:  # fmt: skip
+                     independent: float | None = None, normal_degrees: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """(K,) scan log-likelihood of each pose (K, 3) for level points (N, 2), counted as
-    ``independent`` measurements (None: N / ``points_per_independent``)."""
+    ``independent`` measurements (None: N / ``points_per_independent``).
+
+    Given the points' surface normals (``normal_degrees`` (N,), :func:`surface_normal_degrees`),
+    a point whose surface at a pose runs across the nearest wall's face (more than
+    ``normal_max_angle_deg`` off it) scores the uniform term alone there."""
     cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])  # (K,)
     wx = cos[:, None] * points[None, :, 0] - sin[:, None] * points[None, :, 1] + poses[:, 0:1]
     wy = sin[:, None] * points[None, :, 0] + cos[:, None] * points[None, :, 1] + poses[:, 1:2]
-    per_point = walls.point_log_likelihood(wx, wy, config)  # (K, N)
+    cells = walls.cell_index(wx, wy)  # (K, N)
+    levels, sigmas = _sigma_levels(points, config)
+    if len(sigmas) == 1:
+        per_point = walls.log_likelihood_table(config, sigmas[0])[cells]
+    else:
+        per_point = np.empty(cells.shape, np.float32)
+        for level, sigma in enumerate(sigmas):
+            columns = levels == level
+            per_point[:, columns] = walls.log_likelihood_table(config, sigma)[cells[:, columns]]
+    if normal_degrees is not None:
+        # each pose's heading turns the normals: whole degrees per distinct heading (the grid has
+        # a handful), then one lookup of (normal, face) pairs more than the limit apart
+        headings, which = np.unique(poses[:, 2], return_inverse=True)
+        turned = np.rint(normal_degrees[None, :] + np.degrees(headings)[:, None])  # (H, N)
+        codes = np.where(np.isnan(turned), 180, np.nan_to_num(turned) % 180).astype(np.int32)
+        pair = codes[which.ravel()] * 256 + walls.face_angle_codes()[cells]  # (K, N)
+        across = _across_table(config.normal_max_angle_deg)[pair]
+        point_sigma = np.asarray(sigmas, np.float32)[levels]
+        clutter = np.log(config.random_fraction * point_sigma / config.max_distance_m)  # (N,)
+        per_point = np.where(across, clutter[None, :], per_point)
     if independent is None:
         return per_point.sum(axis=1) / config.points_per_independent
     return per_point.mean(axis=1) * independent
 
 
-def _point_log_likelihood(d: np.ndarray, config) -> np.ndarray:
+@functools.lru_cache(maxsize=4)
+def _across_table(max_angle_deg: float) -> np.ndarray:
+    """(181 · 256,) bool: a surface normal at code n (whole degrees modulo 180; 180 = none)
+    and a wall face at code f (``NO_FACE`` = none) more than ``max_angle_deg`` apart, at n · 256 + f."""
+    normal = np.arange(181)[:, None]
+    face = np.arange(256)[None, :]
+    apart = np.abs(normal - face) % 180
+    apart = np.minimum(apart, 180 - apart)
+    table = (apart > max_angle_deg) & (normal < 180) & (face < 180)
+    return table.ravel()
+
+
+SIGMA_LEVEL_RATIO = 1.25
+"""Points' hit σ are rounded to ``hit_sigma_m`` × this to a whole power (the nearest): a handful of cached
+per-cell tables rather than one per point."""
+
+
+def _sigma_levels(points: np.ndarray, config) -> tuple[np.ndarray, list[float]]:
+    """(each level point's σ level (N,) int, the σ of levels 0…L−1): ``hit_sigma_m`` and the
+    depth noise at the point's range (``depth_noise_per_m2``) in quadrature, rounded to the
+    nearest level."""
+    if config.depth_noise_per_m2 <= 0 or len(points) == 0:
+        return np.zeros(len(points), np.int64), [config.hit_sigma_m]
+    range_sq = np.square(points[:, 0].astype(np.float64)) + np.square(points[:, 1].astype(np.float64))
+    sigma = np.sqrt(config.hit_sigma_m**2 + np.square(config.depth_noise_per_m2 * range_sq))
+    level = np.rint(np.log(sigma / config.hit_sigma_m) / math.log(SIGMA_LEVEL_RATIO)).astype(np.int64)
+    return level, [config.hit_sigma_m * SIGMA_LEVEL_RATIO**k for k in range(int(level.max()) + 1)]
+
+
+def _point_log_likelihood(d: np.ndarray, config, sigma: float | None = None) -> np.ndarray:
     """Log-likelihood of points at capped wall distances ``d`` (float32 m): a Gaussian hit
-    (``hit_sigma_m``) mixed with a uniform ``random_fraction``."""
-    hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / config.hit_sigma_m))
+    (std ``sigma``; None: ``hit_sigma_m``) mixed with a uniform ``random_fraction``."""
+    sigma = config.hit_sigma_m if sigma is None else sigma
+    hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / sigma))
     # the uniform term's density over the capped distance range
-    return np.log(hit + config.random_fraction * config.hit_sigma_m / config.max_distance_m)
+    return np.log(hit + config.random_fraction * sigma / config.max_distance_m)
 
 
 def _grid(centre: np.ndarray, half: np.ndarray, steps: int) -> np.ndarray:
@@ -467,12 +617,13 @@ def match_scan(
     ])  # fmt: skip
     if near_only and not config.near_only_corrects_yaw:
         half[2] = 0.0  # one heading: the prior's (its covariance is kept below, unresolved)
+    normal_degrees = surface_normal_degrees(points, config) if config.normal_check else None
 
     def log_posterior(poses: np.ndarray) -> np.ndarray:
         delta = poses - prior_pose
         delta[:, 2] = wrap_angle(delta[:, 2])
         log_prior = -0.5 * np.einsum("ki,ij,kj->k", delta, information, delta)
-        return log_prior + _log_likelihoods(points, poses, walls, config, independent)
+        return log_prior + _log_likelihoods(points, poses, walls, config, independent, normal_degrees)
 
     coarse = _grid(prior_pose, half, config.coarse_steps)
     best = coarse[int(np.argmax(log_posterior(coarse)))]
