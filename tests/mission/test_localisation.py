@@ -188,10 +188,10 @@ def test_a_near_only_scan_corrects_the_position_and_keeps_the_gyros_heading():
 
 def test_a_shelf_side_across_a_wall_does_not_turn_the_estimate():
     """Light seed 244, reduced: the robot sees the room's walls and the side of a shelf that
-    stands out from the west wall, a face at right angles to it 0.1-0.4 m away. Scored by the
+    stands out from the west wall, a face at right angles to it 0.1-0.6 m away. Scored by the
     distance alone, that face pulls the heading round to lay it on the wall; its points' surface
-    runs across the wall's face, so with the normal check they count as clutter and the match
-    stays on the truth."""
+    runs across the wall's face, so with the normal check (``normal_check``, an option) they
+    count as clutter and the match stays on the truth."""
     truth = np.array([3.0, 1.0, 0.5 * np.pi])
     rng = np.random.default_rng(4)
     room = _wall_points_seen_from(truth, rng)
@@ -203,9 +203,9 @@ def test_a_shelf_side_across_a_wall_does_not_turn_the_estimate():
     points = np.vstack([room[::6], side])
     walls = wall_map(_room_plan(), faces=True)
     prior_covariance = np.diag([0.03**2, 0.03**2, 0.04**2])
-    checked = match_scan(points, truth, prior_covariance, walls, horizon_m=5.0)
-    unchecked = match_scan(points, truth, prior_covariance, walls,
-                           replace(LocalisationConfig(), normal_check=False), horizon_m=5.0)  # fmt: skip
+    checking = replace(LocalisationConfig(), normal_check=True)  # an option, off by default
+    checked = match_scan(points, truth, prior_covariance, walls, checking, horizon_m=5.0)
+    unchecked = match_scan(points, truth, prior_covariance, walls, horizon_m=5.0)
     assert abs(checked.pose[2] - truth[2]) < 0.01, checked.pose - truth  # measured 0.001
     assert np.hypot(*(checked.pose[:2] - truth[:2])) < 0.02, checked.pose - truth
     assert abs(unchecked.pose[2] - truth[2]) > 0.02, unchecked.pose - truth  # measured 0.027

@@ -9,9 +9,10 @@ robot's level frame, those at wall height kept as 2-D points, and every pose on 
 the prediction is scored against the floor plan's walls with the likelihood-field model
 (Thrun, Burgard & Fox, *Probabilistic Robotics*, §6.4: each point's distance to the nearest wall,
 a Gaussian hit term plus a uniform term for furniture and clutter that are not on the plan).
-One refinement of that model: a point whose surface runs across the nearest wall's face (a
-shelf's side standing out from a wall) scores the uniform term alone (``normal_check``); a hit σ
-that grows with the range as the depth camera's noise does is an option (``depth_noise_per_m2``).
+Two refinements of that model are options, off by default: a point whose surface runs across
+the nearest wall's face (a shelf's side standing out from a wall) scores the uniform term alone
+(``normal_check``), and a hit σ grows with the range as the depth camera's noise does
+(``depth_noise_per_m2``).
 Prior × likelihood over the grid is a histogram filter's measurement update; its mean and
 covariance replace the estimate. Where the walls leave a direction unconstrained (a long
 corridor seen end-on along its axis), the posterior stays wide along it and the prediction
@@ -59,16 +60,21 @@ class LocalisationConfig:
     over the scans of no-smoke and light seeds 0-9, it raised the pose error's mean (0.024 →
     0.029 m, 0.025 → 0.029 m) and helped no maximum; the far walls' extra pull is not what
     turns the estimate (see ``normal_check``)."""
-    normal_check: bool = True
+    normal_check: bool = False
     """At each pose, score a point as clutter (the uniform term) where the surface it lies on
     runs across the nearest wall rather than along it: the direction of the scan's points
     within ``normal_radius_m`` against the direction to the wall's face (normal compatibility,
     as ICP variants match). Furniture standing out from a wall shows a side face at right
     angles to it, and a Gaussian on the distance alone pulls that face onto the wall: on light
     seed 244 a shelf's side, 43 points 0.1-0.4 m from the west wall, scored best with the
-    heading 0.05 rad off the truth, and the estimate ran 0.59 m off (0.18 m with the check).
-    Replayed over the scans of no-smoke and light seeds 0-9: the error's mean 0.024 → 0.023 and
-    0.025 → 0.026 m, its largest 0.41 → 0.23 m (no smoke, seed 9) and 0.37 → 0.37 m."""
+    heading 0.05 rad off the truth, and the estimate ran 0.59 m off (0.19 m with the check,
+    replayed). **Off by default**: it breaks a stall in a corridor. Pushing against a bar too
+    low for the depth scan, with the stuck monitor silenced, the estimate slid 0.72 m along
+    the corridor (0.25 m without), and the walk's position watch ended it at 52 s, not 25 s
+    (``test_navigation.py::test_a_walk_that_stops_moving_ends_even_when_the_stuck_monitor_stays_silent``
+    fails with it on). Measured on: no smoke 0-9, 9 of 10 exact (8), 0 false reports (1), pose
+    error max 0.165 m (0.417); light 0-9, 9 of 10 and 0 false as without, but the pose error's
+    max 0.329 m (0.198) and mean 0.038 m (0.023); light 250-259 pose max 0.182 m."""
     normal_radius_m: float = 0.2
     """Neighbourhood of a point whose spread gives the surface's direction, m."""
     normal_min_neighbours: int = 5
