@@ -239,7 +239,7 @@ class WallMap:
     """(rows, cols) bool wall cells when ``distance`` is to the walls' faces from inside them
     too (:func:`wall_map` with ``faces=True``); None: ``distance`` is 0 inside a wall."""
     _fields: dict = field(default_factory=dict, compare=False, repr=False)
-    """Per-cell functions of the distance, computed once (``point_log_likelihood``)."""
+    """Per-cell tables, computed once (``log_likelihood_table``, ``face_angle_codes``)."""
 
     def face_angle_codes(self) -> np.ndarray:
         """(rows · cols + 1,) uint8: the direction from each cell to the nearest wall face (from
@@ -292,14 +292,6 @@ class WallMap:
             table = _point_log_likelihood(np.minimum(d, config.max_distance_m), config, sigma)
             self._fields[key] = table
         return table
-
-    def point_log_likelihood(self, x: np.ndarray, y: np.ndarray, config,
-                             sigma: float | None = None) -> np.ndarray:  # fmt: skip
-        """The likelihood field's per-point log-likelihood at world points x, y (...,): the
-        scan model of :func:`_log_likelihoods` with hit std ``sigma`` (None: ``hit_sigma_m``),
-        evaluated once per cell rather than per point and pose (the same float32 operations, so
-        the same values)."""
-        return self.log_likelihood_table(config, sigma)[self.cell_index(x, y)]
 
     def near(self, centre: np.ndarray, radius: float, reach: float) -> WallMap | None:
         """The field of only the walls within ``radius`` m of ``centre`` (x, y), over a window
