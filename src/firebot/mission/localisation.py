@@ -508,8 +508,7 @@ def _log_likelihoods(points: np.ndarray, poses: np.ndarray, walls: WallMap, conf
         codes = np.where(np.isnan(turned), 180, np.nan_to_num(turned) % 180).astype(np.int32)
         pair = codes[which.ravel()] * 256 + walls.face_angle_codes()[cells]  # (K, N)
         across = _across_table(config.normal_max_angle_deg)[pair]
-        point_sigma = np.asarray(sigmas, np.float32)[levels]
-        clutter = np.log(config.random_fraction * point_sigma / config.max_distance_m)  # (N,)
+        clutter = np.log(_uniform_term(config, np.asarray(sigmas, np.float32)[levels]))  # (N,)
         per_point = np.where(across, clutter[None, :], per_point)
     if independent is None:
         return per_point.sum(axis=1) / config.points_per_independent
@@ -550,8 +549,13 @@ def _point_log_likelihood(d: np.ndarray, config, sigma: float | None = None) -> 
     (std ``sigma``; None: ``hit_sigma_m``) mixed with a uniform ``random_fraction``."""
     sigma = config.hit_sigma_m if sigma is None else sigma
     hit = (1.0 - config.random_fraction) * np.exp(-0.5 * np.square(d / sigma))
-    # the uniform term's density over the capped distance range
-    return np.log(hit + config.random_fraction * sigma / config.max_distance_m)
+    return np.log(hit + _uniform_term(config, sigma))
+
+
+def _uniform_term(config, sigma):
+    """The uniform term's density over the capped distance range, in the hit term's units
+    (``sigma``: the hit std, a float or an array)."""
+    return config.random_fraction * sigma / config.max_distance_m
 
 
 def _grid(centre: np.ndarray, half: np.ndarray, steps: int) -> np.ndarray:
