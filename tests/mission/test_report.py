@@ -16,7 +16,8 @@ REQUIRED = ("survivors_true", "survivors_found", "survivor_positions_true",
             "survivor_positions_found", "position_errors_m", "false_reports", "fires_found",
             "rooms_searched", "rooms_unsearched", "floor_coverage", "pose_error_m",
             "path_length_m", "sim_time_s", "wall_time_s", "stranded_events", "detector_cue",
-            "complete", "seed", "smoke", "timing_s", "rooms_partly_searched", "missed_survivors")  # fmt: skip
+            "complete", "seed", "smoke", "timing_s", "rooms_partly_searched", "missed_survivors",
+            "survivors_within_reach")  # fmt: skip
 
 
 def test_match_survivors_known_answer():
@@ -83,6 +84,25 @@ def test_each_missed_survivor_says_where_she_was_and_what_the_robot_kept_near_he
     assert miss_rows({"seed": 1, "complete": False, "error": "boom"}) == []
 
 
+def test_a_sweep_reads_its_exact_counts_against_the_buildings_where_they_were_possible():
+    """Exact: every survivor found and no false report. A building with a survivor out of reach
+    of the keep-out counts in the first figure only."""
+    from firebot.mission.cli import SUMMARY_COLUMNS, exact_counts, summary_row
+
+    def row(true, found, hits, within):
+        matches = [{"hit": k < hits, "error_m": 0.1} for k in range(found)]
+        return summary_row({"seed": 0, "smoke": "light", "complete": True, "survivors_true": true,
+                            "survivors_found": found, "survivor_matches": matches,
+                            "false_reports": [{}] * (found - hits), "survivors_within_reach": within})  # fmt: skip
+
+    rows = [row(3, 3, 3, 3), row(2, 2, 1, 2), row(3, 2, 2, 2), row(2, 2, 2, 1),
+            summary_row({"seed": 9, "complete": False, "error": "boom"})]  # fmt: skip
+    assert all(len(r) == len(SUMMARY_COLUMNS) for r in rows)
+    # exact: the first and the fourth; every survivor within reach: the first two, of which
+    # the first is exact
+    assert exact_counts(rows) == (2, (1, 2))
+
+
 def test_results_files_and_events(mission_run):
     """All fields; report, map, key frames and GIF written; events valid and they rebuild the
     survivor count; found survivors within 0.5 m."""
@@ -92,6 +112,9 @@ def test_results_files_and_events(mission_run):
         assert key in on_disk, key
     assert on_disk["complete"] is True
     assert on_disk["survivors_found"] >= 1
+    # each true survivor says whether the keep-out let any robot see her (here: all)
+    assert all(t["within_reach"] is True for t in on_disk["survivor_positions_true"])
+    assert on_disk["survivors_within_reach"] == on_disk["survivors_true"]
     assert all(e is not None and e < 0.5 for e in on_disk["position_errors_m"])
     assert set(on_disk["timing_s"]) >= {"physics", "rendering", "fusion", "detection", "planning"}
     for name in ("report.html", "map.png", "timeline.png", "view.gif", "events.jsonl"):

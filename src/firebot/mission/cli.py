@@ -18,7 +18,8 @@ from firebot.sim.smoke import check_smoke_level
 
 SUMMARY_COLUMNS = ("seed", "smoke", "complete", "survivors_true", "survivors_found", "hits",
                    "false_reports", "max_position_error_m", "fires_found", "pose_error_mean_m",
-                   "pose_error_max_m", "stranded_events", "sim_time_s", "wall_time_s")  # fmt: skip
+                   "pose_error_max_m", "stranded_events", "sim_time_s", "wall_time_s",
+                   "survivors_within_reach")  # fmt: skip
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -108,7 +109,7 @@ def _sweep_one(seed: int, smoke: str, out: str, faces_dir, overwrite: bool,
 
 MISS_COLUMNS = ("seed", "survivor", "pose", "room", "room_status", "room_reason", "nearest_fire_m",
                 "nearest_track_verdict", "nearest_track_kind", "nearest_track_distance_m",
-                "nearest_track_reason")  # fmt: skip
+                "nearest_track_reason", "within_reach")  # fmt: skip
 """``misses.csv``: one row per true survivor a sweep's missions did not find (``missed_survivors``)."""
 
 
@@ -119,7 +120,8 @@ def miss_rows(results: dict) -> list[list]:
         track = m.get("nearest_track") or {}
         out.append([results.get("seed"), m["name"], m["pose"], m["room"], m["room_status"],
                     m["room_reason"] or "", m["nearest_fire_m"], track.get("verdict", ""),
-                    track.get("kind", ""), track.get("distance_m"), track.get("reason", "")])  # fmt: skip
+                    track.get("kind", ""), track.get("distance_m"), track.get("reason", ""),
+                    m.get("within_reach")])  # fmt: skip
     return out
 
 
@@ -132,7 +134,20 @@ def summary_row(results: dict) -> list:
             sum(1 for m in matches if m.get("hit")), len(results.get("false_reports", [])),
             max(errors) if errors else None, len(results.get("fires_found", [])),
             pose.get("mean"), pose.get("max"), results.get("stranded_events"),
-            results.get("sim_time_s"), results.get("wall_time_s")]  # fmt: skip
+            results.get("sim_time_s"), results.get("wall_time_s"),
+            results.get("survivors_within_reach")]  # fmt: skip
+
+
+def exact_counts(rows: list[list]) -> tuple[int, tuple[int, int]]:
+    """From ``summary_row`` rows: missions whose count was exact (every survivor found, no false
+    report), and (exact, buildings) among the buildings where every survivor was within reach
+    of the heat keep-out (``survivors_within_reach``: what any robot keeping the rule could do)."""
+    column = SUMMARY_COLUMNS.index
+    ran = [r for r in rows if r[column("survivors_true")] is not None]
+    exact = [r[column("survivors_true")] == r[column("survivors_found")] == r[column("hits")]
+             for r in ran]  # fmt: skip
+    possible = [r[column("survivors_within_reach")] == r[column("survivors_true")] for r in ran]
+    return sum(exact), (sum(e and p for e, p in zip(exact, possible, strict=True)), sum(possible))
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -178,10 +193,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke{cue})",
                  [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>"),
                   ("missed survivors (misses.csv)", html_table(MISS_COLUMNS, misses))])  # fmt: skip
-    exact = sum(1 for r in rows if r[3] is not None and r[3] == r[4] and r[5] == r[3])
+    exact, possible = exact_counts(rows)
     failed = sum(1 for r in rows if r[3] is None)
     print(f"exact count in {exact} of {len(rows)}"
-          + (f" ({failed} failed: see above)" if failed else "") + f"; summary: {out / 'summary.html'}")
+          + (f" ({failed} failed: see above)" if failed else "")
+          + f"; in {possible[0]} of the {possible[1]} where every survivor is within reach of "
+          f"the heat keep-out; summary: {out / 'summary.html'}")
     return 0
 
 

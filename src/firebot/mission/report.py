@@ -4,7 +4,9 @@ view.gif.
 :func:`evaluate` compares what the robot reported with the building's ground truth *after* the
 mission (the robot never sees it): each found survivor to the nearest true head or torso (a hit
 within ``HIT_RADIUS_M``), each false report named by what was there (a decoy's kind, a fire,
-a survivor counted twice, or nothing). :func:`write_outputs` writes every file; it is called
+a survivor counted twice, or nothing). Each true survivor also says whether any robot keeping
+the heat keep-out could see her (``within_reach``, :mod:`firebot.mission.reach`), so that a count
+is read against what was possible. :func:`write_outputs` writes every file; it is called
 from ``run.py``'s ``finally``, so a stopped mission still gets its report (``complete`` false).
 """
 
@@ -18,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from firebot._io import atomic_write_bytes, save_figure, write_json
+from firebot.mission.reach import survivors_within_reach
 
 HIT_RADIUS_M = 0.5
 """Issue 13: every found survivor within 0.5 m of a true one."""
@@ -106,6 +109,9 @@ def evaluate(state) -> dict:
                                              state.navigator, state.tracker)  # fmt: skip
     layout = building.layout if building is not None else None
     truth = _survivor_truth(layout) if layout is not None else []
+    reach = {r["name"]: r for r in survivors_within_reach(layout)} if layout is not None else {}
+    for t in truth:
+        t.update({k: reach[t["name"]][k] for k in ("within_reach", "seen_from_m")})
     survivors = tracker.survivors() if tracker is not None else []
     found = [t.position for t in survivors]
     matches = match_survivors(found, truth)
@@ -144,7 +150,9 @@ def evaluate(state) -> dict:
         "survivors_true": len(truth), "survivors_found": len(survivors),
         "survivor_positions_true": [{"name": t["name"], "head": np.round(t["head"], 3).tolist(),
                                      "torso": np.round(t["torso"], 3).tolist(), "pose": t["pose"],
-                                     "room": t["room"]} for t in truth],  # fmt: skip
+                                     "room": t["room"], "within_reach": t["within_reach"],
+                                     "seen_from_m": t["seen_from_m"]} for t in truth],  # fmt: skip
+        "survivors_within_reach": sum(1 for t in truth if t["within_reach"]),
         "survivor_positions_found": [np.round(p, 3).tolist() for p in found],
         "position_errors_m": [m["error_m"] for m in matches],
         "survivor_matches": matches,
@@ -251,7 +259,8 @@ def missed_survivors(truth: list[dict], matched: set[str], tracks, fires_xy, roo
             "track": tracks[k].id, "verdict": tracks[k].verdict, "kind": tracks[k].kind,
             "reason": tracks[k].observations[0].reason, "distance_m": track_m}  # fmt: skip
         out.append({"name": t["name"], "pose": t["pose"], "room": t["room"], "room_status": status,
-                    "room_reason": why, "nearest_fire_m": fire_m, "nearest_track": nearest})  # fmt: skip
+                    "room_reason": why, "nearest_fire_m": fire_m, "nearest_track": nearest,
+                    "within_reach": t.get("within_reach")})  # fmt: skip
     return out
 
 
@@ -512,6 +521,14 @@ def _table(header, rows) -> str:
     return html_table(header, rows)
 
 
+def _within_reach_text(r: dict) -> str:
+    """", of whom N within reach of the heat keep-out" when some were not (else nothing)."""
+    n = r.get("survivors_within_reach")
+    if n is None or n == r["survivors_true"]:
+        return ""
+    return f", of whom {n} within reach of the heat keep-out"
+
+
 def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
     """report.html beside its PNG/GIF files (relative links; opens offline)."""
     from firebot._io import atomic_write_text
@@ -527,7 +544,7 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
         "img{max-width:100%}.big{font-size:1.6em}</style></head><body>",
         f"<h1>Rescue mission: seed {r['seed']}, smoke {e(r['smoke'])}</h1>",
         f"<p class='big'>Survivors found: <b id='survivors-found'>{r['survivors_found']}</b> "
-        f"(true: {r['survivors_true']}) &middot; false reports: {len(r['false_reports'])} &middot; "
+        f"(true: {r['survivors_true']}{_within_reach_text(r)}) &middot; false reports: {len(r['false_reports'])} &middot; "
         f"fires: {len(r['fires_found'])}</p>",
         f"<p>Mission {status}. Sim time {r['sim_time_s']:.1f} s, wall time {r['wall_time_s']:.1f} s, "
         f"path {r['path_length_m']:.1f} m, pose error mean {r['pose_error_m']['mean']} m / max "
@@ -593,8 +610,10 @@ def write_html(state, results: dict, out: Path, files: dict[str, str]) -> Path:
     missed = r.get("missed_survivors", [])
     if missed:
         parts.append("<h2>Missed survivors (from the ground truth)</h2>" + _table(
-            ["survivor", "pose", "room", "room status", "nearest fire (m)", "nearest track kept", "its reason"],
+            ["survivor", "pose", "room", "room status", "within reach of the keep-out", "nearest fire (m)",
+             "nearest track kept", "its reason"],
             [[m["name"], m["pose"], m["room"], m["room_status"] + (f": {m['room_reason']}" if m["room_reason"] else ""),
+              {True: "yes", False: "no: no spot the keep-out allows sees her"}.get(m.get("within_reach"), "–"),
               "–" if m["nearest_fire_m"] is None else m["nearest_fire_m"],
               "–" if not m["nearest_track"] else
               f"{m['nearest_track']['verdict']} {m['nearest_track']['kind']} at {m['nearest_track']['distance_m']} m",
