@@ -40,12 +40,18 @@ def main(argv=None) -> int:
     survivors, buildings = [], []
     for seed in tqdm(seeds, desc="buildings", unit="seed"):
         reach = survivors_within_reach(generate_layout(BuildingConfig(seed=seed)), config)
-        survivors += [[seed, r["name"], r["room"], r["within_reach"], r["seen_from_m"]] for r in reach]
+        survivors += [
+            [seed, r["name"], r["room"], r["within_reach"], r["seen_from_m"]] for r in reach
+        ]
         out_of_reach = [r["name"] for r in reach if not r["within_reach"]]
         buildings.append([seed, len(reach), len(reach) - len(out_of_reach), " ".join(out_of_reach)])
     out = prepare_out_dir(args.out)
-    write_csv(out / "reach.csv", ["seed", "survivor", "room", "within_reach", "seen_from_m"], survivors)
-    write_csv(out / "buildings.csv", ["seed", "survivors", "within_reach", "out_of_reach"], buildings)
+    write_csv(
+        out / "reach.csv", ["seed", "survivor", "room", "within_reach", "seen_from_m"], survivors
+    )
+    write_csv(
+        out / "buildings.csv", ["seed", "survivors", "within_reach", "out_of_reach"], buildings
+    )
     write_json(out / "config.json", {"seeds": args.seeds, **config.__dict__})
     closed = [b for b in buildings if b[2] < b[1]]
     print(f"{len(closed)} of {len(buildings)} buildings hold a survivor out of reach of the keep-out "

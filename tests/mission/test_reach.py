@@ -22,7 +22,9 @@ def closed_by_fire():
 def test_a_room_whose_only_way_passes_a_fire_holds_a_survivor_out_of_reach(closed_by_fire):
     reach = {r["name"]: r for r in survivors_within_reach(closed_by_fire)}
     assert reach["survivor_0"]["room"] == "north_3"
-    assert reach["survivor_0"]["within_reach"] is False and reach["survivor_0"]["seen_from_m"] is None
+    assert (
+        reach["survivor_0"]["within_reach"] is False and reach["survivor_0"]["seen_from_m"] is None
+    )
     # the others lie in rooms the robot may walk into: seen from beside them
     others = [r for name, r in reach.items() if name != "survivor_0"]
     assert others and all(r["within_reach"] and r["seen_from_m"] < 0.5 for r in others)
@@ -35,7 +37,10 @@ def test_without_the_fire_every_survivor_is_within_reach(closed_by_fire):
 
 def test_a_shorter_keep_out_opens_the_room(closed_by_fire):
     """The rule's distance is what closes the room: at 0.3 m the robot passes the fire."""
-    reach = {r["name"]: r for r in survivors_within_reach(closed_by_fire, ReachConfig(heat_keepout_m=0.3))}
+    reach = {
+        r["name"]: r
+        for r in survivors_within_reach(closed_by_fire, ReachConfig(heat_keepout_m=0.3))
+    }
     assert reach["survivor_0"]["within_reach"] is True
 
 

@@ -103,6 +103,26 @@ def test_a_sweep_reads_its_exact_counts_against_the_buildings_where_they_were_po
     assert exact_counts(rows) == (2, (1, 2))
 
 
+def test_a_sweep_summary_shows_both_counts(tmp_path):
+    import csv
+
+    from firebot.mission.cli import SUMMARY_COLUMNS, summary_row, write_summary
+
+    def result(seed, within):
+        return {"seed": seed, "smoke": "light", "complete": True, "survivors_true": 2,
+                "survivors_found": 2, "survivor_matches": [{"hit": True, "error_m": 0.2}] * 2,
+                "false_reports": [], "survivors_within_reach": within}  # fmt: skip
+
+    counts = write_summary(tmp_path, [summary_row(result(5, 1)), summary_row(result(3, 2))], [], "light")
+    assert counts.startswith("exact count in 2 of 2; in 1 of the 1 where every survivor is within reach")
+    with open(tmp_path / "summary.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [r["seed"] for r in table] == ["3", "5"] and list(table[0]) == list(SUMMARY_COLUMNS)
+    assert table[1]["survivors_within_reach"] == "1"
+    assert counts in (tmp_path / "summary.html").read_text()
+    assert (tmp_path / "misses.csv").exists()
+
+
 def test_results_files_and_events(mission_run):
     """All fields; report, map, key frames and GIF written; events valid and they rebuild the
     survivor count; found survivors within 0.5 m."""

@@ -150,12 +150,33 @@ def exact_counts(rows: list[list]) -> tuple[int, tuple[int, int]]:
     return sum(exact), (sum(e and p for e, p in zip(exact, possible, strict=True)), sum(possible))
 
 
+def write_summary(out: Path, rows: list[list], misses: list[list], smoke: str,
+                  no_thermal_cue: bool = False) -> str:  # fmt: skip
+    """A sweep's ``summary.csv``, ``misses.csv`` and ``summary.html`` (``summary_row`` and
+    ``miss_rows`` rows, sorted here); returns the count line it shows (``exact_counts``)."""
+    from firebot._io import write_csv
+    from firebot.report import html_table, write_report
+
+    rows, misses = sorted(rows, key=lambda r: r[0]), sorted(misses, key=lambda r: (r[0], r[1]))
+    write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
+    write_csv(out / "misses.csv", MISS_COLUMNS, misses)
+    exact, possible = exact_counts(rows)
+    counts = (f"exact count in {exact} of {len(rows)}; in {possible[0]} of the {possible[1]} "
+              "where every survivor is within reach of the heat keep-out")  # fmt: skip
+    links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
+    cue = ", thermal cue off" if no_thermal_cue else ""
+    write_report(out / "summary.html", f"firebot mission sweep ({smoke} smoke{cue})",
+                 [("count", f"<p id='exact'>{counts}</p>"),
+                  ("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>"),
+                  ("missed survivors (misses.csv)", html_table(MISS_COLUMNS, misses))])  # fmt: skip
+    return counts
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import concurrent.futures
     import multiprocessing
 
-    from firebot._io import prepare_out_dir, write_csv
-    from firebot.report import html_table, write_report
+    from firebot._io import prepare_out_dir
 
     seeds = parse_seeds(args.seeds)
     check_smoke_level(args.sweep_smoke)
@@ -184,21 +205,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             else:
                 print(f"seed {futures[future]}: {results.get('survivors_found')} / "
                       f"{results.get('survivors_true')} survivors", file=sys.stderr)  # fmt: skip
-    rows.sort(key=lambda r: r[0])
-    write_csv(out / "summary.csv", SUMMARY_COLUMNS, rows)
-    misses.sort(key=lambda r: (r[0], r[1]))
-    write_csv(out / "misses.csv", MISS_COLUMNS, misses)
-    links = "".join(f"<li><a href='seed_{r[0]}/report.html'>seed {r[0]}</a></li>" for r in rows)
-    cue = ", thermal cue off" if args.sweep_no_thermal_cue else ""
-    write_report(out / "summary.html", f"firebot mission sweep ({args.sweep_smoke} smoke{cue})",
-                 [("missions", html_table(SUMMARY_COLUMNS, rows)), ("reports", f"<ul>{links}</ul>"),
-                  ("missed survivors (misses.csv)", html_table(MISS_COLUMNS, misses))])  # fmt: skip
-    exact, possible = exact_counts(rows)
     failed = sum(1 for r in rows if r[3] is None)
-    print(f"exact count in {exact} of {len(rows)}"
-          + (f" ({failed} failed: see above)" if failed else "")
-          + f"; in {possible[0]} of the {possible[1]} where every survivor is within reach of "
-          f"the heat keep-out; summary: {out / 'summary.html'}")
+    counts = write_summary(out, rows, misses, args.sweep_smoke, args.sweep_no_thermal_cue)
+    print(counts + (f" ({failed} failed: see above)" if failed else "")
+          + f"; summary: {out / 'summary.html'}")
     return 0
 
 

@@ -69,10 +69,15 @@ def _free_of_heat(layout, config: ReachConfig):
             rows, cols = np.nonzero(where)
             points = np.stack([gx[rows, cols], gy[rows, cols], np.full(len(rows), z)], axis=1)
             temperature = surface_temperature_c(points, layout, 0.0)
-            hot[rows[temperature > config.heat_threshold_c], cols[temperature > config.heat_threshold_c]] = True
+            hot[
+                rows[temperature > config.heat_threshold_c],
+                cols[temperature > config.heat_threshold_c],
+            ] = True
         for fire in layout.fires:
             hot |= np.hypot(gx - fire.center[0], gy - fire.center[1]) <= fire.radius
-    near_heat = ndimage.distance_transform_edt(~hot) * res < config.heat_keepout_m if hot.any() else hot
+    near_heat = (
+        ndimage.distance_transform_edt(~hot) * res < config.heat_keepout_m if hot.any() else hot
+    )
     standable = ~grid.occupied & ~near_heat
     eight = np.ones((3, 3), bool)
     labels, _ = ndimage.label(standable, structure=eight)
@@ -81,7 +86,10 @@ def _free_of_heat(layout, config: ReachConfig):
     start = np.zeros_like(standable)
     row, col = grid.cell_of(np.array([layout.start[:2]]))[0]
     start[row, col] = True
-    escape = ndimage.distance_transform_edt(~start) * res <= config.heat_keepout_m + config.escape_margin_m
+    escape = (
+        ndimage.distance_transform_edt(~start) * res
+        <= config.heat_keepout_m + config.escape_margin_m
+    )
     walkable, _ = ndimage.label(~grid.occupied & escape, structure=eight)
     leaving = walkable == walkable[row, col] if walkable[row, col] else start
     free = np.isin(labels, np.unique(labels[leaving & standable])) & standable
@@ -105,16 +113,16 @@ def _seen_from(target_xy: np.ndarray, grid, free: np.ndarray, walls: np.ndarray,
     fraction = np.linspace(0.0, 1.0, steps)
     shape = walls.shape
     for start in range(0, len(rows), 4096):
-        r, c = rows[start:start + 4096], cols[start:start + 4096]
+        r, c = rows[start : start + 4096], cols[start : start + 4096]
         px = xs[c][:, None] + fraction[None, :] * (target_xy[0] - xs[c][:, None])
         py = ys[r][:, None] + fraction[None, :] * (target_xy[1] - ys[r][:, None])
         pc = np.clip(np.floor((px - grid.origin[0]) / grid.resolution).astype(int), 0, shape[1] - 1)
         pr = np.clip(np.floor((py - grid.origin[1]) / grid.resolution).astype(int), 0, shape[0] - 1)
         # the last 0.1 m is the survivor's own place (a back against a wall)
-        length = distance[start:start + 4096][:, None] * (1.0 - fraction[None, :])
+        length = distance[start : start + 4096][:, None] * (1.0 - fraction[None, :])
         clear = ~(walls[pr, pc] & (length > 0.1)).any(axis=1)
         if clear.any():
-            return float(distance[start:start + 4096][np.argmax(clear)])
+            return float(distance[start : start + 4096][np.argmax(clear)])
     return None
 
 

@@ -522,7 +522,8 @@ def _table(header, rows) -> str:
 
 
 def _within_reach_text(r: dict) -> str:
-    """", of whom N within reach of the heat keep-out" when some were not (else nothing)."""
+    """The header's note on how many survivors were within reach of the heat keep-out, when
+    some were not (else nothing)."""
     n = r.get("survivors_within_reach")
     if n is None or n == r["survivors_true"]:
         return ""
