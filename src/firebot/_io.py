@@ -72,15 +72,16 @@ def write_csv(
     return atomic_write_text(path, buf.getvalue())
 
 
-def save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
-    """Save a matplotlib figure atomically as PNG and close it."""
+def save_figure(fig, path: str | os.PathLike, dpi: int = 120, bbox_inches: str | None = None) -> Path:
+    """Save a matplotlib figure atomically as PNG and close it (``bbox_inches="tight"``: crop to
+    what is drawn, a legend outside the axes included)."""
     import io
 
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
     # Fixed metadata keeps PNGs byte-identical across runs with the same data.
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches=bbox_inches)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
 

@@ -421,16 +421,25 @@ def _floor_map(state, results, path: Path) -> None:
         ax.plot(true_xy[:, 0], true_xy[:, 1], color="tab:blue", lw=1.2, label="path (true)")
         ax.plot(est_xy[:, 0], est_xy[:, 1], color="tab:cyan", lw=1.0, ls="--", label="path (estimate)")
     hit_names = {m["true"] for m in results["survivor_matches"] if m["hit"]}
+    out_of_reach = False
     for t in results["survivor_positions_true"]:
-        colour = "green" if t["name"] in hit_names else "red"
+        found = t["name"] in hit_names
+        # a miss no robot keeping the keep-out could have seen is grey, not red
+        beyond = not found and t.get("within_reach") is False
+        out_of_reach |= beyond
+        colour = "green" if found else ("0.5" if beyond else "red")
+        label = "" if found else (" (missed: out of reach)" if beyond else " (missed)")
         ax.plot(t["head"][0], t["head"][1], marker="o", mfc="none", mec=colour, ms=11, mew=2, ls="none")
-        ax.annotate(t["name"] + ("" if t["name"] in hit_names else " (missed)"), t["head"][:2],
+        ax.annotate(t["name"] + label, t["head"][:2],
                     fontsize=6, xytext=(5, -9), textcoords="offset points", color=colour)  # fmt: skip
     for p, m in zip(results["survivor_positions_found"], results["survivor_matches"], strict=True):
         ax.plot(p[0], p[1], marker="+" if m["hit"] else "X", color="green" if m["hit"] else "red",
                 ms=10, mew=2, ls="none")  # fmt: skip
     ax.plot([], [], marker="o", mfc="none", mec="green", ls="none", label="true survivor (found)")
     ax.plot([], [], marker="o", mfc="none", mec="red", ls="none", label="true survivor (missed)")
+    if out_of_reach:
+        ax.plot([], [], marker="o", mfc="none", mec="0.5", ls="none",
+                label="true survivor (out of reach)")  # fmt: skip
     ax.plot([], [], marker="+", color="green", ls="none", label="reported survivor")
     ax.plot([], [], marker="X", color="red", ls="none", label="false report")
     ax.plot([], [], marker="*", color="orangered", ls="none", label="fire (true)")
@@ -444,7 +453,7 @@ def _floor_map(state, results, path: Path) -> None:
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"seed {results['seed']}, smoke {results['smoke']}: "
                  f"{results['survivors_found']} found / {results['survivors_true']} true")  # fmt: skip
-    save_figure(fig, path)
+    save_figure(fig, path, bbox_inches="tight")  # the legend stands outside the axes
 
 
 def _timeline(events: list[dict], path: Path) -> None:
