@@ -74,3 +74,5 @@ def test_a_robot_that_starts_inside_a_keep_out_walks_out_of_it_first(closed_by_f
 def test_a_bad_config_is_a_clear_error():
     with pytest.raises(ValueError, match="sight_range_m must be positive"):
         ReachConfig(sight_range_m=0.0)
+    with pytest.raises(ValueError, match="escape_margin_m must be >= 0"):
+        ReachConfig(escape_margin_m=-0.1)

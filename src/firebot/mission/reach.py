@@ -50,6 +50,8 @@ class ReachConfig:
         for name in ("heat_keepout_m", "robot_radius_m", "sight_range_m", "resolution_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"ReachConfig.{name} must be positive, got {getattr(self, name)}")
+        if self.escape_margin_m < 0:
+            raise ValueError(f"ReachConfig.escape_margin_m must be >= 0, got {self.escape_margin_m}")
 
 
 def _free_of_heat(layout, config: ReachConfig):
