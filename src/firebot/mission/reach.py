@@ -26,17 +26,19 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from firebot.mission.navigation import NavigationConfig
+
 
 @dataclass(frozen=True)
 class ReachConfig:
     """The keep-out rule and the generous sight test (see the module docstring)."""
 
-    heat_threshold_c: float = 100.0
-    """Readings above this are heat to keep away from, °C (issue 13; ``NavigationConfig``)."""
-    heat_keepout_m: float = 1.0
-    """The robot's centre keeps at least this far from heat, m (issue 13; ``NavigationConfig``)."""
-    robot_radius_m: float = 0.2
-    """Free cells are this far from walls and furniture (``BuildingConfig.robot_radius_m``), m."""
+    heat_threshold_c: float = NavigationConfig.heat_threshold_c
+    """Readings above this are heat to keep away from, °C (issue 13; the navigator's own)."""
+    heat_keepout_m: float = NavigationConfig.heat_keepout_m
+    """The robot's centre keeps at least this far from heat, m (issue 13; the navigator's own)."""
+    robot_radius_m: float = NavigationConfig.robot_radius_m
+    """Free cells are this far from walls and furniture (the navigator's own), m."""
     sight_range_m: float = 5.0
     """A survivor this near a free cell, with no wall between, counts as seeable, m: beyond the
     mission's own reach (its depth is mapped to 4 m, its viewpoints cover floor to 3 m)."""
@@ -70,11 +72,8 @@ def _free_of_heat(layout, config: ReachConfig):
         for z, where in ((0.0, ~walls), (0.35, walls), (1.0, walls)):  # floor; wall faces
             rows, cols = np.nonzero(where)
             points = np.stack([gx[rows, cols], gy[rows, cols], np.full(len(rows), z)], axis=1)
-            temperature = surface_temperature_c(points, layout, 0.0)
-            hot[
-                rows[temperature > config.heat_threshold_c],
-                cols[temperature > config.heat_threshold_c],
-            ] = True
+            above = surface_temperature_c(points, layout, 0.0) > config.heat_threshold_c
+            hot[rows[above], cols[above]] = True
         for fire in layout.fires:
             hot |= np.hypot(gx - fire.center[0], gy - fire.center[1]) <= fire.radius
     near_heat = (
@@ -98,33 +97,29 @@ def _free_of_heat(layout, config: ReachConfig):
     return grid, free, walls
 
 
-def _seen_from(target_xy: np.ndarray, grid, free: np.ndarray, walls: np.ndarray,
+def _seen_from(target_xy: np.ndarray, free_xy: np.ndarray, grid, walls: np.ndarray,
                config: ReachConfig) -> float | None:  # fmt: skip
-    """The distance, m, from ``target_xy`` to the nearest free cell with no wall cell on the
-    line between them, within ``sight_range_m``; None when there is none."""
-    xs, ys = grid.cell_centres()
-    rows, cols = np.nonzero(free)
-    distance = np.hypot(xs[cols] - target_xy[0], ys[rows] - target_xy[1])
+    """The distance, m, from ``target_xy`` to the nearest of the free cells ``free_xy`` (N, 2)
+    with no wall cell on the line between them, within ``sight_range_m``; None when there is none."""
+    distance = np.hypot(*(free_xy - target_xy).T)
     near = distance <= config.sight_range_m
-    rows, cols, distance = rows[near], cols[near], distance[near]
-    if not len(rows):
+    if not near.any():
         return None
-    order = np.argsort(distance, kind="stable")
-    rows, cols, distance = rows[order], cols[order], distance[order]
+    order = np.argsort(distance[near], kind="stable")
+    spots, distance = free_xy[near][order], distance[near][order]
     steps = int(np.ceil(config.sight_range_m / (config.resolution_m / 2))) + 1
     fraction = np.linspace(0.0, 1.0, steps)
-    shape = walls.shape
-    for start in range(0, len(rows), 4096):
-        r, c = rows[start : start + 4096], cols[start : start + 4096]
-        px = xs[c][:, None] + fraction[None, :] * (target_xy[0] - xs[c][:, None])
-        py = ys[r][:, None] + fraction[None, :] * (target_xy[1] - ys[r][:, None])
-        pc = np.clip(np.floor((px - grid.origin[0]) / grid.resolution).astype(int), 0, shape[1] - 1)
-        pr = np.clip(np.floor((py - grid.origin[1]) / grid.resolution).astype(int), 0, shape[0] - 1)
+    rows, cols = walls.shape
+    for start in range(0, len(spots), 4096):
+        block, length = spots[start : start + 4096], distance[start : start + 4096]
+        line = block[:, None, :] + fraction[None, :, None] * (target_xy - block)[:, None, :]
+        cell = grid.cell_of(line.reshape(-1, 2))
+        r = np.clip(cell[:, 0], 0, rows - 1).reshape(line.shape[:2])
+        c = np.clip(cell[:, 1], 0, cols - 1).reshape(line.shape[:2])
         # the last 0.1 m is the survivor's own place (a back against a wall)
-        length = distance[start : start + 4096][:, None] * (1.0 - fraction[None, :])
-        clear = ~(walls[pr, pc] & (length > 0.1)).any(axis=1)
+        clear = ~(walls[r, c] & (length[:, None] * (1.0 - fraction[None, :]) > 0.1)).any(axis=1)
         if clear.any():
-            return float(distance[start : start + 4096][np.argmax(clear)])
+            return float(length[np.argmax(clear)])
     return None
 
 
@@ -135,9 +130,12 @@ def survivors_within_reach(layout, config: ReachConfig | None = None) -> list[di
     config = config or ReachConfig()
     layout = getattr(layout, "layout", layout)
     grid, free, walls = _free_of_heat(layout, config)
+    xs, ys = grid.cell_centres()
+    rows, cols = np.nonzero(free)
+    free_xy = np.stack([xs[cols], ys[rows]], axis=1)
     out = []
     for survivor in layout.survivors:
-        seen = [_seen_from(np.asarray(part[:2], float), grid, free, walls, config)
+        seen = [_seen_from(np.asarray(part[:2], float), free_xy, grid, walls, config)
                 for part in (survivor.head, survivor.torso)]  # fmt: skip
         seen = [s for s in seen if s is not None]
         out.append({"name": survivor.name, "room": survivor.room, "within_reach": bool(seen),
