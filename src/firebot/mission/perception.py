@@ -1216,6 +1216,16 @@ class Track:
             # full view is a piece of the body, often its legs below furniture (seed 0: a
             # slumped survivor placed 0.73 m off on four such views of her legs, the one view
             # high on her body cut by the view's edge)
+            # a face above a body part the depth placed is the head, where the parts (legs
+            # below furniture, a shoulder, a hand) lie 0.4-0.7 m off (dense smoke: seeds 0, 4,
+            # 7, 8; 243, 244 not tuned on). Where the depth placed bare skin (hands), a ranged
+            # face far from all of it is not that body's head (a face box at floor height
+            # 0.84 m from the hands, 0.88 m from her head)
+            skin = [o.position[:2] for o in person if o.cue == "face" and o.placement == "depth"]
+            ranged = [o for o in self.ranged_faces_on_body() if not skin or min(
+                np.hypot(*(o.position[:2] - xy)) for xy in skin) <= self.ranged_face_body_m]  # fmt: skip
+            if ranged:
+                return np.median(np.stack([o.position for o in ranged]), axis=0)
             placed = [o for o in person if o.placement == "depth"]
             uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
             if not uncut and not any(o.kind == "person" for o in placed):
@@ -1358,6 +1368,29 @@ class Track:
         body = any(o.cue == "thermal" and o.verdict == "person" and o.kind == "person"
                    for o in self.observations)  # fmt: skip
         return bool(hands) and (len(hands) >= 2 or body)
+
+    ranged_face_body_m = 0.6
+    """A face ranged by its size this near a depth-placed region of the body is that body's
+    head, m (dense smoke, seeds 0 and 4: 0.24-0.39 m between such a face and the nearest
+    region of the same survivor)."""
+
+    def ranged_faces_on_body(self) -> list[Observation]:
+        """Faces at skin temperature ranged by their size (beyond the depth's reach: dense
+        smoke) within ``ranged_face_body_m`` of a person or partial region of this track placed
+        by depth from another viewpoint. The CNN reads faces into thermal texture beyond the
+        depth's reach, so a ranged face alone confirms nothing; above a body part the depth
+        placed, seen from another direction, it is that body's head. Dense 0-9 at ``1fa8a55``:
+        three survivors were kept unconfirmed so (seed 0: a face 0.19 m from her head ranged at
+        1.4 m above partial regions placed 0.4-0.7 m off, seen from three viewpoints)."""
+        regions = [o for o in self.observations if o.cue == "thermal" and o.verdict == "person"
+                   and o.kind in ("person", "partial") and o.placement == "depth"]  # fmt: skip
+        if not regions:
+            return []
+        return [f for f in self.observations
+                if f.cue == "face" and f.verdict == "person" and f.kind == "face"
+                and f.placement == "face_size"
+                and any(r.viewpoint != f.viewpoint and np.hypot(*(r.position[:2] - f.position[:2]))
+                        <= self.ranged_face_body_m for r in regions)]  # fmt: skip
 
     @property
     def has_skin_head(self) -> bool:
@@ -1553,7 +1586,7 @@ class SurvivorTracker:
         # (dense smoke, beyond the depth camera's reach) a region's size and place are coarse,
         # and smoke pulls a pet's or a stove body's reading into the skin band; the second look
         # comes from 1.0 m, where depth works
-        return track.has_skin_face or (
+        return track.has_skin_face or bool(track.ranged_faces_on_body()) or (
             track.has_body_evidence and track.sightings >= self.config.min_thermal_sightings
             and track.has_depth
         )
