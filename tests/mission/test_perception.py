@@ -444,6 +444,43 @@ def test_a_face_ranged_only_by_its_size_is_a_candidate_not_a_survivor():
     assert len(tracker.survivors()) == 1
 
 
+def test_a_ranged_face_above_a_body_part_placed_by_depth_from_elsewhere_is_the_head():
+    """Dense smoke: a face at skin temperature beyond the depth's reach (ranged by its size)
+    0.35 m from a partial region the depth placed from another viewpoint confirms the survivor,
+    and the face places her head, not the part (dense seed 0: the part 0.6 m off, the face
+    0.06 m). From the same viewpoint, or 0.9 m from the part, it confirms nothing; where the
+    depth placed a hand, a ranged face far from it does not move the position off the hand."""
+    def partial(xy, viewpoint):
+        ob = _person(xy, viewpoint)
+        ob.kind, ob.extent_m = "partial", 0.46
+        return ob
+
+    def ranged(xy, viewpoint):
+        ob = _face(xy, viewpoint)
+        ob.placement = "face_size"
+        return ob
+
+    tracker = SurvivorTracker(PerceptionConfig())
+    tracker.add([partial((3.0, 1.9), 4)])
+    assert tracker.survivors() == []
+    tracker.add([ranged((2.8, 2.2), 1006)])
+    (track,) = tracker.survivors()
+    assert np.allclose(track.position[:2], (2.8, 2.2))
+
+    for xy, viewpoint in (((2.8, 2.2), 4), ((3.0, 2.8), 1006)):
+        alone = SurvivorTracker(PerceptionConfig())
+        alone.add([partial((3.0, 1.9), 4)])
+        alone.add([ranged(xy, viewpoint)])
+        assert alone.survivors() == [], (xy, viewpoint)
+
+    with_hand = SurvivorTracker(PerceptionConfig())
+    hand = _face((3.0, 2.0), 5, kind="hand")
+    with_hand.add([partial((3.0, 1.7), 4), hand])
+    with_hand.add([ranged((3.4, 1.3), 1006)])  # 0.57 m from the part, 0.81 m from the hand
+    (track,) = with_hand.survivors()
+    assert np.allclose(track.position[:2], (3.0, 2.0))
+
+
 def test_a_body_touching_a_nearer_warm_thing_in_the_image_is_a_region_of_its_own():
     """A survivor slumped on a sofa 2.7 m away, seen beside a warm cabinet 1 m away with a hot
     core (seed 33): in the image the two are one skin-temperature region, which the cabinet

@@ -1386,9 +1386,14 @@ class Track:
                    and o.kind in ("person", "partial") and o.placement == "depth"]  # fmt: skip
         if not regions:
             return []
+        # a head is a body's highest part: a "face" lower than what the depth placed of the
+        # body is a box on its legs or on the warm floor by them (seed 0: a box at 0.07 m
+        # beside a slumped survivor whose parts were placed at 0.3-0.4 m, her head at 1.1 m)
+        top = max(float(o.position[2]) for o in self.observations
+                  if o.verdict == "person" and o.placement == "depth")  # fmt: skip
         return [f for f in self.observations
                 if f.cue == "face" and f.verdict == "person" and f.kind == "face"
-                and f.placement == "face_size"
+                and f.placement == "face_size" and f.position[2] >= top - self.head_band_m
                 and any(r.viewpoint != f.viewpoint and np.hypot(*(r.position[:2] - f.position[:2]))
                         <= self.ranged_face_body_m for r in regions)]  # fmt: skip
 
