@@ -448,7 +448,7 @@ def test_a_ranged_face_above_a_body_part_placed_by_depth_from_elsewhere_is_the_h
     """Dense smoke: a face at skin temperature beyond the depth's reach (ranged by its size)
     0.35 m from a partial region the depth placed from another viewpoint confirms the survivor,
     and the face places her head, not the part (dense seed 0: the part 0.6 m off, the face
-    0.06 m). From the same viewpoint, or 0.9 m from the part, it confirms nothing; where the
+    0.06 m). From the same viewpoint, 0.9 m from the part, or below it, it confirms nothing; where the
     depth placed a hand, a ranged face far from it does not move the position off the hand."""
     def partial(xy, viewpoint):
         ob = _person(xy, viewpoint)
@@ -467,11 +467,13 @@ def test_a_ranged_face_above_a_body_part_placed_by_depth_from_elsewhere_is_the_h
     (track,) = tracker.survivors()
     assert np.allclose(track.position[:2], (2.8, 2.2))
 
-    for xy, viewpoint in (((2.8, 2.2), 4), ((3.0, 2.8), 1006)):
+    low = ranged((2.8, 2.2), 1006)
+    low.position = np.array([2.8, 2.2, 0.0])  # below the placed part (0.3 m): not a head
+    for face in (ranged((2.8, 2.2), 4), ranged((3.0, 2.8), 1006), low):
         alone = SurvivorTracker(PerceptionConfig())
         alone.add([partial((3.0, 1.9), 4)])
-        alone.add([ranged(xy, viewpoint)])
-        assert alone.survivors() == [], (xy, viewpoint)
+        alone.add([face])
+        assert alone.survivors() == [], face.position
 
     with_hand = SurvivorTracker(PerceptionConfig())
     hand = _face((3.0, 2.0), 5, kind="hand")
