@@ -483,6 +483,26 @@ def test_a_ranged_face_above_a_body_part_placed_by_depth_from_elsewhere_is_the_h
     assert np.allclose(track.position[:2], (3.0, 2.0))
 
 
+def test_a_hand_in_full_view_below_a_cut_off_body_does_not_place_the_head():
+    """A sitting survivor seen from near: her hand on her lap in full view (0.26 m up) and her
+    body cut by the view's edge (0.76 m up, dense seed 4). The cut view places her, not the
+    hand; a hand at the body's height still does (a head seen in part reads as a hand)."""
+    def cut_body(z):
+        ob = _person((0.6, 1.2), 5)
+        ob.extent_m, ob.cut_off = 0.63, True
+        ob.position = np.array([0.6, 1.2, z])
+        ob.points = ob.points - [0.0, 0.0, 0.3 - z]
+        return ob
+
+    for hand_z, expected in ((0.26, (0.6, 1.2)), (0.76, (0.42, 1.37))):
+        hand = _face((0.42, 1.37), 5, kind="hand")
+        hand.position = np.array([0.42, 1.37, hand_z])
+        tracker = SurvivorTracker(PerceptionConfig())
+        tracker.add([hand, cut_body(0.76)])
+        (track,) = tracker.survivors()
+        assert np.allclose(track.position[:2], expected, atol=0.01), (hand_z, track.position)
+
+
 def test_a_body_touching_a_nearer_warm_thing_in_the_image_is_a_region_of_its_own():
     """A survivor slumped on a sofa 2.7 m away, seen beside a warm cabinet 1 m away with a hot
     core (seed 33): in the image the two are one skin-temperature region, which the cabinet

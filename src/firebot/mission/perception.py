@@ -1211,11 +1211,14 @@ class Track:
             # largest skin blob may be a hand, its head out of view: seed 32, a sitting
             # survivor placed 0.55 m off by such a view, her head seen as a "hand" 0.77 m up),
             # the highest first, then the nearest views of it: a near view of the legs must not
-            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut sightings come
-            # first, skin blobs and person-sized regions, not partial ones: a partial region in
-            # full view is a piece of the body, often its legs below furniture (seed 0: a
-            # slumped survivor placed 0.73 m off on four such views of her legs, the one view
-            # high on her body cut by the view's edge)
+            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut person-sized
+            # regions come first, not partial ones: a partial region in full view is a piece
+            # of the body, often its legs below furniture (seed 0: a slumped survivor placed
+            # 0.73 m off on four such views of her legs, the one view high on her body cut by
+            # the view's edge). Nor hands: a hand in full view is often in a sitting lap or on
+            # the floor beside a lying body, below the head a cut view shows (replayed over
+            # every sweep on disk, 2026-12-25: 0.31-0.44 m off on light seeds 3, 4, 251, 265,
+            # 267, 0.09-0.16 m without; dense 4 a sitting survivor's lap 0.54 m off, 0.21)
             # a face above a body part the depth placed is the head, where the parts (legs
             # below furniture, a shoulder, a hand) lie 0.4-0.7 m off (dense smoke: seeds 0, 4,
             # 7, 8; 243, 244 not tuned on). Where the depth placed bare skin (hands), a ranged
@@ -1227,7 +1230,7 @@ class Track:
             if ranged:
                 return np.median(np.stack([o.position for o in ranged]), axis=0)
             placed = [o for o in person if o.placement == "depth"]
-            uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
+            uncut = [o for o in placed if not o.cut_off and o.kind not in ("partial", "hand")]
             if not uncut and not any(o.kind == "person" for o in placed):
                 # dense smoke: only parts of the body came within the depth's reach. Whole
                 # bodies ranged where they meet the floor from two directions or more place
