@@ -1136,6 +1136,10 @@ def _median_depth(depths) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- tracking
+CUT_HIGHER_KINDS = ("person",)
+"""Cut-off regions that outrank lower evidence in full view when placing a survivor."""
+
+
 @dataclass
 class Track:
     """One thing in the world, seen one or more times."""
@@ -1215,10 +1219,7 @@ class Track:
             # regions come first, not partial ones: a partial region in full view is a piece
             # of the body, often its legs below furniture (seed 0: a slumped survivor placed
             # 0.73 m off on four such views of her legs, the one view high on her body cut by
-            # the view's edge). Nor hands: a hand in full view is often in a sitting lap or on
-            # the floor beside a lying body, below the head a cut view shows (replayed over
-            # every sweep on disk, 2026-12-25: 0.31-0.44 m off on light seeds 3, 4, 251, 265,
-            # 267, 0.09-0.16 m without; dense 4 a sitting survivor's lap 0.54 m off, 0.21)
+            # the view's edge)
             # a face above a body part the depth placed is the head, where the parts (legs
             # below furniture, a shoulder, a hand) lie 0.4-0.7 m off (dense smoke: seeds 0, 4,
             # 7, 8; 243, 244 not tuned on). Where the depth placed bare skin (hands), a ranged
@@ -1230,7 +1231,14 @@ class Track:
             if ranged:
                 return np.median(np.stack([o.position for o in ranged]), axis=0)
             placed = [o for o in person if o.placement == "depth"]
-            uncut = [o for o in placed if not o.cut_off and o.kind not in ("partial", "hand")]
+            uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
+            if uncut and any(o.cut_off and o.kind in CUT_HIGHER_KINDS and o.position[2]
+                             > max(u.position[2] for u in uncut) + self.head_band_m
+                             for o in placed):  # fmt: skip
+                # a body cut by the view's edge higher than all in full view: what is in full
+                # view is her lap or the floor beside her (dense seed 4: a sitting survivor's
+                # hand on her lap, 0.26 m up, placed her 0.54 m off; her cut body at 0.76 m)
+                uncut = []
             if not uncut and not any(o.kind == "person" for o in placed):
                 # dense smoke: only parts of the body came within the depth's reach. Whole
                 # bodies ranged where they meet the floor from two directions or more place
