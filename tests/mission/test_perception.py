@@ -447,9 +447,10 @@ def test_a_face_ranged_only_by_its_size_is_a_candidate_not_a_survivor():
 def test_a_ranged_face_above_a_body_part_placed_by_depth_from_elsewhere_is_the_head():
     """Dense smoke: a face at skin temperature beyond the depth's reach (ranged by its size)
     0.35 m from a partial region the depth placed from another viewpoint confirms the survivor,
-    and the face places her head, not the part (dense seed 0: the part 0.6 m off, the face
-    0.06 m). From the same viewpoint, 0.9 m from the part, or below it, it confirms nothing; where the
-    depth placed a hand, a ranged face far from it does not move the position off the hand."""
+    and the face places her head, not the part (dense seed 0: the parts 0.4-0.7 m off, the
+    face 0.19 m). From the same viewpoint, 0.9 m from the part, or below it, it confirms
+    nothing; where the depth placed a hand, a ranged face far from it does not move the
+    position off the hand."""
     def partial(xy, viewpoint):
         ob = _person(xy, viewpoint)
         ob.kind, ob.extent_m = "partial", 0.46

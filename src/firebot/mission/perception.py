@@ -1179,9 +1179,11 @@ class Track:
         """Survivors: the median of the best placed evidence, the head. Best first: faces at skin
         temperature with the head blobs of whole-body views (person regions ``whole_body_m``
         across or more, not cut by the view's edge; a view's other region of the same body
-        with a larger skin blob stands in for it, :meth:`_view_head`); failing both, every
-        depth-placed sighting (partial regions, hands and cut-off bodies too; uncut ones
-        first, partial regions not among them), of which the evidence within ``head_band_m``
+        with a larger skin blob stands in for it, :meth:`_view_head`); failing both, faces
+        ranged by their size above a body part the depth placed (:meth:`ranged_faces_on_body`,
+        near the placed hands if any); failing those, every depth-placed sighting (partial
+        regions, hands and cut-off bodies too; uncut ones first, partial regions not among
+        them, and none while a cut-off body stands higher than them all), of which the evidence within ``head_band_m``
         of the highest, and of that the bare-skin sightings if any: with only parts of the
         body placed by depth, whole bodies ranged by floor contact from two directions or more
         (dense smoke); with none uncut, the region with the largest skin blob; else the nearest
@@ -1210,19 +1212,9 @@ class Track:
             if skin:
                 chosen = skin
         if not chosen:
-            # no face, no whole body in full view: every depth-placed sighting, hands and bodies
-            # cut by the view's edge too (a head seen in part reads as a hand; a cut body's
-            # largest skin blob may be a hand, its head out of view: seed 32, a sitting
-            # survivor placed 0.55 m off by such a view, her head seen as a "hand" 0.77 m up),
-            # the highest first, then the nearest views of it: a near view of the legs must not
-            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut person-sized
-            # regions come first, not partial ones: a partial region in full view is a piece
-            # of the body, often its legs below furniture (seed 0: a slumped survivor placed
-            # 0.73 m off on four such views of her legs, the one view high on her body cut by
-            # the view's edge)
             # a face above a body part the depth placed is the head, where the parts (legs
-            # below furniture, a shoulder, a hand) lie 0.4-0.7 m off (dense smoke: seeds 0, 4,
-            # 7, 8; 243, 244 not tuned on). Where the depth placed bare skin (hands), a ranged
+            # below furniture, a shoulder, a hand) lie 0.4-0.7 m off (dense smoke: seeds 0, 1,
+            # 4, 8, 9; 243, 244 not tuned on). Where the depth placed bare skin (hands), a ranged
             # face far from all of it is not that body's head (a face box at floor height
             # 0.84 m from the hands, 0.88 m from her head)
             skin = [o.position[:2] for o in person if o.cue == "face" and o.placement == "depth"]
@@ -1230,6 +1222,16 @@ class Track:
                 np.hypot(*(o.position[:2] - xy)) for xy in skin) <= self.ranged_face_body_m]  # fmt: skip
             if ranged:
                 return np.median(np.stack([o.position for o in ranged]), axis=0)
+            # no face, no whole body in full view: every depth-placed sighting, hands and bodies
+            # cut by the view's edge too (a head seen in part reads as a hand; a cut body's
+            # largest skin blob may be a hand, its head out of view: seed 32, a sitting
+            # survivor placed 0.55 m off by such a view, her head seen as a "hand" 0.77 m up),
+            # the highest first, then the nearest views of it: a near view of the legs must not
+            # outvote a farther one of the head (seed 25: 0.92 m off). Uncut sightings come
+            # first, skin blobs and person-sized regions, not partial ones: a partial region in
+            # full view is a piece of the body, often its legs below furniture (seed 0: a
+            # slumped survivor placed 0.73 m off on four such views of her legs, the one view
+            # high on her body cut by the view's edge)
             placed = [o for o in person if o.placement == "depth"]
             uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
             if uncut and any(o.cut_off and o.kind in CUT_HIGHER_KINDS and o.position[2]
@@ -1391,7 +1393,7 @@ class Track:
         by depth from another viewpoint. The CNN reads faces into thermal texture beyond the
         depth's reach, so a ranged face alone confirms nothing; above a body part the depth
         placed, seen from another direction, it is that body's head. Dense 0-9 at ``1fa8a55``:
-        three survivors were kept unconfirmed so (seed 0: a face 0.19 m from her head ranged at
+        two survivors were kept unconfirmed so (seed 0: a face 0.19 m from her head ranged at
         1.4 m above partial regions placed 0.4-0.7 m off, seen from three viewpoints)."""
         regions = [o for o in self.observations if o.cue == "thermal" and o.verdict == "person"
                    and o.kind in ("person", "partial") and o.placement == "depth"]  # fmt: skip
