@@ -1136,10 +1136,6 @@ def _median_depth(depths) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- tracking
-CUT_HIGHER_KINDS = ("person",)
-"""Cut-off regions that outrank lower evidence in full view when placing a survivor."""
-
-
 @dataclass
 class Track:
     """One thing in the world, seen one or more times."""
@@ -1234,7 +1230,7 @@ class Track:
             # high on her body cut by the view's edge)
             placed = [o for o in person if o.placement == "depth"]
             uncut = [o for o in placed if not o.cut_off and o.kind != "partial"]
-            if uncut and any(o.cut_off and o.kind in CUT_HIGHER_KINDS and o.position[2]
+            if uncut and any(o.cut_off and o.kind == "person" and o.position[2]
                              > max(u.position[2] for u in uncut) + self.head_band_m
                              for o in placed):  # fmt: skip
                 # a body cut by the view's edge higher than all in full view: what is in full
