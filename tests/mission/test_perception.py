@@ -180,6 +180,24 @@ def test_face_at_room_temperature_is_a_poster():
     assert pet.verdict == "reject" and pet.kind == "animal_face" and "animal" in pet.reason
 
 
+def test_a_skin_warm_face_at_floor_level_is_rejected_as_such_not_as_too_cool():
+    """A face box at skin temperature on the floor is no head; its reason must say so, not claim
+    a reading that contradicts its own numbers ("too cool: 34 °C < 30.5 °C")."""
+    intr = CameraIntrinsics.from_fovy(64, 48, 55.0)
+    pose = CameraPose(np.array([0.0, 0.0, 0.0]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
+    depth = np.full((48, 64), 2.0, np.float32)
+    thermal = np.full((48, 64), 22.0, np.float32)
+    thermal[14:34, 20:40] = 34.0
+    box = Detection((20.0, 14.0, 40.0, 34.0), 0.9)
+    (ob,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert abs(ob.position[2]) < 0.05
+    assert ob.verdict == "reject" and ob.kind == "floor_face"
+    assert "floor level" in ob.reason and "too cool" not in ob.reason
+    thermal[14:34, 20:40] = 29.0  # cooler than skin reads: that is what "too cool" means
+    (cool,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert cool.kind == "cool_face" and "29.0 °C < 30.5 °C" in cool.reason
+
+
 def test_config_errors_are_clear():
     with pytest.raises(ValueError, match="skin_range_c"):
         PerceptionConfig(skin_range_c=(35.0, 30.0))

@@ -969,6 +969,12 @@ def face_observations(
             verdict, kind = "reject", "poster"
             reason = (f"face at room temperature ({warm_t:.1f} °C, CNN {d.score:.2f}): "
                       "a poster, photo or mannequin")  # fmt: skip
+        elif warm_t >= cfg.face_skin_min_c:
+            # skin-warm, but at the floor: a head lies higher, so this is a pattern on something
+            # warm lying there (a sleeve, a heated floor), not a face
+            verdict, kind = "reject", "floor_face"
+            reason = (f"face-like pattern at floor level ({centre[2]:.2f} m up, {warm_t:.1f} °C): "
+                      "not a head")  # fmt: skip
         else:
             verdict, kind = "reject", "cool_face"
             reason = f"face too cool for skin ({warm_t:.1f} °C < {cfg.face_skin_min_c:.1f} °C)"
