@@ -88,6 +88,35 @@ def building():
     return build_building(BuildingConfig(seed=0, smoke="light"), robot_spec=robot_spec_with_head())
 
 
+def test_the_gyros_heading_rate_is_the_headings_also_when_the_body_is_tilted(building):
+    """Known answer on the real model: the torso tilted (roll 0.35, pitch -0.25 rad, as on debris)
+    and turning about an arbitrary body axis. The heading rate the robot integrates must equal the
+    rate of change of the heading the simulator reports (finite difference of its Euler yaw). The
+    gyro's body z rate alone, the old reading, misses it by a third here."""
+    import mujoco
+
+    from firebot.sim.physics import quat_to_rpy
+
+    robot = Robot(building, seed=0)
+    try:
+        physics = robot.physics
+        roll, pitch, yaw = 0.35, -0.25, 1.0
+        quat = np.zeros(4)
+        mujoco.mju_euler2Quat(quat, np.array([yaw, pitch, roll]), "zyx")  # intrinsic z-y'-x''
+        physics.set_torso_pose(np.array([0.0, 0.0, 0.3]), quat)
+        assert np.allclose(physics.torso_rpy(), [roll, pitch, yaw], atol=1e-9)
+        body_rate = np.array([0.4, -0.3, 0.2])  # rad/s, torso frame (the gyro's reading)
+        physics.data.qvel[physics._root_dof + 3 : physics._root_dof + 6] = body_rate
+        dt = 1e-6
+        after = quat.copy()
+        mujoco.mju_quatIntegrate(after, body_rate, dt)
+        truth = (quat_to_rpy(after)[2] - yaw) / dt
+        assert robot._heading_rate() == pytest.approx(truth, rel=1e-4)
+        assert abs(body_rate[2] - truth) > 0.3 * abs(truth)  # the old reading, far off
+    finally:
+        robot.close()
+
+
 def _walk(building, scan_matching: bool, seed: int = 0):
     """A 2.5 m walk down the corridor with odometry 25 % miscalibrated (a synthetic drift)."""
     localisation = replace(LocalisationConfig(), correct_with_scans=scan_matching)

@@ -396,6 +396,15 @@ class Robot:
         forward, left = (feet_before[planted] - after).mean(axis=0)
         return float(forward), float(left)
 
+    def _heading_rate(self) -> float:
+        """The heading's rate of change, rad/s, from the gyro's body rates levelled by the IMU's
+        roll and pitch (the z-y'-x'' Euler rate ψ' = (ω_y sin φ + ω_z cos φ) / cos θ). The body
+        z rate alone is the heading's only on level ground: a robot tilted on debris and rocking
+        while it re-learns its gait reads roll and pitch into it."""
+        rate = self.physics.torso_angular_velocity()
+        roll, pitch, _ = self.physics.torso_rpy()
+        return float((rate[1] * math.sin(roll) + rate[2] * math.cos(roll)) / max(math.cos(pitch), 0.1))
+
     def _physics_steps(self, targets_feet: np.ndarray, forward_m_s: float) -> None:
         """One control step: servo targets for ``control_substeps`` physics steps, the gyro
         integrated at the physics rate, odometry from the legs (or the planned advance)."""
@@ -408,7 +417,7 @@ class Robot:
             feet_before, contact_before = self._feet_state
         for _ in range(self.config.control_substeps):
             self.physics.step(joints)
-            yaw_change += float(self.physics.torso_angular_velocity()[2]) * dt
+            yaw_change += self._heading_rate() * dt
         if legs:
             self._feet_state = feet_after, contact_after = self._level_feet()
             forward, left = self._leg_odometry(feet_before, contact_before, feet_after,
