@@ -201,6 +201,8 @@ def test_a_skin_warm_face_at_floor_level_is_rejected_as_such_not_as_too_cool():
 def test_config_errors_are_clear():
     with pytest.raises(ValueError, match="skin_range_c"):
         PerceptionConfig(skin_range_c=(35.0, 30.0))
+    with pytest.raises(ValueError, match="lying_merge_radius_m"):
+        PerceptionConfig(lying_merge_radius_m=-1.0)
     with pytest.raises(ValueError, match="person_min_extent_m"):
         PerceptionConfig(person_min_extent_m=3.0)
 
@@ -320,6 +322,42 @@ def test_legs_cut_off_by_the_view_belong_to_the_face_a_body_length_away():
     second.add([whole])
     second.add([_face((1.5, 0.0), 1)])
     assert len([t for t in second.tracks if t.verdict == "person"]) == 2
+
+
+def test_a_lying_survivors_legs_seen_apart_from_her_face_are_her_body_not_a_second_survivor():
+    """Light seed 1: a side-lying survivor's face 0.37 m above the floor, and 1.34 m from it a
+    0.6 m skin region whose top is 0.45 m (her legs, seen from other viewpoints), confirmed on
+    its own. They are one survivor. The same region beside a sitting survivor's face (0.8 m up),
+    a region reaching 0.8 m, a whole body (1.0 m across) or one with a hand of its own stay apart."""
+
+    def legs(viewpoint, extent=0.6, top=0.45):
+        ob = _person((1.34, 0.0), viewpoint)
+        ob.extent_m, ob.top_m = extent, top
+        return ob
+
+    def face(z):
+        ob = _face((0.0, 0.0), 9)
+        ob.position = np.array([0.0, 0.0, z])
+        return ob
+
+    def people(face_z=0.37, **region):
+        tracker = SurvivorTracker(PerceptionConfig())
+        tracker.add([legs(0, **region)])
+        tracker.add([legs(1, **region)])
+        tracker.add([face(face_z)])
+        return [t for t in tracker.tracks if t.verdict == "person"]
+
+    (one,) = people()
+    assert one.lying_head(0.6) and len(one.observations) == 3
+    assert one.position[:2] == pytest.approx([0.0, 0.0])  # her face places her
+    assert len(people(face_z=0.8)) == 2  # sitting: her head is no lying body's end
+    assert len(people(top=0.8)) == 2
+    assert len(people(extent=1.0)) == 2
+    tracker = SurvivorTracker(PerceptionConfig())
+    hand = _face((1.3, 0.1), 2, kind="hand")
+    tracker.add([legs(0), hand])
+    tracker.add([face(0.37)])
+    assert len([t for t in tracker.tracks if t.verdict == "person"]) == 2
 
 
 def test_a_regions_extent_and_rim_use_only_what_lies_at_its_range():

@@ -163,6 +163,13 @@ class PerceptionConfig:
     """A part-only track every region of which is cut by the view's edge (legs and feet seen
     with the head out of view) within this of a face is that face's body: a body's part lies
     within its 1.8 m length of its head (seed 14: legs 1.49 m from the face, reported twice), m."""
+    lying_merge_radius_m: float = 1.8
+    """A track that shows part of a body by the thermal cue alone and lies low (no whole body
+    and no face; every depth-placed region's top within ``lying_max_top_m``) within this of a
+    face at skin temperature placed that low (a lying survivor's head) is her body: her legs,
+    seen apart from her head, m. Light seed 1: a side-lying survivor's legs 1.34 m from her face
+    were reported as a second survivor; over every sweep on disk such pairs were the same person
+    11 times and another survivor never."""
     survivor_merge_radius_m: float = 0.8
     """Person tracks whose positions come this close are one person, m: a lying body's head and
     its legs or hips, seen from two sides, start two tracks whose positions converge to 0.3–0.6 m
@@ -284,6 +291,10 @@ class PerceptionConfig:
                              f"relook_far_clear_m >= 0, got {self.relook_far_m}, {self.relook_far_clear_m}")
         if self.relook_distance_m <= 0 or self.relook_distance_no_depth_m <= 0:
             raise ValueError("relook distances must be > 0")
+        merges = {name: getattr(self, name) for name in ("survivor_merge_radius_m", "part_merge_radius_m",
+                                                         "cut_merge_radius_m", "lying_merge_radius_m")}  # fmt: skip
+        if any(value < 0 for value in merges.values()):
+            raise ValueError(f"merge radii must be >= 0, got {merges}")
 
 
 # ---------------------------------------------------------------------------- poses
@@ -1412,6 +1423,22 @@ class Track:
                 and any(r.viewpoint != f.viewpoint and np.hypot(*(r.position[:2] - f.position[:2]))
                         <= self.ranged_face_body_m for r in regions)]  # fmt: skip
 
+    def lying_head(self, max_top_m: float) -> bool:
+        """A face at skin temperature placed by depth (:attr:`has_skin_head`) places this track's
+        head no higher than ``max_top_m``: a survivor lying on the floor."""
+        return self.has_skin_head and float(self.position[2]) <= max_top_m
+
+    def low_body_part(self, max_top_m: float) -> bool:
+        """Part of a body (:attr:`part_only`) seen by the thermal cue alone (no face, no hand),
+        every depth-placed region of it no higher than ``max_top_m``: part of a body lying on
+        the floor. A whole body seen apart from a face is another person (two lie side by side)."""
+        if not self.part_only or any(o.cue == "face" and o.verdict == "person"
+                                     for o in self.observations):  # fmt: skip
+            return False
+        regions = [o for o in self.observations if o.verdict == "person" and o.cue == "thermal"
+                   and o.placement == "depth"]  # fmt: skip
+        return bool(regions) and all(o.top_m <= max_top_m for o in regions)
+
     @property
     def has_skin_head(self) -> bool:
         """A face at skin temperature placed by depth (not a hand: a hand a body's length from
@@ -1577,7 +1604,13 @@ class SurvivorTracker:
             # a face a body's length away: the face is that body's head
             cut_body_and_face = ((other.part_only and other.only_cut_off and track.has_skin_head)
                                  or (track.part_only and track.only_cut_off and other.has_skin_head))  # fmt: skip
-            return gap <= cfg.cut_merge_radius_m and cut_body_and_face
+            if gap <= cfg.cut_merge_radius_m and cut_body_and_face:
+                return True
+            lying_head_and_body = ((other.low_body_part(cfg.lying_max_top_m)
+                                    and track.lying_head(cfg.lying_max_top_m))
+                                   or (track.low_body_part(cfg.lying_max_top_m)
+                                       and other.lying_head(cfg.lying_max_top_m)))  # fmt: skip
+            return gap <= cfg.lying_merge_radius_m and lying_head_and_body
 
         group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
         if not group:
