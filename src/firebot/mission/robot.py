@@ -403,6 +403,7 @@ class Robot:
         while it re-learns its gait reads roll and pitch into it."""
         rate = self.physics.torso_angular_velocity()
         roll, pitch, _ = self.physics.torso_rpy()
+        # the Euler rate is singular at ±90° pitch; a hexapod pitched past 84° has fallen anyway
         return float((rate[1] * math.sin(roll) + rate[2] * math.cos(roll)) / max(math.cos(pitch), 0.1))
 
     def _physics_steps(self, targets_feet: np.ndarray, forward_m_s: float) -> None:
