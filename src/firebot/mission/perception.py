@@ -988,7 +988,8 @@ def face_observations(
                       "not a head")  # fmt: skip
         else:
             verdict, kind = "reject", "cool_face"
-            reason = f"face too cool for skin ({warm_t:.1f} °C < {cfg.face_skin_min_c:.1f} °C)"
+            digits = 1 if round(warm_t, 1) < round(cfg.face_skin_min_c, 1) else 2  # not "30.5 < 30.5"
+            reason = f"face too cool for skin ({warm_t:.{digits}f} °C < {cfg.face_skin_min_c:.{digits}f} °C)"
         out.append(Observation(
             cue="face", verdict=verdict, reason=reason, position=centre,
             points=_subsample(pts, cfg.kept_points // 4), box=(x0, y0, x1, y1),
