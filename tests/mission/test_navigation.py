@@ -525,6 +525,34 @@ def test_stranded_twice_in_one_place_blocks_it_even_when_relearning_freed_the_ro
     assert robot.turned_to == [1.2]
 
 
+def test_stranded_again_and_again_at_one_stretch_with_relearning_failing_the_robot_is_trapped():
+    """Dense seed 8: stranded 99 times along 2 m of corridor, re-learning failing and the robot
+    backing off each time, for 3,385 s of sim time. Stranded ``stranded_trapped_after`` times so
+    within ``stranded_trap_radius_m``, it is trapped: the goal fails with the reason, and later
+    ones at once. One stranding fewer and then arriving, or freed by re-learning each time, it
+    goes on."""
+    from firebot.mission.events import EventLog
+    from firebot.mission.navigation import Viewpoint
+
+    config = NavigationConfig(max_replans=40)
+    goal = Viewpoint(4.5, 2.0, 0.0, "east", (0.0,), 0.35)
+    robot, events = _StrandedThen("backed off", times=50), EventLog(None)
+    navigator = Navigator(robot, _two_room_plan(), config, events=events)
+    result = navigator.go_to(goal)
+    assert not result.reached and result.reason.startswith("the robot is trapped near (1.50, 2.00)")
+    assert robot.stranded_count == config.stranded_trapped_after and navigator.trapped == result.reason
+    assert [e["kind"] for e in events.events].count("trapped") == 1
+    later = navigator.go_to(Viewpoint(4.5, 3.0, 0.0, "east", (0.0,), 0.35))
+    assert not later.reached and later.reason == result.reason
+
+    robot = _StrandedThen("backed off", times=config.stranded_trapped_after - 1, arrives=True)
+    navigator = Navigator(robot, _two_room_plan(), config)
+    assert navigator.go_to(goal).reached and navigator.trapped is None
+    robot = _StrandedThen("re-learned", times=config.stranded_trapped_after + 2, arrives=True)
+    navigator = Navigator(robot, _two_room_plan(), config)
+    assert navigator.go_to(goal).reached and navigator.trapped is None
+
+
 class _Wedged(_StrandedThen):
     """A stand-in robot wedged at (1.0, 2.0): every walk stalls there (``no progress``) until
     it has been freed ``frees_out`` times (None: never), then its walks arrive. Records its
@@ -678,3 +706,10 @@ def test_heat_read_inside_a_wall_is_its_near_face_and_its_keep_out_stops_there()
                            np.full(len(ys), 300.0, np.float32)))  # fmt: skip
     cols = np.nonzero(off_wall.hot.any(axis=0))[0]
     assert np.allclose(xs[cols].mean(), 3.99, atol=0.05)
+
+
+def test_navigation_config_errors_are_clear():
+    with pytest.raises(ValueError, match="stranded_trap_radius_m"):
+        NavigationConfig(stranded_trap_radius_m=0.0)
+    with pytest.raises(ValueError, match="stranded_trapped_after"):
+        NavigationConfig(stranded_trapped_after=0)

@@ -109,6 +109,14 @@ class NavigationConfig:
     there, and still there: the robot is trapped, and every later goal fails at once with that
     reason (dense seed 1: wedged between a sofa and two walls, 2,400 s of sim time re-planning),
     so the rooms left are reported unsearched and the report comes out."""
+    stranded_trapped_after: int = 12
+    """Stranded this many times within ``stranded_trap_radius_m`` of the first, each time
+    re-learning failed and it backed off, with no goal reached in between: the robot is trapped
+    as well (dense seed 8, after the heading fix changed its path: 99 such strandings along one
+    2 m stretch of corridor, 3,385 s of sim time and 11 minutes of wall time). Over every
+    mission on disk before it, no robot was stranded more than 9 times in a row within 1 m."""
+    stranded_trap_radius_m: float = 1.0
+    """… m (wider than ``stuck_repeat_m``: a pose estimate drifts while its feet slip)."""
     coverage_target: float = 0.8
     """A room whose floor is seen less than this after its viewpoints gets a follow-up one (at
     0.6, a survivor sitting against the wall beside the doorway, behind the first viewpoint's
@@ -140,9 +148,12 @@ class NavigationConfig:
 
     def __post_init__(self) -> None:
         for name in ("resolution_m", "robot_radius_m", "squeeze_radius_m", "heat_keepout_m",
-                     "reach_tolerance_m"):
+                     "reach_tolerance_m", "stranded_trap_radius_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"NavigationConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.trapped_after < 1 or self.stranded_trapped_after < 1:
+            raise ValueError(f"trapped_after and stranded_trapped_after must be >= 1, got "
+                             f"{self.trapped_after}, {self.stranded_trapped_after}")  # fmt: skip
         if not self.viewpoint_pans:
             raise ValueError("viewpoint_pans needs at least one pan")
         if self.heat_min_points < 1 or self.heat_min_cells < 1:
@@ -484,6 +495,8 @@ class Navigator:
         """Where the robot got stranded so far (estimated x, y), m."""
         self.freed_at: list[np.ndarray] = []
         """Where the robot was freed after stalled walks, since it last got away (x, y), m."""
+        self.backed_off_at: list[np.ndarray] = []
+        """Where walks stranded and re-learning failed, since a goal was last reached (x, y), m."""
         self.trapped: str | None = None
         """Why the robot can go nowhere any more (``trapped_after``), or None."""
         self.last_plan_retraced = False
@@ -849,9 +862,20 @@ class Navigator:
             walk = robot.follow_path(path, stop_within_m=c.reach_tolerance_m * 0.75,
                                      max_time_s=c.max_walk_s, abort=self._path_blocked)  # fmt: skip
             if walk.reached:
+                self.backed_off_at = []
                 break
             if walk.reason == "stranded":
                 reason = f"stranded ({robot.stranded_count}x) on the way"
+            if walk.reason == "stranded" and walk.recovered_by == "backed off" and walk.stuck_at is not None:
+                spot = np.asarray(walk.stuck_at, float)
+                if self.backed_off_at and np.hypot(*(spot - self.backed_off_at[0])) >= c.stranded_trap_radius_m:
+                    self.backed_off_at = []  # it got away from there since
+                self.backed_off_at.append(spot)
+                if len(self.backed_off_at) >= c.stranded_trapped_after:
+                    self.trapped = (f"the robot is trapped near ({spot[0]:.2f}, {spot[1]:.2f}): stranded "
+                                    f"{len(self.backed_off_at)} times there, re-learning failed each time")
+                    self._emit("trapped", pose=robot.pose().as_dict(), reason=self.trapped)
+                    return self._fail(viewpoint, self.trapped)
             again = False
             if walk.reason == "stranded" and walk.stuck_at is not None:
                 spot = np.asarray(walk.stuck_at, float)
