@@ -498,7 +498,7 @@ class Navigator:
         self.backed_off_at: list[np.ndarray] = []
         """Where walks stranded and re-learning failed, since a goal was last reached (x, y), m."""
         self.trapped: str | None = None
-        """Why the robot can go nowhere any more (``trapped_after``), or None."""
+        """Why the robot can go nowhere any more (``trapped_after``, ``stranded_trapped_after``), or None."""
         self.last_plan_retraced = False
         """The last plan went back along the walked way through heat or obstacles mapped since."""
         self.escape_cells = np.zeros(self.occupancy.shape, bool)
