@@ -1607,11 +1607,12 @@ class SurvivorTracker:
                                  or (track.part_only and track.only_cut_off and other.has_skin_head))  # fmt: skip
             if gap <= cfg.cut_merge_radius_m and cut_body_and_face:
                 return True
-            lying_head_and_body = ((other.low_body_part(cfg.lying_max_top_m)
-                                    and track.lying_head(cfg.lying_max_top_m))
-                                   or (track.low_body_part(cfg.lying_max_top_m)
-                                       and other.lying_head(cfg.lying_max_top_m)))  # fmt: skip
-            return gap <= cfg.lying_merge_radius_m and lying_head_and_body
+            # a lying survivor's face near the floor and her legs apart from it (``lying_head``
+            # places the track, so the gap is tested first)
+            low = cfg.lying_max_top_m
+            return gap <= cfg.lying_merge_radius_m and (
+                (other.low_body_part(low) and track.lying_head(low))
+                or (track.low_body_part(low) and other.lying_head(low)))  # fmt: skip
 
         group = [t for t in self.tracks if t.verdict == "person" and t is not track and belongs(t)]
         if not group:

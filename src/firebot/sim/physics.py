@@ -10,6 +10,8 @@ Frames: *world* is z-up with the floor at z = 0 and the robot starting at the or
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -43,11 +45,13 @@ def _name_to_id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
 
 def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (rad, intrinsic z-y'-x'' / aerospace order) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(quat, dtype=float)
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    # clip: rounding can push the argument just past ±1 at ±90° pitch
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    # Python floats and ``math``: the robot reads its tilt at every physics step (the gyro's
+    # heading rate), and numpy's scalar calls cost 3x as much for the same values
+    w, x, y, z = (float(v) for v in quat)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    # clamp: rounding can push the argument just past ±1 at ±90° pitch
+    pitch = math.asin(min(max(2.0 * (w * y - z * x), -1.0), 1.0))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return np.array([roll, pitch, yaw])
 
 
