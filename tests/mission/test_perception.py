@@ -874,7 +874,8 @@ def test_a_piece_of_a_region_split_by_range_is_not_measured_against_its_other_pi
     """Seed 313 (not tuned on): a lying survivor's chest 2 m away, framed in the image by her
     nearer legs and arm at 1.2 m, all at clothing temperature. Split by range, the chest's
     border was mostly the other pieces (+0.4 °C over them), and it was rejected as a surface
-    no warmer than its surroundings. Its surroundings are the cells outside the skin band."""
+    no warmer than its surroundings. Skin-warm things nearer than it hide it; they are not its
+    surroundings (a heated wall behind a body is: the test above)."""
     from firebot.mission.perception import thermal_regions
 
     intr = CameraIntrinsics.from_fovy(640, 480, 55.0)

@@ -682,10 +682,14 @@ def thermal_regions(
         encloses_hot = bool(enclosed.sum() >= 2)
         hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
         median_t = float(np.median(temp0[region]))
-        # a region split by range has its other pieces, skin-warm, in its border: they are
-        # things of their own, not its surroundings (a lying survivor's chest, split from her
-        # legs nearer the camera, read +0.4 °C over them and was rejected: seed 313)
-        cool_border = border & valid_t & ~hot & ~behind & ~skin
+        cool_border = border & valid_t & ~hot & ~behind
+        if placement == "depth":
+            # skin-warm things nearer than the region hide part of it: they are not its
+            # surroundings (seed 313, not tuned on: a lying survivor's chest, framed in the
+            # image by her nearer legs and arm, read +0.4 °C over them and was rejected). A
+            # heated wall behind a body is its surroundings, and stays in its border.
+            nearest = float(np.quantile(np.linalg.norm(pts - camera_xyz, axis=1), 0.1))
+            cool_border &= ~(skin & (cell_range < nearest - cfg.region_depth_gap_m))
         contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan
         peak = float(temp0[region].max())
         centre = np.median(pts, axis=0)
