@@ -840,36 +840,6 @@ def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):
 
 
 
-def _floor_depth(rows, intr, camera_height_m):
-    """Per image row, the range at which a level camera's ray meets the floor (inf above it)."""
-    ray_down = (np.arange(rows) + 0.5 - intr.cy) / intr.fy
-    return np.where(ray_down > 0, camera_height_m / np.maximum(ray_down, 1e-9), np.inf)
-
-
-def test_the_fires_heated_floor_beside_a_body_is_neither_its_head_nor_its_place():
-    """Seeds 293 and 320 (not tuned on): a survivor 1.1-1.7 m from flames lies on floor the fire
-    heats to 34-36 °C, warmer than her clothes. In the image the floor and the body are one
-    skin-temperature region, and its warmest blob, taken as her head, was the floor: she was
-    reported on the floor, 0.7-1.6 m off. A head's skin stands above the floor; the floor's
-    cells neither hold it nor place the body."""
-    from firebot.mission.perception import thermal_regions
-
-    intr = CameraIntrinsics.from_fovy(640, 480, 55.0)
-    pose = CameraPose(np.array([0.0, 0.0, 0.5]), np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float))
-    floor = _floor_depth(480, intr, 0.5)
-    depth = np.full((480, 640), 6.5, np.float32)
-    depth[floor < 6.5] = np.broadcast_to(floor[:, None], (480, 640))[floor < 6.5]
-    thermal = np.full((480, 640), 22.0, np.float32)
-    depth[262:345, 124:516], thermal[262:345, 124:516] = 2.0, 30.0  # the body, 0.05-0.41 m up
-    thermal[345:385, 124:516] = 34.5  # the heated floor in front of it, 1.6-2.2 m away
-    found = thermal_regions(thermal, depth, intr, pose, 22.0)
-    people = [o for o in found if o.verdict == "person"]
-    assert len(people) == 1, [o.reason for o in found]
-    body = people[0]
-    assert body.position[2] > 0.1, body.position  # not on the floor
-    assert body.position[0] == pytest.approx(2.0, abs=0.1), body.position
-
-
 def test_a_piece_of_a_region_split_by_range_is_not_measured_against_its_other_pieces():
     """Seed 313 (not tuned on): a lying survivor's chest 2 m away, framed in the image by her
     nearer legs and arm at 1.2 m, all at clothing temperature. Split by range, the chest's

@@ -731,18 +731,10 @@ def thermal_regions(
             lying = top <= cfg.lying_max_top_m and extent >= cfg.lying_min_extent_m
             # the head is sought among the cells that measured the region: a hot thing's blur
             # lifts the region's cells at its own, farther range (seed 1: a radiator 1.9 m away,
-            # beyond a survivor's legs, placed her on the radiator). A region's cells on the
-            # floor are floor, heated into the skin band by a fire, not the body: the head is
-            # sought, and the body placed, above it (seeds 293 and 320, not tuned on: the
-            # floor beside the flames, warmer than the body on it, was taken for the head, and
-            # the survivor reported on the floor 0.7-1.6 m off)
-            body = measured & (world[..., 2] >= cfg.floor_height_m)
-            head, head_cells = (_head_position(region, temp0, world, body, median_t, cfg,
+            # beyond a survivor's legs, placed her on the radiator)
+            head, head_cells = (_head_position(region, temp0, world, measured, median_t, cfg,
                                                pts if lying else None)
                                 if placement == "depth" else (None, 0))  # fmt: skip
-            above = pts[:, 2] >= cfg.floor_height_m
-            if placement == "depth" and above.sum() >= cfg.min_region_cells // 2:
-                centre = np.median(pts[above], axis=0)
             centre = centre if head is None else head
             where = "" if placement == "depth" else " (no depth: ranged by floor contact)"
             if contrast < cfg.person_min_contrast_c:
