@@ -839,13 +839,13 @@ def test_a_face_on_a_wall_of_the_plan_is_no_persons_face(scene):
     assert out_from_it.verdict == "person", out_from_it.reason
 
 
-
 def test_a_piece_of_a_region_split_by_range_is_not_measured_against_its_other_pieces():
-    """Seed 313 (not tuned on): a lying survivor's chest 2 m away, framed in the image by her
-    nearer legs and arm at 1.2 m, all at clothing temperature. Split by range, the chest's
-    border was mostly the other pieces (+0.4 °C over them), and it was rejected as a surface
-    no warmer than its surroundings. Skin-warm things nearer than it hide it; they are not its
-    surroundings (a heated wall behind a body is: the test above)."""
+    """Seed 313 (not tuned on): the chest of a survivor lying on her back, 2.0 m away, and her
+    legs nearer, 1.1-1.2 m away, are one skin-temperature region in the image, all at clothing
+    temperature. Split by range, the chest's border was mostly her legs (+0.4 °C over them),
+    and it was rejected as a surface no warmer than its surroundings. Skin-warm things nearer
+    than it hide it; they are not its surroundings (a heated wall behind a body is:
+    ``test_a_body_as_warm_as_the_fires_heated_surroundings_keeps_its_own_temperature``)."""
     from firebot.mission.perception import thermal_regions
 
     intr = CameraIntrinsics.from_fovy(640, 480, 55.0)

@@ -685,9 +685,9 @@ def thermal_regions(
         cool_border = border & valid_t & ~hot & ~behind
         if placement == "depth":
             # skin-warm things nearer than the region hide part of it: they are not its
-            # surroundings (seed 313, not tuned on: a lying survivor's chest, framed in the
-            # image by her nearer legs and arm, read +0.4 °C over them and was rejected). A
-            # heated wall behind a body is its surroundings, and stays in its border.
+            # surroundings (seed 313, not tuned on: the chest of a survivor on her back, 2.0 m
+            # away, read +0.4 °C over her legs 1.2 m away, one region with it in the image, and
+            # was rejected). A heated wall behind a body is its surroundings, and stays.
             nearest = float(np.quantile(np.linalg.norm(pts - camera_xyz, axis=1), 0.1))
             cool_border &= ~(skin & (cell_range < nearest - cfg.region_depth_gap_m))
         contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan
