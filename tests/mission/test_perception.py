@@ -199,6 +199,9 @@ def test_a_skin_warm_face_at_floor_level_is_rejected_as_such_not_as_too_cool():
     thermal[14:34, 20:40] = 30.46  # just below the bar: the reason shows the difference
     (just,) = face_observations([box], thermal, depth, intr, pose, 22.0)
     assert just.kind == "cool_face" and "30.46 °C < 30.50 °C" in just.reason
+    thermal[14:34, 20:40] = 30.497  # nearer still (seed 323): three decimals
+    (nearer,) = face_observations([box], thermal, depth, intr, pose, 22.0)
+    assert nearer.kind == "cool_face" and "30.497 °C < 30.500 °C" in nearer.reason, nearer.reason
 
 
 def test_config_errors_are_clear():

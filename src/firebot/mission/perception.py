@@ -995,7 +995,8 @@ def face_observations(
                       "not a head")  # fmt: skip
         else:
             verdict, kind = "reject", "cool_face"
-            digits = 1 if round(warm_t, 1) < round(cfg.face_skin_min_c, 1) else 2  # not "30.5 < 30.5"
+            # as many decimals as it takes to show the gap, not "30.50 °C < 30.50 °C" (seed 323)
+            digits = next((d for d in (1, 2, 3) if round(warm_t, d) < round(cfg.face_skin_min_c, d)), 3)
             reason = f"face too cool for skin ({warm_t:.{digits}f} °C < {cfg.face_skin_min_c:.{digits}f} °C)"
         out.append(Observation(
             cue="face", verdict=verdict, reason=reason, position=centre,
