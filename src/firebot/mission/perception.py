@@ -217,9 +217,13 @@ class PerceptionConfig:
     """When a person region touches the top of the view, the head looks again at the same pan
     tilted this much (rad, negative = up): from 0.42 m with the D435's 42° vertical view it then
     sees up to 1.2 m at 1.5 m, the head of someone sitting against a wall or slumped on a sofa."""
-    relook_budget: int = 8
+    relook_budget: int = 12
     """Second looks per mission at candidates seen from one direction only (those that set out
-    for a stand-point: a try with no free stand-point costs no walking and spends none)."""
+    for a stand-point: a try with no free stand-point costs no walking and spends none). At 8,
+    dense seed 0 had spent them all by 400 s, and two survivors seen later (skin faces ranged
+    by their size, bodies from two viewpoints, all beyond the depth's reach) never got the look
+    from near that confirms them; at 12 both are found. No light or no-smoke mission on disk
+    spends more than 6, so the budget binds only in dense smoke."""
     relook_per_track: int = 2
     """Second looks at one candidate at most."""
     relook_distance_m: float = 1.4
