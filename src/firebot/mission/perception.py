@@ -663,13 +663,20 @@ def thermal_regions(
         border = _dilate(region) & ~region
         hot_rim = border & hot
         behind = np.zeros(region.shape, bool)  # the blur of hot things farther than the region
+        in_front = np.zeros(region.shape, bool)  # skin-warm things nearer than the region
         if placement == "depth":
             # A hot thing (flames, a heated wall) whose hottest cells stand farther than this
             # region lifts the region's edge past 38 °C through the optics' blur; the region is
             # in front of it, not its rim (seeds 51 and 53: survivors 2 m in front of flames,
             # rejected as their halo).
             # behind the whole region: a region reaching back to a radiator is its rim (seed 42)
-            region_range = float(np.quantile(np.linalg.norm(pts - camera_xyz, axis=1), 0.9))
+            nearest, region_range = (float(q) for q in np.quantile(
+                np.linalg.norm(pts - camera_xyz, axis=1), [0.1, 0.9]))  # fmt: skip
+            # skin-warm things nearer than the region hide part of it: they are not its
+            # surroundings (seed 313, not tuned on: the chest of a survivor on her back, 2.0 m
+            # away, read +0.4 °C over her legs 1.2 m away, one region with it in the image, and
+            # was rejected). A heated wall behind a body is its surroundings, and stays.
+            in_front = skin & (cell_range < nearest - cfg.region_depth_gap_m)
             for part, core_range, _ in hot_parts:
                 if core_range > region_range + cfg.fire_behind_m and _only_blur_here(
                         part, cell_range, region_range + cfg.fire_behind_m, structure):  # fmt: skip
@@ -686,14 +693,7 @@ def thermal_regions(
         encloses_hot = bool(enclosed.sum() >= 2)
         hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
         median_t = float(np.median(temp0[region]))
-        cool_border = border & valid_t & ~hot & ~behind
-        if placement == "depth":
-            # skin-warm things nearer than the region hide part of it: they are not its
-            # surroundings (seed 313, not tuned on: the chest of a survivor on her back, 2.0 m
-            # away, read +0.4 °C over her legs 1.2 m away, one region with it in the image, and
-            # was rejected). A heated wall behind a body is its surroundings, and stays.
-            nearest = float(np.quantile(np.linalg.norm(pts - camera_xyz, axis=1), 0.1))
-            cool_border &= ~(skin & (cell_range < nearest - cfg.region_depth_gap_m))
+        cool_border = border & valid_t & ~hot & ~behind & ~in_front
         contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan
         peak = float(temp0[region].max())
         centre = np.median(pts, axis=0)
