@@ -176,7 +176,8 @@ def test_paired_bad_input_and_single_camera(paired, clutter_scenes):
         refine_passes=cfg.visible_alone_refine_passes,
         score_threshold=cfg.visible_alone_threshold,
     )
-    assert alone and set(alone) <= set(plain)  # the plain detector's, less spanning boxes
+    # the plain detector's, less spanning boxes and boxes no Haar cascade seconds (verify.py)
+    assert alone and set(alone) <= set(plain)
     thermal_alone = paired.detect(thermal=scene.thermal)
     assert thermal_alone  # the thermal camera keeps its own model and threshold
 

@@ -34,7 +34,8 @@ visible face nor a thermal one, and the fused frame scores below the better came
 
 With one image only, ``detect`` is the plain detector on that image; a visible image alone
 runs the window detector at its own operating point (``PairedConfig.visible_alone_*``: four
-box-refiner passes and the best-F1 threshold of the visible validation scenes). All settings, the box
+box-refiner passes, the best-F1 threshold of the visible validation scenes, and OpenCV's Haar
+cascades as a second opinion on each box, ``verify.py``). All settings, the box
 maps and the default threshold were chosen on the tuning draw of the cluttered set
 (``evaluation.clutter.TUNING_SEED``, faces and backgrounds held out of training), never on the
 benchmark draw.
@@ -49,6 +50,7 @@ import numpy as np
 
 from firebot.config import with_overrides
 from firebot.detection.boxes import as_boxes, box_iou, nms
+from firebot.detection.denoise import remove_impulse_noise
 from firebot.detection.detector import WEIGHTS_DIR, Detection, Detector, prepare_frame
 
 THERMAL_WEIGHTS = WEIGHTS_DIR / "thermal.safetensors"
@@ -159,6 +161,11 @@ class PairedConfig:
     """Box-refiner passes for a visible image alone (``DetectConfig.refine_passes``). On the
     visible validation scenes AP@0.5 is 0.852 with one pass, 0.880 / 0.896 / 0.907 / 0.890
     with 2 / 3 / 4 / 6."""
+    visible_alone_cascade_check: bool = True
+    """For a visible image alone, drop the window detector's boxes on which none of OpenCV's
+    Haar cascades fires (``verify.CascadeCheck``: a second detector of another kind). On the
+    visible validation scenes at ``visible_alone_threshold`` it keeps all 406 true boxes and
+    drops 14 of the 33 false ones (precision 0.925 → 0.955, recall 0.812)."""
 
     def __post_init__(self):
         for name in (
@@ -306,6 +313,15 @@ class PairedDetector:
             raise ValueError("visible_detector must be a one-camera model of the visible camera")
         self.visible_detector = visible_detector
         """Used for a visible image alone (None: ``detector``): a visible single-shot model."""
+        self._cascade_check = None
+
+    def cascade_check(self):
+        """The Haar cascades that second a visible image alone's boxes (loaded on first use)."""
+        if self._cascade_check is None:
+            from firebot.detection.verify import CascadeCheck
+
+            self._cascade_check = CascadeCheck()
+        return self._cascade_check
 
     @classmethod
     def load(
@@ -426,6 +442,12 @@ class PairedDetector:
                 if cfg.single_threshold is None and cfg.visible_alone_threshold is not None:
                     single["score_threshold"] = cfg.visible_alone_threshold
             found = detector.detect(visible, thermal, **single)
+            if "refine_passes" in single and cfg.visible_alone_cascade_check and found:
+                grey = prepare_frame(visible=visible)
+                if detector.config.denoise:  # the cascades see what the network saw
+                    grey, _ = remove_impulse_noise(grey)
+                agrees = self.cascade_check().agrees(grey, [d.box for d in found])
+                found = [d for d, keep in zip(found, agrees, strict=True) if keep]
             if len(found) <= cfg.containment_count:
                 return found
             boxes = np.array([d.box for d in found])
