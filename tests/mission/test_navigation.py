@@ -428,6 +428,38 @@ def test_heat_mapped_behind_the_robot_leaves_it_its_own_way_back():
     assert not walls[row, col].any()
 
 
+def test_its_way_back_may_leave_its_own_path_by_the_keep_outs_spare_cell():
+    """The robot started 0.05 m inside where the keep-out of a fire it saw later now ends
+    (seed 330, not tuned on: four rooms reported unsearched). Back along its own way it meets
+    no free floor; a cell off that way (the keep-out is drawn one cell beyond the heat) it does.
+    It does not cut through more keep-out than that."""
+    from scipy import ndimage
+
+    def navigator(start_x):
+        robot = _StandingRobot(Pose2D(4.5, 1.0, 0.0))
+        robot.path = [{"estimate": [x, 1.0]} for x in np.arange(start_x, 4.51, 0.05)]
+        nav = Navigator(robot, _two_room_plan())
+        xs, ys = nav.occupancy.cell_centres()
+        nav.occupancy.hot_hits[np.hypot(xs[None, :] - 2.2, ys[:, None] - 1.5) < 0.15] = 100
+        nav.occupancy._cache = None
+        return nav
+
+    nav = navigator(1.27)
+    grids, walked = nav.occupancy.grids(), nav.walked_cells()
+    own_way = grids["blocked_walls"] | (grids["blocked"] & ~walked)
+    labels, _ = ndimage.label(~own_way)
+    row, col, _ = nav.occupancy.cells_of(np.array([[4.5, 1.0], [0.6, 3.0]]))
+    assert labels[row[0], col[0]] != labels[row[1], col[1]]  # its own way alone: no way out
+    path = nav.plan((4.5, 1.0), (0.6, 3.0))
+    assert path is not None and nav.last_plan_retraced
+    assert np.hypot(*(path[-1] - (0.6, 3.0))) < 0.1
+    r, c, _ = nav.occupancy.cells_of(path)
+    in_heat = grids["heat"][r, c]
+    off_line = np.hypot(path[in_heat, 1] - 1.0, np.minimum(0, path[in_heat, 0] - 1.27))
+    assert in_heat.any() and off_line.max() <= 0.1 + 0.05 * math.sqrt(2) + 1e-9
+    assert navigator(1.40).plan((4.5, 1.0), (0.6, 3.0)) is None  # 0.1 m more: no way out
+
+
 def test_heat_only_the_walking_scans_mapped_is_reported_as_a_fire():
     """A wall heated by a fire behind it (no capture framed the flames) is in ``fires_found``,
     marked ``walking scans``, at its hottest cell with its peak; heat within 1 m of a fire a

@@ -756,6 +756,8 @@ class Navigator:
                     self.last_plan_retraced = cells is not None
             if cells is None and layer == "blocked":
                 cells = self._escape_through_heat(grids, np.asarray(start_xy, float), goal)
+            if cells is None and layer == "blocked":
+                cells = self._retrace_a_cell_wider(grids, np.asarray(start_xy, float), goal)
             if cells is None:
                 return None
             points = np.array([self.occupancy.centre_of(cell) for cell in cells])
@@ -763,6 +765,34 @@ class Navigator:
             return np.vstack([np.asarray(start_xy, float)[None], points[keep]])
         finally:
             self.timing["planning"] += time.perf_counter() - started
+
+    def _retrace_a_cell_wider(self, grids: dict, xy: np.ndarray, goal: tuple[int, int]):
+        """Grid cells of the way back along the path walked, allowed one cell off it, or None.
+
+        The keep-out is drawn one cell beyond the heat (a hot point may lie anywhere in its
+        cell), so where its edge runs a cell or two from the way walked, that way may meet free
+        floor nowhere (seed 330, a building no session had tuned on: the robot walked from its
+        start into a room, saw a fire beside the doorway, and the keep-out's edge passed 0.1 m
+        from its start; every plan out failed and four rooms were reported unsearched). The
+        cells it crosses in the keep-out are ``escape_cells``, which the abort check lets it
+        walk."""
+        walked = ndimage.binary_dilation(self.walked_cells(), iterations=1)
+        retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)
+        row, col, inside = self.occupancy.cells_of(xy[None, :])
+        if not inside[0] or retrace[goal]:
+            return None
+        own = (int(row[0]), int(col[0]))
+        if retrace[own]:
+            return None
+        cells = astar(retrace, grids["cost"], own, goal)
+        if cells is None:
+            return None
+        rows, cols = np.array(cells).T
+        crossed = grids["blocked"][rows, cols]
+        self.escape_cells[rows[crossed], cols[crossed]] = True
+        self.escape_cells = ndimage.binary_dilation(self.escape_cells, iterations=2)
+        self.last_plan_retraced = True
+        return cells
 
     def walked_cells(self) -> np.ndarray:
         """(rows, cols) bool: cells within ``walked_corridor_m`` of the path walked so far, by
