@@ -10,7 +10,8 @@ Sets:
 
 Methods: the window detector as ``firebot detect --visible`` used it before (``cnn``, threshold
 0.5, box refiner), the shipped visible single-shot model (``visible_centre``, its card's
-threshold), OpenCV's Haar cascade (default and ``minNeighbors=1``). One thread each.
+threshold), OpenCV's Haar cascade (default and ``minNeighbors=1``). The shipped visible-alone
+pipeline is run with and without its Haar second opinion (``detection/verify.py``). One thread each.
 
     python benchmarks/bench_visible_photos.py --out runs/visible_photos [--weights PATH]
 
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -69,7 +71,14 @@ def main(argv=None) -> int:
     shipped = PairedDetector(window, alone, thermal_detector=None, single_shot=None)
     # What `firebot detect --visible` reports (spanning boxes dropped): precision and recall
     # at the operating point only, from a run at it (its AP would rank a truncated list).
-    operating = {"visible alone, as shipped": lambda s: shipped.detect(visible=s.visible)}
+    unchecked = PairedDetector(
+        window, replace(alone, visible_alone_cascade_check=False), thermal_detector=None,
+        single_shot=None,
+    )  # fmt: skip
+    operating = {
+        "visible alone, as shipped": lambda s: shipped.detect(visible=s.visible),
+        "visible alone, no Haar second opinion": lambda s: unchecked.detect(visible=s.visible),
+    }
     try:
         centre = SingleShotDetector.load(weights)
     except FileNotFoundError:

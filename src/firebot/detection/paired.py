@@ -164,8 +164,9 @@ class PairedConfig:
     visible_alone_cascade_check: bool = True
     """For a visible image alone, drop the window detector's boxes on which none of OpenCV's
     Haar cascades fires (``verify.CascadeCheck``: a second detector of another kind). On the
-    visible validation scenes at ``visible_alone_threshold`` it keeps all 406 true boxes and
-    drops 14 of the 33 false ones (precision 0.925 → 0.955, recall 0.812)."""
+    visible validation scenes the cascades agree with all 461 true boxes from score 0.3 and
+    with 35 % of the false ones; at ``visible_alone_threshold`` precision goes 0.925 → 0.958 at
+    the same recall, 0.812 (``benchmarks/bench_cascade_check.py``, ``bench_visible_photos.py``)."""
 
     def __post_init__(self):
         for name in (

@@ -11,10 +11,10 @@ window: the cascades are run on the box's neighbourhood only, with no neighbour 
 at least ``CascadeCheckConfig.min_iou``. Measured with the shipped window detector, four
 refiner passes, never on dlib's photos (``benchmarks/RESULTS.md``, "A second opinion"):
 
-- ``lfw_val`` (validation faces_lfw photos in held-out scenes): 100 % of its true boxes agree,
-  33 % of its false ones;
+- ``lfw_val`` (validation faces_lfw photos in held-out scenes): all 461 of its true boxes from
+  score 0.3 agree, 35 % of its false ones (``benchmarks/bench_cascade_check.py``);
 - Tufts' pose set (faces_rgbt visible, nine head turns from left to right profile, 581 crops):
-  every face found at score ≥ 0.5 agrees, the profiles too.
+  all 533 faces found at score ≥ 0.5 agree, the profiles too.
 
 It is a check of the visible camera alone: the thermal camera, the pair and the fused frames of
 the mission are not grey photographs of the kind the cascades were trained on.
