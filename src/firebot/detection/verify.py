@@ -28,6 +28,39 @@ import numpy as np
 
 from firebot.detection.boxes import as_boxes, box_iou
 
+_OPENCV_HINT = (
+    "OpenCV is needed for the Haar cascades; install it with "
+    "pip install 'opencv-python-headless<5' (or pip install -e '.[dev]')"
+)
+
+
+def import_cv2():
+    """OpenCV with its bundled cascades (``cv2.data``), or an ImportError saying how to get it."""
+    try:
+        import cv2
+    except ImportError as error:  # pragma: no cover - depends on the environment
+        raise ImportError(_OPENCV_HINT) from error
+    if not hasattr(cv2, "data"):  # pragma: no cover - opencv>=5 drops the bundled cascades
+        raise ImportError(f"this OpenCV ({cv2.__version__}) has no cv2.data; {_OPENCV_HINT}")
+    return cv2
+
+
+def grey_uint8(image: np.ndarray) -> np.ndarray:
+    """A grey (H, W) image as uint8; float input must lie in [0, 1]."""
+    image = np.asarray(image)
+    if image.ndim != 2:
+        raise ValueError(f"cascade detectors take a grey (H, W) image, got shape {image.shape}")
+    if image.dtype == np.uint8:
+        return image
+    if not np.issubdtype(image.dtype, np.floating):
+        raise TypeError(f"image dtype must be uint8 or float in [0, 1], got {image.dtype}")
+    if image.size and (np.nanmin(image) < 0.0 or np.nanmax(image) > 1.0):
+        raise ValueError(
+            f"float image values must lie in [0, 1], got [{image.min():.3g}, {image.max():.3g}]"
+        )
+    return np.round(image * 255.0).astype(np.uint8)
+
+
 CASCADE_FILES = (
     ("haarcascade_frontalface_default.xml", False),
     ("haarcascade_frontalface_alt2.xml", False),
@@ -73,10 +106,8 @@ class CascadeCheck:
     """OpenCV's face cascades, loaded once, asked about given boxes."""
 
     def __init__(self, config: CascadeCheckConfig | None = None):
-        from firebot.detection.evaluation.cascades import _import_cv2
-
         self.config = config or CascadeCheckConfig()
-        self._cv2 = cv2 = _import_cv2()
+        self._cv2 = cv2 = import_cv2()
         self._cascades = []
         for name, mirrored in CASCADE_FILES:
             path = cv2.data.haarcascades + name
@@ -88,8 +119,6 @@ class CascadeCheck:
     def agrees(self, grey: np.ndarray, boxes) -> np.ndarray:
         """(N,) bool: whether a cascade window lies on each box (x0, y0, x1, y1) of ``grey``
         (H, W), uint8 or float in [0, 1]."""
-        from firebot.detection.evaluation.cascades import grey_uint8
-
         image = grey_uint8(grey)
         boxes = as_boxes(boxes, "boxes")
         return np.array([self._agrees_one(image, box) for box in boxes], dtype=bool)
@@ -132,4 +161,4 @@ class CascadeCheck:
         return False
 
 
-__all__ = ["CASCADE_FILES", "CascadeCheck", "CascadeCheckConfig"]
+__all__ = ["CASCADE_FILES", "CascadeCheck", "CascadeCheckConfig", "grey_uint8", "import_cv2"]

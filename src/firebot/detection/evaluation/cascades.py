@@ -25,36 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-_OPENCV_HINT = (
-    "OpenCV is needed for the Haar cascade baseline; install it with "
-    "pip install 'opencv-python-headless<5' (or pip install -e '.[dev]')"
-)
-
-
-def _import_cv2():
-    try:
-        import cv2
-    except ImportError as error:  # pragma: no cover - depends on the environment
-        raise ImportError(_OPENCV_HINT) from error
-    if not hasattr(cv2, "data"):  # pragma: no cover - opencv>=5 drops the bundled cascades
-        raise ImportError(f"this OpenCV ({cv2.__version__}) has no cv2.data; {_OPENCV_HINT}")
-    return cv2
-
-
-def grey_uint8(image: np.ndarray) -> np.ndarray:
-    """A grey (H, W) image as uint8; float input must lie in [0, 1]."""
-    image = np.asarray(image)
-    if image.ndim != 2:
-        raise ValueError(f"cascade detectors take a grey (H, W) image, got shape {image.shape}")
-    if image.dtype == np.uint8:
-        return image
-    if not np.issubdtype(image.dtype, np.floating):
-        raise TypeError(f"image dtype must be uint8 or float in [0, 1], got {image.dtype}")
-    if image.size and (np.nanmin(image) < 0.0 or np.nanmax(image) > 1.0):
-        raise ValueError(
-            f"float image values must lie in [0, 1], got [{image.min():.3g}, {image.max():.3g}]"
-        )
-    return np.round(image * 255.0).astype(np.uint8)
+from firebot.detection.verify import grey_uint8  # noqa: F401
+from firebot.detection.verify import import_cv2 as _import_cv2
 
 
 def _xywh_to_xyxy(rects: np.ndarray) -> np.ndarray:
