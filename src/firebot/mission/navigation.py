@@ -774,7 +774,8 @@ class Navigator:
         floor nowhere (seed 330, a building no session had tuned on: the robot walked from its
         start into a room, saw a fire beside the doorway, and the keep-out's edge passed 0.1 m
         from its start; every plan out failed and four rooms were reported unsearched). The
-        cells it crosses in the keep-out are ``escape_cells``, which the abort check lets it
+        cell is spared from the keep-out and from the clearance round mapped obstacles alike;
+        the cells it crosses in either are ``escape_cells``, which the abort check lets it
         walk."""
         walked = ndimage.binary_dilation(self.walked_cells(), iterations=1)
         retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)

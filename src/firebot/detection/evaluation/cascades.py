@@ -16,7 +16,7 @@ Two real detectors, run on the same images as the CNN:
 Both take a grey image (H, W) float in [0, 1] or uint8 and return ``(boxes (N, 4) float64 as
 x0, y0, x1, y1 with x = column, scores (N,) float64)``.
 
-OpenCV is a dev extra (``pip install 'opencv-python-headless<5'``) and is imported lazily.
+OpenCV (``opencv-python-headless<5``, a dependency) is imported lazily, through ``detection.verify``.
 """
 
 from __future__ import annotations
