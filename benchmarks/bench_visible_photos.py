@@ -68,6 +68,23 @@ def main(argv=None) -> int:
         lambda s: window.detect(visible=s.visible, score_threshold=0.05, refine_passes=passes),
         alone.visible_alone_threshold,
     )
+    from firebot.detection.denoise import remove_impulse_noise
+    from firebot.detection.verify import CascadeCheck
+
+    check = CascadeCheck()
+
+    def seconded(scene):  # the same sweep, less the boxes no Haar cascade seconds
+        found = window.detect(visible=scene.visible, score_threshold=0.05, refine_passes=passes)
+        if not found:
+            return found
+        grey, _ = remove_impulse_noise(scene.visible)
+        agrees = check.agrees(grey, [d.box for d in found])
+        return [d for d, a in zip(found, agrees, strict=True) if a]
+
+    methods[f"cnn, {passes} refiner passes, Haar second opinion"] = (
+        seconded,
+        alone.visible_alone_threshold,
+    )
     shipped = PairedDetector(window, alone, thermal_detector=None, single_shot=None)
     # What `firebot detect --visible` reports (spanning boxes dropped): precision and recall
     # at the operating point only, from a run at it (its AP would rank a truncated list).
@@ -98,7 +115,7 @@ def main(argv=None) -> int:
             preds = [_as_arrays(run(scene)) for scene in scenes]
             ms = 1000 * (time.perf_counter() - start) / len(scenes)
             rows.append(_row(set_name, name, preds, truth, threshold, ms, evaluate_detections))
-            if set_name == "lfw_val" and name.endswith("refiner passes"):
+            if set_name == "lfw_val" and name.endswith(("refiner passes", "second opinion")):
                 # The visible-alone threshold is chosen here, on validation scenes.
                 chosen = operating_points(preds, truth)["best_f1"]
                 print(f"visible alone, {name}: best-F1 threshold on lfw_val "

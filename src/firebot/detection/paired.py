@@ -150,11 +150,13 @@ class PairedConfig:
     single_threshold: float | None = None
     """Threshold for one image alone (the plain detector); None: the model's own, or for a
     visible image alone ``visible_alone_threshold``."""
-    visible_alone_threshold: float | None = 0.71
+    visible_alone_threshold: float | None = 0.5
     """Threshold of the shipped window detector for a visible image alone, with
-    ``visible_alone_refine_passes``: the best-F1 threshold on the visible validation scenes
-    (``training.singleshot.visible_validation_scenes``, validation faces_lfw photos in held-out
-    scenes, 0.707: P 0.923, R 0.818 there; ``benchmarks/bench_visible_photos.py`` prints it).
+    ``visible_alone_refine_passes`` and ``visible_alone_cascade_check``: the best-F1 threshold
+    of that pipeline on the visible validation scenes (``training.singleshot.
+    visible_validation_scenes``, validation faces_lfw photos in held-out scenes, 0.500: P 0.910,
+    R 0.892 there; ``benchmarks/bench_visible_photos.py`` prints it). Without the check it was
+    0.71 (0.707: P 0.923, R 0.818).
     The model's own 0.5 is its window-classification threshold, not a frame's operating point
     (precision 0.52 on real group photos). None: the model's own (for other weights)."""
     visible_alone_refine_passes: int = 4

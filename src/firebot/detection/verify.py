@@ -12,7 +12,7 @@ at least ``CascadeCheckConfig.min_iou``. Measured with the shipped window detect
 refiner passes, never on dlib's photos (``benchmarks/RESULTS.md``, "A second opinion"):
 
 - ``lfw_val`` (validation faces_lfw photos in held-out scenes): all 461 of its true boxes from
-  score 0.3 agree, 35 % of its false ones (``benchmarks/bench_cascade_check.py``);
+  score 0.3 agree, 25 % of its false ones (``benchmarks/bench_cascade_check.py``);
 - Tufts' pose set (faces_rgbt visible, nine head turns from left to right profile, 581 crops):
   all 533 faces found at score ≥ 0.5 agree, the profiles too.
 
@@ -83,8 +83,11 @@ class CascadeCheckConfig:
     """Cascade windows from this × to this × the box's side are searched."""
     scale_factor: float = 1.1
     """Pyramid step between window sizes (OpenCV's default)."""
-    min_iou: float = 0.3
-    """A window overlapping the box by at least this IoU agrees with it."""
+    min_iou: float = 0.5
+    """A window overlapping the box by at least this IoU agrees with it. The largest that keeps
+    every true box of the visible validation scenes and every Tufts pose-set face found (0.3 /
+    0.4 / 0.5 / 0.6 / 0.7: false boxes agreed 35 / 30 / 25 / 17 / 9 %; 0.6 loses two profiles,
+    0.7 fourteen faces and 0.7 % of the true boxes)."""
 
     def __post_init__(self):
         if self.context < 1.0:
