@@ -150,13 +150,14 @@ class PairedConfig:
     single_threshold: float | None = None
     """Threshold for one image alone (the plain detector); None: the model's own, or for a
     visible image alone ``visible_alone_threshold``."""
-    visible_alone_threshold: float | None = 0.5
+    visible_alone_threshold: float | None = 0.71
     """Threshold of the shipped window detector for a visible image alone, with
-    ``visible_alone_refine_passes`` and ``visible_alone_cascade_check``: the best-F1 threshold
-    of that pipeline on the visible validation scenes (``training.singleshot.
-    visible_validation_scenes``, validation faces_lfw photos in held-out scenes, 0.500: P 0.910,
-    R 0.892 there; ``benchmarks/bench_visible_photos.py`` prints it). Without the check it was
-    0.71 (0.707: P 0.923, R 0.818).
+    ``visible_alone_refine_passes``: the best-F1 threshold of the detector's own scores on the
+    visible validation scenes (``training.singleshot.visible_validation_scenes``, validation
+    faces_lfw photos in held-out scenes, 0.707: P 0.923, R 0.818 there;
+    ``benchmarks/bench_visible_photos.py`` prints it). With ``visible_alone_cascade_check`` the
+    pipeline's best-F1 threshold there is 0.50 (P 0.910, R 0.892), against P 0.967, R 0.812 at
+    0.71; 0.71 is kept for its precision (``benchmarks/RESULTS.md``, "A second opinion").
     The model's own 0.5 is its window-classification threshold, not a frame's operating point
     (precision 0.52 on real group photos). None: the model's own (for other weights)."""
     visible_alone_refine_passes: int = 4
@@ -167,7 +168,7 @@ class PairedConfig:
     """For a visible image alone, drop the window detector's boxes on which none of OpenCV's
     Haar cascades fires (``verify.CascadeCheck``: a second detector of another kind). On the
     visible validation scenes the cascades agree with all 461 true boxes from score 0.3 and
-    with 35 % of the false ones; at ``visible_alone_threshold`` precision goes 0.925 → 0.958 at
+    with 25 % of the false ones; at ``visible_alone_threshold`` precision goes 0.925 → 0.967 at
     the same recall, 0.812 (``benchmarks/bench_cascade_check.py``, ``bench_visible_photos.py``)."""
 
     def __post_init__(self):
