@@ -68,21 +68,11 @@ def main(argv=None) -> int:
         lambda s: window.detect(visible=s.visible, score_threshold=0.05, refine_passes=passes),
         alone.visible_alone_threshold,
     )
-    from firebot.detection.denoise import remove_impulse_noise
-    from firebot.detection.verify import CascadeCheck
-
-    check = CascadeCheck()
-
-    def seconded(scene):  # the same sweep, less the boxes no Haar cascade seconds
-        found = window.detect(visible=scene.visible, score_threshold=0.05, refine_passes=passes)
-        if not found:
-            return found
-        grey, _ = remove_impulse_noise(scene.visible)
-        agrees = check.agrees(grey, [d.box for d in found])
-        return [d for d, a in zip(found, agrees, strict=True) if a]
-
-    methods[f"cnn, {passes} refiner passes, Haar second opinion"] = (
-        seconded,
+    seconding = PairedDetector(window, alone, thermal_detector=None, single_shot=None)
+    methods[f"cnn, {passes} refiner passes, Haar second opinion"] = (  # the same sweep, seconded
+        lambda s: seconding.seconded(
+            s.visible, window.detect(visible=s.visible, score_threshold=0.05, refine_passes=passes)
+        ),
         alone.visible_alone_threshold,
     )
     shipped = PairedDetector(window, alone, thermal_detector=None, single_shot=None)

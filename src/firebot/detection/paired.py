@@ -327,6 +327,17 @@ class PairedDetector:
             self._cascade_check = CascadeCheck()
         return self._cascade_check
 
+    def seconded(self, visible, found: list[Detection]) -> list[Detection]:
+        """The detections of a visible image alone on which a Haar cascade fires too
+        (``PairedConfig.visible_alone_cascade_check``), in their order."""
+        if not found:
+            return found
+        grey = prepare_frame(visible=visible)
+        if self.detector.config.denoise:  # the cascades see what the network saw
+            grey, _ = remove_impulse_noise(grey)
+        agrees = self.cascade_check().agrees(grey, [d.box for d in found])
+        return [d for d, keep in zip(found, agrees, strict=True) if keep]
+
     @classmethod
     def load(
         cls, path=None, config: PairedConfig | None = None, thermal_path="auto", **detector_kwargs
@@ -446,12 +457,8 @@ class PairedDetector:
                 if cfg.single_threshold is None and cfg.visible_alone_threshold is not None:
                     single["score_threshold"] = cfg.visible_alone_threshold
             found = detector.detect(visible, thermal, **single)
-            if "refine_passes" in single and cfg.visible_alone_cascade_check and found:
-                grey = prepare_frame(visible=visible)
-                if detector.config.denoise:  # the cascades see what the network saw
-                    grey, _ = remove_impulse_noise(grey)
-                agrees = self.cascade_check().agrees(grey, [d.box for d in found])
-                found = [d for d, keep in zip(found, agrees, strict=True) if keep]
+            if "refine_passes" in single and cfg.visible_alone_cascade_check:
+                found = self.seconded(visible, found)
             if len(found) <= cfg.containment_count:
                 return found
             boxes = np.array([d.box for d in found])

@@ -742,18 +742,8 @@ class Navigator:
                 # angle can narrow it below the robot's clearance. The way it walked is no
                 # nearer the heat than it already went, and it fitted: it may go back along it
                 # (never through the plan's walls).
-                walked = self.walked_cells()
-                retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)
-                # from where it stands, on its own way, rather than from the nearest cell out of
-                # the heat: that one may lie across heat it never walked (seed 148: it walked
-                # into a room, saw the fire, and every plan out failed from a cell beside it)
-                row, col, inside = self.occupancy.cells_of(np.asarray(start_xy, float)[None, :])
-                own = (int(row[0]), int(col[0])) if inside[0] else start
-                if retrace[own]:
-                    own = start
-                if not retrace[own] and not retrace[goal]:
-                    cells = astar(retrace, grids["cost"], own, goal)
-                    self.last_plan_retraced = cells is not None
+                cells = self._retrace(grids, start_xy, goal, self.walked_cells(), start)
+                self.last_plan_retraced = cells is not None
             if cells is None and layer == "blocked":
                 cells = self._escape_through_heat(grids, np.asarray(start_xy, float), goal)
             if cells is None and layer == "blocked":
@@ -765,6 +755,21 @@ class Navigator:
             return np.vstack([np.asarray(start_xy, float)[None], points[keep]])
         finally:
             self.timing["planning"] += time.perf_counter() - started
+
+    def _retrace(self, grids: dict, start_xy, goal: tuple[int, int], walked: np.ndarray, fallback):
+        """Grid cells of a plan over ``walked`` cells and free ones (never through the plan's
+        walls), or None. It starts where the robot stands, on its own way, rather than from the
+        nearest cell out of the heat: that one may lie across heat it never walked (seed 148: it
+        walked into a room, saw the fire, and every plan out failed from a cell beside it);
+        ``fallback`` (a cell, or None: no plan) when that cell is not passable either."""
+        retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)
+        row, col, inside = self.occupancy.cells_of(np.asarray(start_xy, float)[None, :])
+        own = (int(row[0]), int(col[0])) if inside[0] else fallback
+        if own is None or retrace[own]:
+            own = fallback
+        if own is None or retrace[own] or retrace[goal]:
+            return None
+        return astar(retrace, grids["cost"], own, goal)
 
     def _retrace_a_cell_wider(self, grids: dict, xy: np.ndarray, goal: tuple[int, int]):
         """Grid cells of the way back along the path walked, allowed one cell off it, or None.
@@ -778,14 +783,7 @@ class Navigator:
         the cells it crosses in either are ``escape_cells``, which the abort check lets it
         walk."""
         walked = ndimage.binary_dilation(self.walked_cells(), iterations=1)
-        retrace = grids["blocked_walls"] | (grids["blocked"] & ~walked)
-        row, col, inside = self.occupancy.cells_of(xy[None, :])
-        if not inside[0] or retrace[goal]:
-            return None
-        own = (int(row[0]), int(col[0]))
-        if retrace[own]:
-            return None
-        cells = astar(retrace, grids["cost"], own, goal)
+        cells = self._retrace(grids, xy, goal, walked, None)
         if cells is None:
             return None
         rows, cols = np.array(cells).T
