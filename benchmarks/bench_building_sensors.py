@@ -11,7 +11,10 @@ box (from the segmentation render) with IoU ≥ 0.3. This checks that the render
 realistic; it is not a bar the detector was tuned to.
 
 Registration: each survivor's mask in the thermal camera (segmentation), registered onto the
-colour pixels with the measured depth, against the colour camera's own mask, at 1–4 m (IoU).
+colour pixels with the measured depth, against the colour camera's own mask, at 1–4 m (IoU);
+also without the pixels the thermal camera cannot see (``thermal_occlusion``, which
+``register_frame`` leaves without a reading), and how many of the survivor's registered pixels
+that fall on something else ("ghost") those are.
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_building_sensors.py [--seeds 0-4] [--out DIR]
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_building_sensors.py --seeds 0 \
@@ -44,7 +47,7 @@ from firebot.sim.building import BuildingConfig, build_building, occupancy_grid 
 from firebot.sim.cameras import SensorHead, SensorHeadConfig  # noqa: E402
 from firebot.sim.head import RGBD_CAMERA  # noqa: E402
 from firebot.sim.physics import HexapodPhysics  # noqa: E402
-from firebot.sim.thermal_registration import mask_iou, register_thermal  # noqa: E402
+from firebot.sim.thermal_registration import mask_iou, register_thermal, thermal_occlusion  # noqa: E402
 
 DISTANCES_M = (1.0, 1.5, 2.0, 2.5, 3.0)
 REGISTRATION_DISTANCES_M = (1.0, 2.0, 3.0, 4.0)
@@ -229,10 +232,18 @@ def run(seeds: list[int], out: Path, min_face: float = 16.0) -> dict:
                     colour_mask = np.isin(truth.rgbd_geoms, ids) & inside
                     if colour_mask.sum() < 200:
                         continue
+                    thermal_mask = np.isin(labels, ids) & inside
+                    # what register_frame withholds: pixels the thermal camera cannot see
+                    occluded = thermal_occlusion(frame.depth, frame.rgbd_intrinsics, frame.rgbd_pose,
+                                                 frame.thermal_intrinsics, frame.thermal_pose)  # fmt: skip
+                    ghost = thermal_mask & ~colour_mask  # her reading on something else's pixels
                     registration_rows.append({
                         "seed": seed, "survivor": survivor.name, "pose": survivor.pose,
                         "distance_m": distance,
-                        "iou": mask_iou(colour_mask, np.isin(labels, ids) & inside),
+                        "iou": mask_iou(colour_mask, thermal_mask),
+                        "iou_without_occluded": mask_iou(colour_mask & ~occluded, thermal_mask & ~occluded),
+                        "ghost_px": int(ghost.sum()), "ghost_px_occluded": int((ghost & occluded).sum()),
+                        "survivor_px_occluded": int((colour_mask & occluded).sum()),
                     })  # fmt: skip
             head.close()
     summary = _summarise(face_rows, registration_rows, time.perf_counter() - started)
@@ -268,6 +279,10 @@ def _summarise(face_rows, registration_rows, wall_s: float) -> dict:
             "median": round(float(np.median(ious)), 3),
             "p10": round(float(np.quantile(ious, 0.1)), 3),
             "min": round(float(ious.min()), 3),
+            "mean_without_occluded": round(float(np.mean([r["iou_without_occluded"] for r in registration_rows])), 3),
+            "ghost_px": int(sum(r["ghost_px"] for r in registration_rows)),
+            "ghost_px_occluded": int(sum(r["ghost_px_occluded"] for r in registration_rows)),
+            "survivor_px_occluded": int(sum(r["survivor_px_occluded"] for r in registration_rows)),
         }
     return {
         "recall_iou_0_3": recall,

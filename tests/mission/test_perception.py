@@ -861,3 +861,24 @@ def test_a_piece_of_a_region_split_by_range_is_not_measured_against_its_other_pi
     chest = [o for o in found if o.position[0] == pytest.approx(2.0, abs=0.15)]
     assert chest and all(o.verdict == "person" for o in chest), [o.reason for o in found]
     assert chest[0].contrast_c > 5.0, chest[0].contrast_c
+
+
+def test_a_near_bodys_reading_on_what_lies_behind_it_is_no_skin_region():
+    """A body 2 m away and, beside it, the same 33 °C registered onto pixels the thermal camera
+    cannot see (a nearer body's reading thrown onto the wall behind): given as ``occluded``,
+    those pixels make no region, and the body is still found; not given, they are a second
+    "person"."""
+    from firebot.mission.perception import thermal_regions
+
+    thermal, depth, intr, pose = _wall_view(33.0, 22.0)
+    rows, cols = np.nonzero(thermal == 33.0)
+    ghost = np.zeros(thermal.shape, bool)
+    ghost[rows.min():rows.max() + 1, 10:cols.min() - 90] = True
+    thermal[ghost] = 33.0
+    def people(**kw):
+        return [o for o in thermal_regions(thermal, depth, intr, pose, 22.0, **kw)
+                if o.cue == "thermal" and o.verdict == "person"]  # fmt: skip
+
+    assert len(people()) == 2
+    (body,) = people(occluded=ghost)
+    assert body.position[1] == pytest.approx(0.0, abs=0.1)  # the body in the middle, not the ghost

@@ -166,6 +166,34 @@ def test_registration_maps_survivor_masks_with_iou_over_0_8(scene, head):
     assert np.mean(ious) > np.mean(naive)
 
 
+def test_what_the_thermal_camera_cannot_see_past_a_near_body_has_no_reading(scene, head):
+    """A survivor 0.7 m away: where the colour camera sees past her head to the room and the
+    thermal camera, 3 cm off, sees her (a band along her edge), the z-buffer flags the pixels as
+    occluded, and ``register_frame`` says so with the pair. No pixel that shows her in both
+    cameras is flagged, and next to nothing else (the far wall at 6 m, whose depth noise is
+    ±0.17 m, is not)."""
+    from firebot.sim.cameras import register_frame
+    from firebot.sim.thermal_registration import thermal_occlusion
+
+    person_ids = np.array(scene.person_geom_ids)
+    scene.place_person(head.data, 0.7, 0.0)
+    head.set_head(0.0, 0.0)
+    frame = head.capture(scene, rng=0)
+    args = (frame.rgbd_intrinsics, frame.rgbd_pose, frame.thermal_intrinsics, frame.thermal_pose)
+    labels, inside = register_thermal(frame.truth.thermal_geoms, frame.depth, *args, nearest=True)
+    colour = np.isin(frame.truth.rgbd_geoms, person_ids) & inside
+    # her label on what lies behind her: the thermal camera sees her where the colour one does not
+    behind = np.isin(labels, person_ids) & ~colour & (frame.depth > np.median(frame.depth[colour]) + 0.3)
+    occluded = thermal_occlusion(frame.depth, *args)
+    assert behind.sum() > 200  # the case exists at this range
+    assert (behind & occluded).sum() >= 0.9 * behind.sum()
+    assert (occluded & ~behind).sum() <= 0.05 * behind.sum() and not (colour & occluded).any()
+    pair = register_frame(frame)
+    assert pair.occluded is not None and np.array_equal(pair.occluded, occluded)
+    with pytest.raises(ValueError, match="does not match the colour camera"):
+        thermal_occlusion(np.ones((10, 10)), *args)
+
+
 def test_bad_inputs_fail_with_clear_errors(scene, head):
     """A model without the head, a wrong depth shape, a head angle out of range: ValueError."""
     bare = load_model()

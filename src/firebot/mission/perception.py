@@ -490,12 +490,15 @@ def thermal_regions(
     pose: CameraPose,
     ambient_c: float,
     config: PerceptionConfig | None = None,
+    occluded: np.ndarray | None = None,
 ) -> list[Observation]:
     """The thermal cue on one (registered, frame-averaged) view.
 
     ``thermal_c`` (H, W) °C on the colour pixels (NaN outside the thermal view), ``depth`` (H, W) m
-    (0 = missing), ``pose`` the (estimated) colour camera pose. Returns one observation per warm
-    or hot region with its verdict: ``person``, ``fire`` or ``reject`` (with the reason).
+    (0 = missing), ``pose`` the (estimated) colour camera pose, ``occluded`` (H, W) bool: pixels
+    whose surface the thermal camera does not see (``RegisteredPair.occluded``), which are never
+    part of a skin-temperature region. Returns one observation per warm or hot region with its
+    verdict: ``person``, ``fire`` or ``reject`` (with the reason).
     """
     from scipy import ndimage
 
@@ -512,6 +515,12 @@ def thermal_regions(
     near = np.isfinite(z) & (z <= cfg.max_depth_m)
     lo, hi = cfg.skin_range_c
     skin = (temp0 >= lo) & (temp0 <= hi)
+    hidden = np.zeros(skin.shape, bool) if occluded is None else np.asarray(occluded, bool)[np.ix_(rows, cols)]
+    # a near body's reading registered onto what lies behind it (the thermal camera, 3 cm off,
+    # sees her there) is no skin of that far surface, nor its surroundings' temperature: seed
+    # 355, a survivor's legs 0.4 m away threw a 2.25 m "body" onto the floor 2.5 m away, a false
+    # report. Hot readings stay: a halo test asks only that a hot thing touch the region.
+    skin &= ~hidden
     hot = temp0 > cfg.hot_min_c
     fire = temp0 > cfg.fire_min_c
     out: list[Observation] = []
@@ -693,7 +702,7 @@ def thermal_regions(
         encloses_hot = bool(enclosed.sum() >= 2)
         hot_border = float(hot_rim.sum()) / max(1, int((border & valid_t).sum()))
         median_t = float(np.median(temp0[region]))
-        cool_border = border & valid_t & ~hot & ~behind & ~in_front
+        cool_border = border & valid_t & ~hot & ~behind & ~in_front & ~hidden
         contrast = (median_t - float(np.median(temp0[cool_border]))) if cool_border.any() else np.nan
         peak = float(temp0[region].max())
         centre = np.median(pts, axis=0)
@@ -1087,10 +1096,13 @@ class Perception:
         stream = KalmanFusionStream()
         temps, fused = [], None
         pair = None
+        occluded = None  # pixels hidden from the thermal camera in any frame
         for frame in frames:
             pair = register_frame(frame)
             fused = stream.update(pair.rgb, pair.thermal_display)
             temps.append(pair.thermal_c)
+            if pair.occluded is not None:
+                occluded = pair.occluded if occluded is None else occluded | pair.occluded
         last = frames[-1]
         with np.errstate(invalid="ignore"):
             thermal_c = np.mean(np.stack(temps), axis=0).astype(np.float32)  # NaN stays NaN
@@ -1129,7 +1141,8 @@ class Perception:
         )
         timing["detection"] = time.perf_counter() - start
         start = time.perf_counter()
-        regions = thermal_regions(thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg)
+        regions = thermal_regions(thermal_c, depth, last.rgbd_intrinsics, pose, ambient_c, cfg,
+                                  occluded=occluded)  # fmt: skip
         if not self.thermal_cue:
             regions = [ob for ob in regions if ob.verdict == "fire"]
         observations += regions

@@ -64,6 +64,7 @@ from firebot.sim.thermal_registration import (
     back_project,
     camera_to_world,
     register_thermal,
+    thermal_occlusion,
 )
 
 _GEOM = int(mujoco.mjtObj.mjOBJ_GEOM)
@@ -189,6 +190,10 @@ class RegisteredPair:
     thermal_c: np.ndarray  # (480, 640) float32 °C, NaN outside the thermal view
     thermal_display: np.ndarray  # (480, 640) uint8 AGC, 0 outside the thermal view
     inside: np.ndarray  # (480, 640) bool, pixels with a registered thermal value
+    occluded: np.ndarray | None = None
+    """(480, 640) bool: pixels whose surface the thermal camera does not see (a nearer thing
+    hides it from the thermal camera, :func:`~firebot.sim.thermal_registration.thermal_occlusion`):
+    their ``thermal_c`` is that nearer thing's reading, not theirs."""
 
 
 def _surface_table(scene: ThermalScene, ngeom: int, background_c: float):
@@ -593,8 +598,11 @@ def register_frame(
     )
     counts = np.rint(np.nan_to_num(counts, nan=0.0)).astype(np.uint16)
     display = agc(counts, thermal_config, valid=inside, gain=frame.thermal_gain)
+    occluded = thermal_occlusion(depth, frame.rgbd_intrinsics, frame.rgbd_pose,
+                                 frame.thermal_intrinsics, frame.thermal_pose)  # fmt: skip
     return RegisteredPair(
-        rgb=frame.rgb, thermal_c=thermal_c, thermal_display=display, inside=inside
+        rgb=frame.rgb, thermal_c=thermal_c, thermal_display=display, inside=inside,
+        occluded=occluded,
     )
 
 

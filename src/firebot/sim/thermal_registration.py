@@ -5,7 +5,10 @@ resolution, extrinsics from the two camera poses in the model) and the colour ca
 each colour pixel is back-projected with its depth, moved into the thermal camera's frame,
 projected, and the thermal image is sampled there bilinearly (``cv2.remap``). Unlike a fixed
 homography this is right at every distance; it is wrong only where the thermal camera cannot see
-what the colour camera sees (occlusion edges, a few pixels at a 3 cm baseline).
+what the colour camera sees: beside a near object the colour camera sees the floor behind it
+while the thermal camera, 3 cm away, sees the object. :func:`thermal_occlusion` finds those
+pixels with a z-buffer in the thermal image (a survivor's legs 0.4 m from the camera threw a
+2 m "body" at her temperature onto the floor 2.5 m away, seed 355).
 
 Conventions: camera frames are OpenCV's (x right, y down, z forward); a pose is the camera's
 position in the world and the rotation whose columns are its axes in world coordinates. Pixel
@@ -133,6 +136,50 @@ def registration_maps(
     map_cols[~present] = -1e4  # far outside: remap returns the border value there
     map_rows[~present] = -1e4
     return map_cols.astype(np.float32), map_rows.astype(np.float32), inside
+
+
+def thermal_occlusion(
+    depth: np.ndarray,
+    colour: CameraIntrinsics,
+    colour_pose: CameraPose,
+    thermal: CameraIntrinsics,
+    thermal_pose: CameraPose,
+    margin_m: float = 0.1,
+    margin_per_m2: float = 0.03,
+) -> np.ndarray:
+    """(H, W) bool: colour pixels whose surface the thermal camera does not see.
+
+    Every colour pixel with depth is moved into the thermal camera's frame; per thermal pixel the
+    nearest of them (a z-buffer) is what the thermal camera sees there. A colour pixel farther
+    than that by more than ``margin_m`` + ``margin_per_m2`` · z² lies behind something nearer in
+    the thermal view: its thermal sample is that nearer thing's. The z² term is six times the
+    D435's depth noise (σ_z = 0.0047 z², ``RGBDCameraConfig.depth_noise_std``) and covers a floor
+    seen at a grazing angle, whose depth changes by 0.5 m within one thermal pixel at 5 m.
+    Pixels without depth (0 or NaN) are never occluded and occlude nothing.
+    """
+    depth = np.asarray(depth, np.float32)
+    if depth.shape != (colour.height, colour.width):
+        raise ValueError(
+            f"depth image shape {depth.shape} does not match the colour camera's "
+            f"{colour.height}×{colour.width} (rows × columns)"
+        )
+    rotation = (thermal_pose.rotation.T @ colour_pose.rotation).astype(np.float32)
+    offset = (thermal_pose.rotation.T @ (colour_pose.position - thermal_pose.position)).astype(
+        np.float32
+    )
+    points = back_project(np.nan_to_num(depth, nan=0.0), colour) @ rotation.T + offset
+    z = points[..., 2]
+    present = np.isfinite(depth) & (depth > 0) & (z > 1e-6)
+    safe_z = np.where(present, z, 1.0)
+    cols = np.floor(thermal.fx * points[..., 0] / safe_z + thermal.cx).astype(np.int64)
+    rows = np.floor(thermal.fy * points[..., 1] / safe_z + thermal.cy).astype(np.int64)
+    seen = present & (cols >= 0) & (cols < thermal.width) & (rows >= 0) & (rows < thermal.height)
+    flat = rows[seen] * thermal.width + cols[seen]
+    nearest = np.full(thermal.height * thermal.width, np.inf, np.float32)
+    np.minimum.at(nearest, flat, z[seen])
+    occluded = np.zeros(depth.shape, bool)
+    occluded[seen] = z[seen] > nearest[flat] + margin_m + margin_per_m2 * np.square(z[seen])
+    return occluded
 
 
 def warp(image: np.ndarray, map_cols: np.ndarray, map_rows: np.ndarray, nearest: bool = False):
