@@ -166,7 +166,7 @@ def test_registration_maps_survivor_masks_with_iou_over_0_8(scene, head):
     assert np.mean(ious) > np.mean(naive)
 
 
-def test_what_the_thermal_camera_cannot_see_past_a_near_body_has_no_reading(scene, head):
+def test_what_the_thermal_camera_cannot_see_past_a_near_body_is_marked_occluded(scene, head):
     """A survivor 0.7 m away: where the colour camera sees past her head to the room and the
     thermal camera, 3 cm off, sees her (a band along her edge), the z-buffer flags the pixels as
     occluded, and ``register_frame`` says so with the pair. No pixel that shows her in both

@@ -96,6 +96,20 @@ def camera_to_world(points: np.ndarray, pose: CameraPose) -> np.ndarray:
     return (points @ pose.rotation.T.astype(np.float32)) + pose.position.astype(np.float32)
 
 
+def _in_thermal_frame(depth, colour: CameraIntrinsics, colour_pose: CameraPose,
+                      thermal_pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
+    """Each colour pixel's surface point in the thermal camera's frame, (H, W, 3) m, and (H, W)
+    bool: it has depth and lies in front of the thermal camera."""
+    # colour camera frame → thermal camera frame in one affine step: p_t = Rᵀ_t R_c p_c + Rᵀ_t (t_c − t_t)
+    rotation = (thermal_pose.rotation.T @ colour_pose.rotation).astype(np.float32)
+    offset = (thermal_pose.rotation.T @ (colour_pose.position - thermal_pose.position)).astype(
+        np.float32
+    )
+    points = back_project(np.nan_to_num(depth, nan=0.0), colour) @ rotation.T + offset
+    present = np.isfinite(depth) & (depth > 0) & (points[..., 2] > 1e-6)
+    return points, present
+
+
 def registration_maps(
     depth: np.ndarray,
     colour: CameraIntrinsics,
@@ -115,14 +129,8 @@ def registration_maps(
             f"depth image shape {depth.shape} does not match the colour camera's "
             f"{colour.height}×{colour.width} (rows × columns)"
         )
-    # colour camera frame → thermal camera frame in one affine step: p_t = Rᵀ_t R_c p_c + Rᵀ_t (t_c − t_t)
-    rotation = (thermal_pose.rotation.T @ colour_pose.rotation).astype(np.float32)
-    offset = (thermal_pose.rotation.T @ (colour_pose.position - thermal_pose.position)).astype(
-        np.float32
-    )
-    points = back_project(np.nan_to_num(depth, nan=0.0), colour) @ rotation.T + offset  # (H, W, 3)
+    points, present = _in_thermal_frame(depth, colour, colour_pose, thermal_pose)
     z = points[..., 2]
-    present = np.isfinite(depth) & (depth > 0) & (z > 1e-6)
     safe_z = np.where(present, z, 1.0)  # guard: missing pixels would divide by 0
     map_cols = thermal.fx * points[..., 0] / safe_z + thermal.cx - 0.5
     map_rows = thermal.fy * points[..., 1] / safe_z + thermal.cy - 0.5
@@ -163,13 +171,8 @@ def thermal_occlusion(
             f"depth image shape {depth.shape} does not match the colour camera's "
             f"{colour.height}×{colour.width} (rows × columns)"
         )
-    rotation = (thermal_pose.rotation.T @ colour_pose.rotation).astype(np.float32)
-    offset = (thermal_pose.rotation.T @ (colour_pose.position - thermal_pose.position)).astype(
-        np.float32
-    )
-    points = back_project(np.nan_to_num(depth, nan=0.0), colour) @ rotation.T + offset
+    points, present = _in_thermal_frame(depth, colour, colour_pose, thermal_pose)
     z = points[..., 2]
-    present = np.isfinite(depth) & (depth > 0) & (z > 1e-6)
     safe_z = np.where(present, z, 1.0)
     cols = np.floor(thermal.fx * points[..., 0] / safe_z + thermal.cx).astype(np.int64)
     rows = np.floor(thermal.fy * points[..., 1] / safe_z + thermal.cy).astype(np.int64)
