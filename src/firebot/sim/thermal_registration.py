@@ -96,18 +96,30 @@ def camera_to_world(points: np.ndarray, pose: CameraPose) -> np.ndarray:
     return (points @ pose.rotation.T.astype(np.float32)) + pose.position.astype(np.float32)
 
 
-def _in_thermal_frame(depth, colour: CameraIntrinsics, colour_pose: CameraPose,
-                      thermal_pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
-    """Each colour pixel's surface point in the thermal camera's frame, (H, W, 3) m, and (H, W)
-    bool: it has depth and lies in front of the thermal camera."""
+def _into_thermal_image(depth, colour: CameraIntrinsics, colour_pose: CameraPose,
+                        thermal: CameraIntrinsics, thermal_pose: CameraPose):
+    """Each colour pixel's surface in the thermal camera: its depth there z, m, and its continuous
+    thermal image coordinates (u, v) (pixel centres at index + 0.5), each (H, W), with (H, W)
+    bool ``present``: it has depth and lies in front of the thermal camera (elsewhere z, u, v
+    are meaningless)."""
+    depth = np.asarray(depth, np.float32)
+    if depth.shape != (colour.height, colour.width):
+        raise ValueError(
+            f"depth image shape {depth.shape} does not match the colour camera's "
+            f"{colour.height}×{colour.width} (rows × columns)"
+        )
     # colour camera frame → thermal camera frame in one affine step: p_t = Rᵀ_t R_c p_c + Rᵀ_t (t_c − t_t)
     rotation = (thermal_pose.rotation.T @ colour_pose.rotation).astype(np.float32)
     offset = (thermal_pose.rotation.T @ (colour_pose.position - thermal_pose.position)).astype(
         np.float32
     )
     points = back_project(np.nan_to_num(depth, nan=0.0), colour) @ rotation.T + offset
-    present = np.isfinite(depth) & (depth > 0) & (points[..., 2] > 1e-6)
-    return points, present
+    z = points[..., 2]
+    present = np.isfinite(depth) & (depth > 0) & (z > 1e-6)
+    safe_z = np.where(present, z, 1.0)  # guard: missing pixels would divide by 0
+    u = thermal.fx * points[..., 0] / safe_z + thermal.cx
+    v = thermal.fy * points[..., 1] / safe_z + thermal.cy
+    return z, u, v, present
 
 
 def registration_maps(
@@ -123,17 +135,8 @@ def registration_maps(
     ``map_cols, map_rows`` (H, W) float32 thermal pixel-index coordinates for ``cv2.remap`` and
     ``inside`` (H, W) bool: depth present, in front of the thermal camera and inside its image.
     """
-    depth = np.asarray(depth, np.float32)
-    if depth.shape != (colour.height, colour.width):
-        raise ValueError(
-            f"depth image shape {depth.shape} does not match the colour camera's "
-            f"{colour.height}×{colour.width} (rows × columns)"
-        )
-    points, present = _in_thermal_frame(depth, colour, colour_pose, thermal_pose)
-    z = points[..., 2]
-    safe_z = np.where(present, z, 1.0)  # guard: missing pixels would divide by 0
-    map_cols = thermal.fx * points[..., 0] / safe_z + thermal.cx - 0.5
-    map_rows = thermal.fy * points[..., 1] / safe_z + thermal.cy - 0.5
+    _, u, v, present = _into_thermal_image(depth, colour, colour_pose, thermal, thermal_pose)
+    map_cols, map_rows = u - 0.5, v - 0.5
     inside = (
         present
         & (map_cols >= -0.5)
@@ -165,22 +168,13 @@ def thermal_occlusion(
     seen at a grazing angle, whose depth changes by 0.5 m within one thermal pixel at 5 m.
     Pixels without depth (0 or NaN) are never occluded and occlude nothing.
     """
-    depth = np.asarray(depth, np.float32)
-    if depth.shape != (colour.height, colour.width):
-        raise ValueError(
-            f"depth image shape {depth.shape} does not match the colour camera's "
-            f"{colour.height}×{colour.width} (rows × columns)"
-        )
-    points, present = _in_thermal_frame(depth, colour, colour_pose, thermal_pose)
-    z = points[..., 2]
-    safe_z = np.where(present, z, 1.0)
-    cols = np.floor(thermal.fx * points[..., 0] / safe_z + thermal.cx).astype(np.int64)
-    rows = np.floor(thermal.fy * points[..., 1] / safe_z + thermal.cy).astype(np.int64)
+    z, u, v, present = _into_thermal_image(depth, colour, colour_pose, thermal, thermal_pose)
+    cols, rows = np.floor(u).astype(np.int64), np.floor(v).astype(np.int64)
     seen = present & (cols >= 0) & (cols < thermal.width) & (rows >= 0) & (rows < thermal.height)
     flat = rows[seen] * thermal.width + cols[seen]
     nearest = np.full(thermal.height * thermal.width, np.inf, np.float32)
     np.minimum.at(nearest, flat, z[seen])
-    occluded = np.zeros(depth.shape, bool)
+    occluded = np.zeros(present.shape, bool)
     occluded[seen] = z[seen] > nearest[flat] + margin_m + margin_per_m2 * np.square(z[seen])
     return occluded
 
